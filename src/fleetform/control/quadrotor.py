@@ -1,0 +1,265 @@
+"""The cascaded quadrotor tracking controller of thesis Section 4.1 / 4.2, corrected per ERRATA.md
+("The corrected quadrotor controller, in order").
+
+The controller is split into the sweeps of ERRATA.md so that a coupling law can sit between
+them: each sweep is a per-agent function reading and writing one row of the scratch array S
+(layout in :mod:`fleetform.vehicles.layout`), and a coupling law maps every agent's errors to
+the virtual inputs û, û̇, û̈ between the sweeps.
+
+  sweep 0  reference (flatness) and errors ρ_e = R_fᵀ(ρ_r − ρ), ν_e = R_fᵀ(ρ̇_r − Rν)   (4.7)
+  law      û                                                                         (4.11)
+  sweep 1  h = m(g e3 − ρ̈_r + R_f û), f = ‖h‖ ((4.19) corrected), actual acceleration error
+           a = R_fᵀ(ρ̈_r − ρ̈), ρ̇_e, ν̇_e                                             (4.8)
+  law      û̇
+  sweep 2  ḣ, ḟ, jerk ρ⃛ = −R(ω × e3 f + e3 ḟ)/m, ρ̈_e, ν̈_e
+  law      û̈
+  final    F = R_rᵀh with Ḟ, F̈; f_d = F/‖F‖ ((4.20) corrected), R_d (4.26), ω_d ((4.27)
+           corrected), ω̇_d, R_e = R_dᵀR_rᵀR (4.29a), ω_e (4.29b), τ ((4.32) with J, scalar κ)
+
+Nothing depends on τ, so there is no algebraic loop and ω_d, ω̇_d are exact (no finite
+differences, no filters). Frames: F formation, R reference, D desired, B body.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import njit
+from ..geometry.saturation import sigma, sigma_jet
+from ..geometry.so3 import (
+    attitude_error_potential,
+    attitude_error_torque,
+    minimal_tilt,
+    minimal_tilt_acc,
+    minimal_tilt_rate,
+    normalize_jet,
+)
+from ..geometry.vec import (
+    add,
+    axpy,
+    col,
+    cross,
+    dot,
+    load3,
+    load9,
+    matTmat,
+    matTvec,
+    matvec,
+    neg,
+    norm,
+    scale,
+    store3,
+    store9,
+    sub,
+)
+from ..reference.flatness import quadrotor_reference
+from ..reference.formation import agent_reference_position
+from ..reference.signals import signal_jet
+from ..vehicles import layout as L
+
+#: 1 + f_d3 below this stops the run (R_d of (4.26) is singular at f_d = −e3)
+FD3_EPS = 1e-6
+
+
+@njit(inline="always")
+def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
+    """Reference of agent i by flatness and its position errors (4.7) in F. Returns a fault code."""
+    signal_jet(shapes[i], t, 4, p_jet)
+    for k in range(5):
+        store3(S[i], L.S_RHO_R + 3 * k, agent_reference_position(rho_f_jet, Rf_jet, p_jet, k))
+    row = S[i]
+    m = P[i, L.P_M]
+    g = P[i, L.P_G]
+    J = load9(P[i], L.P_J)
+    rho_r = load3(row, L.S_RHO_R)
+    rho_rd = load3(row, L.S_RHO_R + 3)
+    R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
+        rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12), m, g, J
+    )
+    store9(row, L.S_R_R, R_r)
+    store3(row, L.S_OM_R, om_r)
+    store3(row, L.S_OMD_R, omd_r)
+    store3(row, L.S_NU_R, nu_r)
+    store3(row, L.S_TAU_R, tau_r)
+    row[L.S_F_R] = f_r
+    row[L.S_F_R + 1] = fd_r
+    row[L.S_F_R + 2] = fdd_r
+    Rf = load9(Rf_jet[0], 0)
+    rho = load3(X[i], L.RHO)
+    R = load9(X[i], L.ROT)
+    nu = load3(X[i], L.NU)
+    store3(row, L.S_RHO_E, matTvec(Rf, sub(rho_r, rho)))  # (4.7a)
+    store3(row, L.S_NU_E, matTvec(Rf, sub(rho_rd, matvec(R, nu))))  # (4.7b)
+    if not (f_r > 0.0) or 1.0 + r[2] < FD3_EPS:
+        return L.FAULT_REFERENCE
+    return L.FAULT_NONE
+
+
+@njit(inline="always")
+def sweep1(i, X, P, Rf_jet, wf_jet, S):
+    """Thrust magnitude f = ‖h‖ from û and the first derivatives of the errors along the actual
+    closed loop (ERRATA.md, sweep 1: the actual acceleration, never the designed u)."""
+    row = S[i]
+    m = P[i, L.P_M]
+    g = P[i, L.P_G]
+    Rf = load9(Rf_jet[0], 0)
+    wf = load3(wf_jet[0], 0)
+    rho_rdd = load3(row, L.S_RHO_R + 6)
+    u = load3(row, L.S_U)
+    # h = m (g e3 − ρ̈_r + R_f û) = R e3 f  (the realised thrust vector, (4.18) corrected)
+    h = scale(m, add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u)))
+    f = norm(h)
+    store3(row, L.S_H, h)
+    row[L.S_F] = f
+    R = load9(X[i], L.ROT)
+    # actual acceleration ρ̈ = g e3 − R e3 f / m; a = R_fᵀ (ρ̈_r − ρ̈)
+    rho_dd = sub((0.0, 0.0, g), scale(f / m, col(R, 2)))
+    a = matTvec(Rf, sub(rho_rdd, rho_dd))
+    store3(row, L.S_A, a)
+    rho_e = load3(row, L.S_RHO_E)
+    nu_e = load3(row, L.S_NU_E)
+    store3(row, L.S_RHO_E + 3, sub(nu_e, cross(wf, rho_e)))  # (4.8a)
+    store3(row, L.S_NU_E + 3, sub(a, cross(wf, nu_e)))  # (4.8b)
+
+
+@njit(inline="always")
+def sweep2(i, X, P, Rf_jet, wf_jet, S):
+    """ḣ, ḟ, the actual jerk and the second derivatives of the errors (ERRATA.md, sweep 2)."""
+    row = S[i]
+    m = P[i, L.P_M]
+    Rf = load9(Rf_jet[0], 0)
+    Rfd = load9(Rf_jet[1], 0)
+    wf = load3(wf_jet[0], 0)
+    wfd = load3(wf_jet[1], 0)
+    u = load3(row, L.S_U)
+    ud = load3(row, L.S_U + 3)
+    rho_rddd = load3(row, L.S_RHO_R + 9)
+    # ḣ = m (−ρ⃛_r + Ṙ_f û + R_f û̇)
+    hd = scale(m, add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud))))
+    h = load3(row, L.S_H)
+    f = row[L.S_F]
+    fd = dot(h, hd) / f
+    store3(row, L.S_H + 3, hd)
+    row[L.S_F + 1] = fd
+    R = load9(X[i], L.ROT)
+    om = load3(X[i], L.OMEGA)
+    # ρ⃛ = −(R S(ω) e3 f + R e3 ḟ)/m
+    jerk = scale(-1.0 / m, matvec(R, add(scale(f, cross(om, (0.0, 0.0, 1.0))), (0.0, 0.0, fd))))
+    a = load3(row, L.S_A)
+    ad = sub(matTvec(Rf, sub(rho_rddd, jerk)), cross(wf, a))
+    rho_e = load3(row, L.S_RHO_E)
+    nu_e = load3(row, L.S_NU_E)
+    rho_ed = load3(row, L.S_RHO_E + 3)
+    nu_ed = load3(row, L.S_NU_E + 3)
+    store3(row, L.S_RHO_E + 6, sub(nu_ed, add(cross(wfd, rho_e), cross(wf, rho_ed))))
+    store3(row, L.S_NU_E + 6, sub(ad, add(cross(wfd, nu_e), cross(wf, nu_ed))))
+
+
+@njit(inline="always")
+def final_sweep(i, X, P, Rf_jet, S, U, A):
+    """Desired attitude and its exact rates, attitude error and the torque (4.32) corrected.
+
+    Writes U[i] = (f, τ) and the diagnostics A[i]; returns a fault code."""
+    row = S[i]
+    m = P[i, L.P_M]
+    Rf = load9(Rf_jet[0], 0)
+    Rfd = load9(Rf_jet[1], 0)
+    Rfdd = load9(Rf_jet[2], 0)
+    u = load3(row, L.S_U)
+    ud = load3(row, L.S_U + 3)
+    udd = load3(row, L.S_U + 6)
+    rho_r4 = load3(row, L.S_RHO_R + 12)
+    # ḧ = m (−ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈)
+    hdd = scale(m, add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd))))
+    h = load3(row, L.S_H)
+    hd = load3(row, L.S_H + 3)
+    R_r = load9(row, L.S_R_R)
+    om_r = load3(row, L.S_OM_R)
+    omd_r = load3(row, L.S_OMD_R)
+    # F = R_rᵀ h in the reference frame and its derivatives (Ṙ_r = R_r S(ω_r))
+    F0 = matTvec(R_r, h)
+    F1 = matTvec(R_r, hd)
+    F2 = matTvec(R_r, hdd)
+    F = F0
+    Fd = sub(F1, cross(om_r, F0))
+    Fdd = add(sub(F2, add(scale(2.0, cross(om_r, F1)), cross(omd_r, F0))), cross(om_r, cross(om_r, F0)))
+    fd_, fdd_, fddd_, f, _, _ = normalize_jet(F, Fd, Fdd)  # f_d, ḟ_d, f̈_d
+    R_d = minimal_tilt(fd_)  # (4.26)
+    om_d = minimal_tilt_rate(fd_, fdd_)  # (4.27) corrected
+    omd_d = minimal_tilt_acc(fd_, fdd_, fddd_)  # d/dt of (4.27) corrected
+    R = load9(X[i], L.ROT)
+    om = load3(X[i], L.OMEGA)
+    Rt = matTmat(R_r, R)  # R_rᵀ R
+    R_e = matTmat(R_d, Rt)  # (4.29a)
+    om_rB = matTvec(Rt, om_r)  # Rᵀ R_r ω_r
+    om_dB = matTvec(R_e, om_d)  # R_eᵀ ω_d
+    om_e = sub(sub(om, om_rB), om_dB)  # (4.29b)
+    J = load9(P[i], L.P_J)
+    K_om = load9(P[i], L.P_KOM)
+    kappa = P[i, L.P_KAPPA]
+    k1 = P[i, L.P_KS]
+    k2 = P[i, L.P_KS + 1]
+    k3 = P[i, L.P_KS + 2]
+    # bracket of (4.30b) corrected: S(ω)RᵀR_rω_r − RᵀR_rω̇_r + S(ω_e)R_eᵀω_d − R_eᵀω̇_d
+    br = add(sub(cross(om, om_rB), matTvec(Rt, omd_r)), sub(cross(om_e, om_dB), matTvec(R_e, omd_d)))
+    Jom = matvec(J, om)
+    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, ERRATA.md)
+    tau = sub(
+        sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
+        matvec(J, br),
+    )
+    U[i, L.U_F] = f
+    store3(U[i], L.U_TAU, tau)
+    a = A[i]
+    store3(a, L.A_FD, fd_)
+    store3(a, L.A_OMD, om_d)
+    store3(a, L.A_OMDD, omd_d)
+    store9(a, L.A_RE, R_e)
+    store3(a, L.A_OME, om_e)
+    a[L.A_VATT] = 0.5 * dot(om_e, matvec(J, om_e)) + kappa * attitude_error_potential(R_e, k1, k2, k3)
+    a[L.A_DISS] = dot(om_e, matvec(K_om, om_e))
+    code = L.FAULT_NONE
+    if not (f > P[i, L.P_FMIN]):
+        code = L.FAULT_THRUST
+    elif 1.0 + fd_[2] < FD3_EPS:
+        code = L.FAULT_FD3
+    elif not (norm(load3(row, L.S_RHO_E)) < P[i, L.P_EMAX]):
+        code = L.FAULT_DIVERGED
+    elif not (math.isfinite(f) and math.isfinite(tau[0] + tau[1] + tau[2])):
+        code = L.FAULT_NAN
+    a[L.A_STATUS] = code
+    return code
+
+
+@njit(inline="always")
+def saturated_pd(k_rho, K_nu, p, x, xd, xdd, y, yd, ydd, order):
+    """The order-th time derivative (0, 1, 2) of −k_ρ σ_p(x) − K_ν σ_p(y), (4.11)."""
+    if order == 0:
+        sx = sigma(x, p)
+        sy = sigma(y, p)
+    elif order == 1:
+        _, sx, _ = sigma_jet(x, xd, xdd, p)
+        _, sy, _ = sigma_jet(y, yd, ydd, p)
+    else:
+        _, _, sx = sigma_jet(x, xd, xdd, p)
+        _, _, sy = sigma_jet(y, yd, ydd, p)
+    return neg(add(scale(k_rho, sx), matvec(K_nu, sy)))
+
+
+@njit(inline="always")
+def law_uncoupled(i, P, S, order):
+    """Single-agent law (4.11): û^(order) = d^order/dt^order [−k_ρ σ(ρ_e) − K_ν σ(ν_e)]."""
+    row = S[i]
+    u = saturated_pd(
+        P[i, L.P_KRHO],
+        load9(P[i], L.P_KNU),
+        P[i, L.P_PSAT],
+        load3(row, L.S_RHO_E),
+        load3(row, L.S_RHO_E + 3),
+        load3(row, L.S_RHO_E + 6),
+        load3(row, L.S_NU_E),
+        load3(row, L.S_NU_E + 3),
+        load3(row, L.S_NU_E + 6),
+        order,
+    )
+    store3(row, L.S_U + 3 * order, u)

@@ -1,0 +1,98 @@
+"""The virtual structure of thesis Section 4.2.1: formation frame (ρ_f(t), R_f(t)) and shape
+vectors p_i(t) composed into per-agent reference jets ρ_{i,r} = ρ_f + R_f p_i (4.41), (4.56).
+
+R_f(t) = exp(ψ(t) S(a)) rotates the formation frame F about a fixed unit axis a by the angle
+ψ(t) (thesis (4.87b): a = e3, ψ = t). Then Ṙ_f = R_f S(ω_f) with ω_f = ψ̇ a in F, and all
+derivatives of R_f follow from one Leibniz recursion R_f^(k+1) = Σ_j C(k,j) R_f^(j) S(ω_f^(k−j)).
+
+Jets are arrays (K+1, …): row k is the k-th time derivative. Matrices are flattened row-major
+to 9 entries. Orders used: ρ_f, p_i up to ρ⁽⁴⁾ (the reference thrust and torque need it, (4.55)),
+R_f up to R_f⁽⁴⁾, ω_f up to ω_f⁽³⁾.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import njit
+from ..geometry.so3 import exp_so3
+from ..geometry.vec import load3, load9, matvec, skew
+from .signals import signal_jet
+
+#: binomial coefficients C(k, j) for k, j ≤ 5
+BINOM = np.array([[1, 0, 0, 0, 0, 0],
+                  [1, 1, 0, 0, 0, 0],
+                  [1, 2, 1, 0, 0, 0],
+                  [1, 3, 3, 1, 0, 0],
+                  [1, 4, 6, 4, 1, 0],
+                  [1, 5, 10, 10, 5, 1]], dtype=np.float64)  # fmt: skip
+
+#: number of derivative rows kept for positions (value … 4th derivative)
+NPOS = 5
+
+
+@njit
+def leibniz_matmat(A, B, k, out):
+    """out[:] = d^k/dt^k (A B) = Σ_j C(k, j) A^(j) B^(k−j) for matrix jets A, B (≥k+1, 9)."""
+    for e in range(9):
+        out[e] = 0.0
+    for j in range(k + 1):
+        c = BINOM[k, j]
+        for r in range(3):
+            for s in range(3):
+                acc = 0.0
+                for q in range(3):
+                    acc += A[j, 3 * r + q] * B[k - j, 3 * q + s]
+                out[3 * r + s] += c * acc
+
+
+@njit
+def leibniz_matvec(A, v, k):
+    """d^k/dt^k (A v) = Σ_j C(k, j) A^(j) v^(k−j) for a matrix jet A (≥k+1, 9) and a vector jet
+    v (≥k+1, 3). Returns a 3-tuple. This is (4.56a–d)."""
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    for j in range(k + 1):
+        c = BINOM[k, j]
+        w = matvec(load9(A[j], 0), load3(v[k - j], 0))
+        x += c * w[0]
+        y += c * w[1]
+        z += c * w[2]
+    return (x, y, z)
+
+
+@njit
+def formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet):
+    """Evaluate the formation frame at time t into preallocated jets.
+
+    rho_f_par: (3, NPAR) signal parameters of ρ_f (m, NED); psi_par: (1, NPAR) of ψ (rad);
+    axis: (3,) unit rotation axis a of R_f (the same in I and F). Writes rho_f_jet (NPOS, 3),
+    psi_jet (NPOS, 1), Rf_jet (NPOS, 9) = R_f … R_f⁽⁴⁾, wf_jet (NPOS−1, 3) = ω_f … ω_f⁽³⁾
+    (rad/s, in F) and W_jet (NPOS−1, 9) = S(ω_f) … S(ω_f⁽³⁾).
+    """
+    signal_jet(rho_f_par, t, NPOS - 1, rho_f_jet)
+    signal_jet(psi_par, t, NPOS - 1, psi_jet)
+    a = (axis[0], axis[1], axis[2])
+    psi = psi_jet[0, 0]
+    R0 = exp_so3((psi * a[0], psi * a[1], psi * a[2]))
+    for e in range(9):
+        Rf_jet[0, e] = R0[e]
+    for k in range(NPOS - 1):
+        w = psi_jet[k + 1, 0]
+        wf_jet[k, 0] = w * a[0]
+        wf_jet[k, 1] = w * a[1]
+        wf_jet[k, 2] = w * a[2]
+        S = skew((wf_jet[k, 0], wf_jet[k, 1], wf_jet[k, 2]))
+        for e in range(9):
+            W_jet[k, e] = S[e]
+    for k in range(NPOS - 1):
+        # R_f^(k+1) = d^k/dt^k (R_f S(ω_f))
+        leibniz_matmat(Rf_jet, W_jet, k, Rf_jet[k + 1])
+
+
+@njit
+def agent_reference_position(rho_f_jet, Rf_jet, p_jet, k):
+    """ρ_{i,r}^(k) = ρ_f^(k) + d^k/dt^k (R_f p_i), (4.41) and (4.56); returns a 3-tuple."""
+    w = leibniz_matvec(Rf_jet, p_jet, k)
+    return (rho_f_jet[k, 0] + w[0], rho_f_jet[k, 1] + w[1], rho_f_jet[k, 2] + w[2])

@@ -1,0 +1,165 @@
+"""The compiled simulation loop: fixed-step RK4 with the controller evaluated either once per
+control period and held (zero-order hold, the default: every step) or at every RK4 stage
+("continuous": the exact continuous-time closed loop, used to check Lyapunov identities at
+round-off).
+
+Attitude is kept on SO(3) by re-projection: R is integrated as 9 numbers by RK4 (error O(dt⁵)
+per step off the manifold) and re-orthonormalised after every step
+(:func:`fleetform.geometry.so3.orthonormalize`), which changes R only at round-off.
+
+The controller is passed in as a compiled function ``controller(t, X, P, form, shapes, law, ws,
+S, U, A) -> (fault_code, agent)`` so the uncoupled and the coupled laws share this loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import njit
+from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
+from ..geometry.so3 import orthonormalize
+from ..geometry.vec import load9, store9
+from ..reference.formation import NPOS, formation_frame_jets
+from ..vehicles import layout as L
+from ..vehicles.quadrotor import quadrotor_derivative
+
+
+def make_workspace():
+    """Scratch arrays of the formation frame jets (shared by all agents at one time)."""
+    return (
+        np.zeros((NPOS, 3)),  # ρ_f jet
+        np.zeros((NPOS, 1)),  # ψ jet
+        np.zeros((NPOS, 9)),  # R_f jet
+        np.zeros((NPOS - 1, 3)),  # ω_f jet
+        np.zeros((NPOS - 1, 9)),  # S(ω_f) jet
+        np.zeros((NPOS, 3)),  # p_i jet (per agent, reused)
+    )
+
+
+@njit
+def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    n = X.shape[0]
+    for i in range(n):
+        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        if code != 0:
+            A[i, L.A_STATUS] = code
+            return code, i
+        law_uncoupled(i, P, S, 0)
+        sweep1(i, X, P, Rf_jet, wf_jet, S)
+        law_uncoupled(i, P, S, 1)
+        sweep2(i, X, P, Rf_jet, wf_jet, S)
+        law_uncoupled(i, P, S, 2)
+        code = final_sweep(i, X, P, Rf_jet, S, U, A)
+        if code != 0:
+            return code, i
+    return 0, -1
+
+
+@njit
+def _disturbance(dist, i, t):
+    """External force (I) and torque (B) on agent i at time t: active on t_on ≤ t < t_off."""
+    d = dist[i]
+    if d[6] <= t < d[7]:
+        return (d[0], d[1], d[2]), (d[3], d[4], d[5])
+    return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+
+@njit
+def _derivative_all(t, X, P, U, A, dist, dX):
+    n = X.shape[0]
+    for i in range(n):
+        F_ext, tau_ext = _disturbance(dist, i, t)
+        quadrotor_derivative(
+            X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i, L.A_DISS], dX[i]
+        )
+
+
+@njit
+def simulate(
+    controller, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
+    S_cols, Xrec, Urec, Arec, Srec, trec,
+):  # fmt: skip
+    """Integrate nsteps RK4 steps from state X (modified in place) at t0.
+
+    hold: controller period in steps (ZOH); continuous: evaluate the controller at every RK4
+    stage instead. Every ``record_every`` steps (and at step 0) the state, the inputs, the
+    diagnostics and the scratch columns ``S_cols`` are written to the record arrays.
+    Returns (steps_done, fault_code, fault_agent, fault_time, records_written).
+    """
+    n = X.shape[0]
+    nx = X.shape[1]
+    ws = (
+        np.zeros((5, 3)), np.zeros((5, 1)), np.zeros((5, 9)),
+        np.zeros((4, 3)), np.zeros((4, 9)), np.zeros((5, 3)),
+    )  # fmt: skip
+    S = np.zeros((n, L.NS))
+    U = np.zeros((n, L.NU_OUT))
+    A = np.zeros((n, L.NA))
+    k1 = np.empty((n, nx))
+    k2 = np.empty((n, nx))
+    k3 = np.empty((n, nx))
+    k4 = np.empty((n, nx))
+    Xs = np.empty((n, nx))
+    nrec = 0
+    t = t0
+    for step in range(nsteps + 1):
+        t = t0 + step * dt
+        if continuous or step % hold == 0:
+            code, agent = controller(t, X, P, form, shapes, law, ws, S, U, A)
+            if code != 0:
+                return step, code, agent, t, nrec
+        if step % record_every == 0 or step == nsteps:
+            if nrec < trec.shape[0]:
+                trec[nrec] = t
+                Xrec[nrec] = X
+                Urec[nrec] = U
+                Arec[nrec] = A
+                for i in range(n):
+                    for c in range(S_cols.shape[0]):
+                        Srec[nrec, i, c] = S[i, S_cols[c]]
+                nrec += 1
+        if step == nsteps:
+            break
+        # --- RK4 ---
+        _derivative_all(t, X, P, U, A, dist, k1)
+        for i in range(n):
+            for j in range(nx):
+                Xs[i, j] = X[i, j] + 0.5 * dt * k1[i, j]
+        if continuous:
+            code, agent = controller(t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
+            if code != 0:
+                return step, code, agent, t, nrec
+        _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k2)
+        for i in range(n):
+            for j in range(nx):
+                Xs[i, j] = X[i, j] + 0.5 * dt * k2[i, j]
+        if continuous:
+            code, agent = controller(t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
+            if code != 0:
+                return step, code, agent, t, nrec
+        _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k3)
+        for i in range(n):
+            for j in range(nx):
+                Xs[i, j] = X[i, j] + dt * k3[i, j]
+        if continuous:
+            code, agent = controller(t + dt, Xs, P, form, shapes, law, ws, S, U, A)
+            if code != 0:
+                return step, code, agent, t, nrec
+        _derivative_all(t + dt, Xs, P, U, A, dist, k4)
+        bad = -1
+        for i in range(n):
+            for j in range(nx):
+                X[i, j] += dt / 6.0 * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
+            store9(X[i], L.ROT, orthonormalize(load9(X[i], L.ROT)))
+            s = 0.0
+            for j in range(nx):
+                s += X[i, j]
+            if not np.isfinite(s) and bad < 0:
+                bad = i
+        if bad >= 0:
+            return step + 1, L.FAULT_NAN, bad, t + dt, nrec
+    return nsteps, 0, -1, t, nrec

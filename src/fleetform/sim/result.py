@@ -1,0 +1,149 @@
+"""SimResult: time, states, inputs, references, errors and diagnostics of a run, with the thesis
+names as properties (arrays time × agent × component)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.rotations import angle_so3
+from ..vehicles import layout as L
+
+#: scratch columns of the controller that a run records, by name (offset, width)
+REC_S = {
+    "rho_r": (L.S_RHO_R, 3),
+    "rho_r_dot": (L.S_RHO_R + 3, 3),
+    "R_r": (L.S_R_R, 9),
+    "omega_r": (L.S_OM_R, 3),
+    "f_r": (L.S_F_R, 1),
+    "rho_e": (L.S_RHO_E, 3),
+    "nu_e": (L.S_NU_E, 3),
+    "u": (L.S_U, 3),
+}
+REC_S_COLS = np.concatenate([np.arange(o, o + w) for o, w in REC_S.values()]).astype(np.int64)
+_OFF = {}
+_c = 0
+for _k, (_o, _w) in REC_S.items():
+    _OFF[_k] = (_c, _w)
+    _c += _w
+
+
+@dataclass
+class SimResult:
+    """Recorded run. Arrays have shape (time, agent, …). ``fault`` is None for a complete run, else
+    a dict with code, what, agent, time and step; the arrays then hold everything up to the fault."""
+
+    scenario: object
+    t: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    A: np.ndarray
+    S: np.ndarray
+    P: np.ndarray
+    fault: dict | None = None
+    analysis: dict = field(default_factory=dict)
+
+    def _s(self, name):
+        o, w = _OFF[name]
+        v = self.S[:, :, o : o + w]
+        return v[..., 0] if w == 1 else v
+
+    # --- state (4.1) ---
+    @property
+    def rho(self):
+        return self.X[:, :, L.RHO : L.RHO + 3]
+
+    @property
+    def nu(self):
+        return self.X[:, :, L.NU : L.NU + 3]
+
+    @property
+    def R(self):
+        return self.X[:, :, L.ROT : L.ROT + 9].reshape(*self.X.shape[:2], 3, 3)
+
+    @property
+    def omega(self):
+        return self.X[:, :, L.OMEGA : L.OMEGA + 3]
+
+    @property
+    def dissipated(self):
+        """∫ ω_eᵀ K_ω ω_e dt (J) accumulated by the integrator."""
+        return self.X[:, :, L.WDISS]
+
+    # --- inputs ---
+    @property
+    def f(self):
+        return self.U[:, :, L.U_F]
+
+    @property
+    def tau(self):
+        return self.U[:, :, L.U_TAU : L.U_TAU + 3]
+
+    # --- references and errors ---
+    @property
+    def rho_r(self):
+        return self._s("rho_r")
+
+    @property
+    def R_r(self):
+        return self._s("R_r").reshape(*self.S.shape[:2], 3, 3)
+
+    @property
+    def omega_r(self):
+        return self._s("omega_r")
+
+    @property
+    def f_r(self):
+        return self._s("f_r")
+
+    @property
+    def rho_e(self):
+        return self._s("rho_e")
+
+    @property
+    def nu_e(self):
+        return self._s("nu_e")
+
+    @property
+    def u(self):
+        return self._s("u")
+
+    @property
+    def R_e(self):
+        return self.A[:, :, L.A_RE : L.A_RE + 9].reshape(*self.A.shape[:2], 3, 3)
+
+    @property
+    def att_err(self):
+        """Angle of R_e (rad)."""
+        return angle_so3(self.R_e)
+
+    @property
+    def omega_e(self):
+        return self.A[:, :, L.A_OME : L.A_OME + 3]
+
+    @property
+    def omega_d(self):
+        return self.A[:, :, L.A_OMD : L.A_OMD + 3]
+
+    @property
+    def f_d(self):
+        return self.A[:, :, L.A_FD : L.A_FD + 3]
+
+    @property
+    def V_att(self):
+        """Attitude Lyapunov function V = ½ω_eᵀJω_e + κΣk_s(1 − e_sᵀR_e e_s) (2.65)."""
+        return self.A[:, :, L.A_VATT]
+
+    @property
+    def ok(self) -> bool:
+        return self.fault is None
+
+    def error_norms(self) -> dict:
+        """‖ρ_e‖, ‖ν_e‖, angle(R_e), ‖ω_e‖ per time and agent."""
+        return {
+            "rho_e": np.linalg.norm(self.rho_e, axis=-1),
+            "nu_e": np.linalg.norm(self.nu_e, axis=-1),
+            "att_err": self.att_err,
+            "omega_e": np.linalg.norm(self.omega_e, axis=-1),
+        }

@@ -1,0 +1,165 @@
+"""Running a scenario: validation before any work, packing into arrays, the compiled loop, and the
+result. ``check(scenario)`` raises :class:`ParameterError` with the field, agent and value;
+``run(scenario)`` returns a :class:`SimResult` (partial, with a diagnosis, if the run faulted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import njit
+from ..control.quadrotor import FD3_EPS, sweep0
+from ..reference.formation import formation_frame_jets
+from ..reference.signals import NPAR
+from ..vehicles import layout as L
+from ..vehicles.params import ParameterError, pack_parameters
+from .integrate import controller_uncoupled, make_workspace, simulate
+from .model import Scenario
+from .result import REC_S_COLS, SimResult
+
+CONTROLLERS = {"none": controller_uncoupled}
+
+
+@njit
+def reference_scan(times, P, form, shapes, ws):
+    """Minimum reference thrust f_r and minimum 1 + r3 of every agent over the sample times.
+
+    Returns (fmin (n,), tfmin (n,), r3min (n,), tr3min (n,))."""
+    n = P.shape[0]
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    X = np.zeros((n, L.NX))
+    S = np.zeros((n, L.NS))
+    fmin = np.full(n, np.inf)
+    tf = np.zeros(n)
+    r3min = np.full(n, np.inf)
+    tr = np.zeros(n)
+    for t in times:
+        formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+        for i in range(n):
+            sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+            fr = S[i, L.S_F_R]
+            r3 = S[i, L.S_R_R + 8]
+            if not (fr >= fmin[i]):
+                fmin[i] = fr
+                tf[i] = t
+            if not (1.0 + r3 >= r3min[i]):
+                r3min[i] = 1.0 + r3
+                tr[i] = t
+    return fmin, tf, r3min, tr
+
+
+def pack(scenario: Scenario):
+    """Arrays of the compiled loop: X0 (n, NX), P (n, NP), form, shapes (n, 3, NPAR), dist (n, 8)."""
+    agents = scenario.agents
+    n = len(agents)
+    X0 = np.zeros((n, L.NX))
+    dist = np.zeros((n, 8))
+    shapes = np.zeros((n, 3, NPAR))
+    for i, a in enumerate(agents):
+        X0[i, L.RHO : L.RHO + 3] = a.initial.rho
+        X0[i, L.NU : L.NU + 3] = a.initial.nu
+        X0[i, L.ROT : L.ROT + 9] = a.initial.rotation().ravel()
+        X0[i, L.OMEGA : L.OMEGA + 3] = a.initial.omega
+        shapes[i] = a.shape.params
+        if a.disturbance is not None:
+            d = a.disturbance
+            dist[i, 0:3] = d.force
+            dist[i, 3:6] = d.torque
+            dist[i, 6] = d.t_on
+            dist[i, 7] = d.t_off
+    P = pack_parameters([a.params for a in agents], [a.gains for a in agents], scenario.integration.e_max)
+    f = scenario.formation
+    axis = np.asarray(f.axis, dtype=float)
+    form = (np.ascontiguousarray(f.rho_f.params), np.ascontiguousarray(f.psi.params), axis / np.linalg.norm(axis))
+    return X0, P, form, shapes, dist
+
+
+def check(scenario: Scenario) -> dict:
+    """Validate a scenario before anything runs; returns the analysis (reference thrust margins).
+
+    Raises ParameterError naming the field, the agent and the value."""
+    if not scenario.agents:
+        raise ParameterError("agents: at least one agent is required, got 0")
+    names = [a.name for a in scenario.agents]
+    for nm in names:
+        if not isinstance(nm, str) or not nm:
+            raise ParameterError(f"agents.name: must be a non-empty string, got {nm!r}")
+    dup = sorted({x for x in names if names.count(x) > 1})
+    if dup:
+        raise ParameterError(f"agents.name: duplicate agent names {dup}")
+    if scenario.law not in CONTROLLERS:
+        raise ParameterError(f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(CONTROLLERS)}")
+    scenario.integration.validate()
+    f = scenario.formation
+    if f.rho_f.ncomp != 3:
+        raise ParameterError(f"formation.rho_f: must have 3 components, got {f.rho_f.ncomp}")
+    if f.psi.ncomp != 1:
+        raise ParameterError(f"formation.psi: must have 1 component, got {f.psi.ncomp}")
+    f.rho_f.check_smooth(4, "formation.rho_f")
+    f.psi.check_smooth(4, "formation.psi")
+    axis = np.asarray(f.axis, dtype=float)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
+        raise ParameterError(f"formation.axis: must be a finite non-zero 3-vector, got {f.axis!r}")
+    for a in scenario.agents:
+        a.initial.validate(a.name)
+        if a.shape.ncomp != 3:
+            raise ParameterError(f"agent '{a.name}': shape: must have 3 components, got {a.shape.ncomp}")
+        a.shape.check_smooth(4, f"agent '{a.name}': shape")
+    X0, P, form, shapes, dist = pack(scenario)
+    T = scenario.integration.duration
+    times = np.linspace(0.0, T, scenario.integration.check_samples)
+    fmin, tf, r3min, tr = reference_scan(times, P, form, shapes, make_workspace())
+    analysis = {"agents": names, "f_r_min": fmin.tolist(), "thrust_bound": []}
+    for i, a in enumerate(scenario.agents):
+        if not fmin[i] > a.params.f_min:
+            raise ParameterError(
+                f"agent '{a.name}': reference: needs thrust f_r = {fmin[i]:.6g} N ≤ f_min = {a.params.f_min} at "
+                f"t = {tf[i]:.4g} s (free fall or upward acceleration beyond g); the reference is infeasible"
+            )
+        if not r3min[i] > FD3_EPS:
+            raise ParameterError(
+                f"agent '{a.name}': reference: thrust direction r = R_r e3 reaches the minimal-tilt singularity "
+                f"r3 = −1 (1 + r3 = {r3min[i]:.3g}) at t = {tr[i]:.4g} s"
+            )
+        need = a.params.mass * a.gains.thrust_bound()
+        analysis["thrust_bound"].append(need)
+        if scenario.law == "none" and need > fmin[i] and not scenario.integration.allow_thrust_margin:
+            raise ParameterError(
+                f"agent '{a.name}': gains: m(k_rho + ‖K_nu‖₂) = {need:.4g} N exceeds f_r^min = {fmin[i]:.4g} N, so "
+                f"f > 0 is not guaranteed ((4.19), ERRATA.md); lower the gains or set integration.allow_thrust_margin"
+            )
+    return analysis
+
+
+def run(scenario: Scenario, check_first: bool = True) -> SimResult:
+    """Validate and simulate a scenario; returns a SimResult (partial with a diagnosis on a fault)."""
+    analysis = check(scenario) if check_first else {}
+    X0, P, form, shapes, dist = pack(scenario)
+    cfg = scenario.integration
+    nsteps = int(round(cfg.duration / cfg.dt))
+    nrec = nsteps // cfg.record_every + 2
+    n = X0.shape[0]
+    Xrec = np.zeros((nrec, n, L.NX))
+    Urec = np.zeros((nrec, n, L.NU_OUT))
+    Arec = np.zeros((nrec, n, L.NA))
+    Srec = np.zeros((nrec, n, REC_S_COLS.size))
+    trec = np.zeros(nrec)
+    X = X0.copy()
+    steps, code, agent, t_fault, k = simulate(
+        CONTROLLERS[scenario.law], X, P, form, shapes, np.zeros(1), dist, 0.0, cfg.dt, nsteps,
+        cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
+    )  # fmt: skip
+    fault = None
+    if code != 0:
+        fault = {
+            "code": int(code),
+            "what": L.FAULT_NAMES.get(int(code), "unknown"),
+            "agent": scenario.agents[agent].name if agent >= 0 else None,
+            "time": float(t_fault),
+            "step": int(steps),
+        }
+    return SimResult(
+        scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
+        fault=fault, analysis=analysis,
+    )  # fmt: skip
