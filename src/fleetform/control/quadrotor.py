@@ -32,6 +32,7 @@ from ..geometry.so3 import (
     minimal_tilt,
     minimal_tilt_acc,
     minimal_tilt_rate,
+    minimal_tilt_rate_printed,
     normalize_jet,
 )
 from ..geometry.vec import (
@@ -62,6 +63,18 @@ FD3_EPS = 1e-6
 
 
 @njit(inline="always")
+def _printed(P, i, bit):
+    """True if agent i reproduces the printed (wrong) form ``bit`` (negative-control tests)."""
+    return (int(P[i, L.P_PRINTED]) & bit) != 0
+
+
+@njit(inline="always")
+def _u_sign(P, i):
+    """+1, or −1 for the printed thrust sign of (4.17)–(4.20), which realises −u."""
+    return -1.0 if _printed(P, i, L.PRINTED_THRUST_SIGN) else 1.0
+
+
+@njit(inline="always")
 def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     """Reference of agent i by flatness and its position errors (4.7) in F. Returns a fault code."""
     signal_jet(shapes[i], t, 4, p_jet)
@@ -74,7 +87,8 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     rho_r = load3(row, L.S_RHO_R)
     rho_rd = load3(row, L.S_RHO_R + 3)
     R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
-        rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12), m, g, J
+        rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12), m, g, J,
+        _printed(P, i, L.PRINTED_OMEGA_R_DOT),
     )
     store9(row, L.S_R_R, R_r)
     store3(row, L.S_OM_R, om_r)
@@ -105,7 +119,7 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
     Rf = load9(Rf_jet[0], 0)
     wf = load3(wf_jet[0], 0)
     rho_rdd = load3(row, L.S_RHO_R + 6)
-    u = load3(row, L.S_U)
+    u = scale(_u_sign(P, i), load3(row, L.S_U))
     # h = m (g e3 − ρ̈_r + R_f û) = R e3 f  (the realised thrust vector, (4.18) corrected)
     h = scale(m, add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u)))
     f = norm(h)
@@ -131,8 +145,9 @@ def sweep2(i, X, P, Rf_jet, wf_jet, S):
     Rfd = load9(Rf_jet[1], 0)
     wf = load3(wf_jet[0], 0)
     wfd = load3(wf_jet[1], 0)
-    u = load3(row, L.S_U)
-    ud = load3(row, L.S_U + 3)
+    sg = _u_sign(P, i)
+    u = scale(sg, load3(row, L.S_U))
+    ud = scale(sg, load3(row, L.S_U + 3))
     rho_rddd = load3(row, L.S_RHO_R + 9)
     # ḣ = m (−ρ⃛_r + Ṙ_f û + R_f û̇)
     hd = scale(m, add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud))))
@@ -165,9 +180,10 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     Rf = load9(Rf_jet[0], 0)
     Rfd = load9(Rf_jet[1], 0)
     Rfdd = load9(Rf_jet[2], 0)
-    u = load3(row, L.S_U)
-    ud = load3(row, L.S_U + 3)
-    udd = load3(row, L.S_U + 6)
+    sg = _u_sign(P, i)
+    u = scale(sg, load3(row, L.S_U))
+    ud = scale(sg, load3(row, L.S_U + 3))
+    udd = scale(sg, load3(row, L.S_U + 6))
     rho_r4 = load3(row, L.S_RHO_R + 12)
     # ḧ = m (−ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈)
     hdd = scale(m, add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd))))
@@ -185,7 +201,10 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     Fdd = add(sub(F2, add(scale(2.0, cross(om_r, F1)), cross(omd_r, F0))), cross(om_r, cross(om_r, F0)))
     fd_, fdd_, fddd_, f, _, _ = normalize_jet(F, Fd, Fdd)  # f_d, ḟ_d, f̈_d
     R_d = minimal_tilt(fd_)  # (4.26)
-    om_d = minimal_tilt_rate(fd_, fdd_)  # (4.27) corrected
+    if _printed(P, i, L.PRINTED_OMEGA_D):
+        om_d = minimal_tilt_rate_printed(fd_, fdd_)
+    else:
+        om_d = minimal_tilt_rate(fd_, fdd_)  # (4.27) corrected
     omd_d = minimal_tilt_acc(fd_, fdd_, fddd_)  # d/dt of (4.27) corrected
     R = load9(X[i], L.ROT)
     om = load3(X[i], L.OMEGA)
@@ -206,7 +225,7 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, ERRATA.md)
     tau = sub(
         sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
-        matvec(J, br),
+        br if _printed(P, i, L.PRINTED_NO_J) else matvec(J, br),
     )
     U[i, L.U_F] = f
     store3(U[i], L.U_TAU, tau)

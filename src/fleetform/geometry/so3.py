@@ -64,6 +64,25 @@ def minimal_tilt_acc(r, rd, rdd):
 
 
 @njit(inline="always")
+def minimal_tilt_rate_printed(r, rd):
+    """(4.27) AS PRINTED (wrong, ERRATA.md): f_d3 where ḟ_d3 belongs. Negative controls only."""
+    c = 1.0 / (1.0 + r[2])
+    return (-rd[1] + r[1] * r[2] * c, rd[0] - r[0] * r[2] * c, (r[1] * rd[0] - rd[1] * r[0]) * c)
+
+
+@njit(inline="always")
+def minimal_tilt_acc_printed(r, rd, rdd):
+    """(4.52) AS PRINTED (wrong, ERRATA.md). Negative controls only."""
+    c = 1.0 / (1.0 + r[2])
+    c2 = c * c
+    return (
+        -rdd[1] + (rd[1] * rd[2] + r[1] * rdd[2]) * c - rd[2] * rd[1] * c2,
+        rdd[0] - (rd[0] * rd[2] + r[0] * rdd[2]) * c + rd[2] * rd[0] * c2,
+        (r[1] * rdd[0] - rdd[1] * rd[0]) * c - rd[2] * (r[1] * rd[0] - rd[1] * rd[0]) * c2,
+    )
+
+
+@njit(inline="always")
 def normalize_jet(v, vd, vdd):
     """Normalise a vector jet: n = v/‖v‖ with ṅ, n̈, and the norm jet (‖v‖, d‖v‖, d²‖v‖).
 

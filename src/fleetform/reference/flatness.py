@@ -12,17 +12,24 @@ The reference is feasible while f_r > 0 and r3 > −1 (the minimal-tilt singular
 from __future__ import annotations
 
 from .._jit import njit
-from ..geometry.so3 import minimal_tilt, minimal_tilt_acc, minimal_tilt_rate, normalize_jet
+from ..geometry.so3 import (
+    minimal_tilt,
+    minimal_tilt_acc,
+    minimal_tilt_acc_printed,
+    minimal_tilt_rate,
+    normalize_jet,
+)
 from ..geometry.vec import cross, matTvec, matvec, sub
 
 
 @njit(inline="always")
-def quadrotor_reference(rho_d, rho_dd, rho_ddd, rho_dddd, m, g, J):
+def quadrotor_reference(rho_d, rho_dd, rho_ddd, rho_dddd, m, g, J, printed_omd=False):
     """The reference quadrotor of (4.42)–(4.55) from a position jet.
 
     rho_d … rho_dddd: ρ̇_r … ρ_r⁽⁴⁾ (3-tuples, I); m (kg); g (m/s²); J (9-tuple, kg m², body).
     Returns (R_r, ω_r, ω̇_r, ν_r, τ_r, f_r, ḟ_r, f̈_r, r) with R_r a row-major 9-tuple, rates in
     the reference frame, forces in N, τ_r in N m. The caller checks f_r > 0 and r3 > −1.
+    printed_omd=True uses the printed (wrong) (4.52), for negative-control tests only.
     """
     h = (-m * rho_dd[0], -m * rho_dd[1], m * (g - rho_dd[2]))
     hd = (-m * rho_ddd[0], -m * rho_ddd[1], -m * rho_ddd[2])
@@ -30,7 +37,7 @@ def quadrotor_reference(rho_d, rho_dd, rho_ddd, rho_dddd, m, g, J):
     r, rd, rdd, f_r, fd_r, fdd_r = normalize_jet(h, hd, hdd)
     R_r = minimal_tilt(r)
     om_r = minimal_tilt_rate(r, rd)
-    omd_r = minimal_tilt_acc(r, rd, rdd)
+    omd_r = minimal_tilt_acc_printed(r, rd, rdd) if printed_omd else minimal_tilt_acc(r, rd, rdd)
     nu_r = matTvec(R_r, rho_d)
     tau_r = sub(matvec(J, omd_r), cross(matvec(J, om_r), om_r))
     return R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r

@@ -7,8 +7,9 @@ Attitude is kept on SO(3) by re-projection: R is integrated as 9 numbers by RK4 
 per step off the manifold) and re-orthonormalised after every step
 (:func:`fleetform.geometry.so3.orthonormalize`), which changes R only at round-off.
 
-The controller is passed in as a compiled function ``controller(t, X, P, form, shapes, law, ws,
-S, U, A) -> (fault_code, agent)`` so the uncoupled and the coupled laws share this loop.
+The coupling law is selected by an integer code (``LAW_CODES``) dispatched in :func:`control`, so
+the uncoupled and the coupled laws share this loop and the compiled loop is cached on disk
+(numba cannot cache functions that take other compiled functions as arguments).
 """
 
 from __future__ import annotations
@@ -59,6 +60,15 @@ def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
     return 0, -1
 
 
+LAW_CODES = {"none": 0}
+
+
+@njit
+def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
+    """Evaluate the controller of every agent with the coupling law ``law_code``."""
+    return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
+
+
 @njit
 def _disturbance(dist, i, t):
     """External force (I) and torque (B) on agent i at time t: active on t_on ≤ t < t_off."""
@@ -80,7 +90,7 @@ def _derivative_all(t, X, P, U, A, dist, dX):
 
 @njit
 def simulate(
-    controller, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
+    law_code, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
     S_cols, Xrec, Urec, Arec, Srec, trec,
 ):  # fmt: skip
     """Integrate nsteps RK4 steps from state X (modified in place) at t0.
@@ -109,7 +119,7 @@ def simulate(
     for step in range(nsteps + 1):
         t = t0 + step * dt
         if continuous or step % hold == 0:
-            code, agent = controller(t, X, P, form, shapes, law, ws, S, U, A)
+            code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)
             if code != 0:
                 return step, code, agent, t, nrec
         if step % record_every == 0 or step == nsteps:
@@ -130,7 +140,7 @@ def simulate(
             for j in range(nx):
                 Xs[i, j] = X[i, j] + 0.5 * dt * k1[i, j]
         if continuous:
-            code, agent = controller(t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
+            code, agent = control(law_code, t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
             if code != 0:
                 return step, code, agent, t, nrec
         _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k2)
@@ -138,7 +148,7 @@ def simulate(
             for j in range(nx):
                 Xs[i, j] = X[i, j] + 0.5 * dt * k2[i, j]
         if continuous:
-            code, agent = controller(t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
+            code, agent = control(law_code, t + 0.5 * dt, Xs, P, form, shapes, law, ws, S, U, A)
             if code != 0:
                 return step, code, agent, t, nrec
         _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k3)
@@ -146,7 +156,7 @@ def simulate(
             for j in range(nx):
                 Xs[i, j] = X[i, j] + dt * k3[i, j]
         if continuous:
-            code, agent = controller(t + dt, Xs, P, form, shapes, law, ws, S, U, A)
+            code, agent = control(law_code, t + dt, Xs, P, form, shapes, law, ws, S, U, A)
             if code != 0:
                 return step, code, agent, t, nrec
         _derivative_all(t + dt, Xs, P, U, A, dist, k4)
@@ -163,3 +173,59 @@ def simulate(
         if bad >= 0:
             return step + 1, L.FAULT_NAN, bad, t + dt, nrec
     return nsteps, 0, -1, t, nrec
+
+
+@njit
+def _reference_inputs(t, P, form, shapes, ws, S, U):
+    """U = (f_r, τ_r) of every agent at time t (the flatness feed-forward, (4.42), (4.50))."""
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    n = P.shape[0]
+    X = np.zeros((n, L.NX))
+    for i in range(n):
+        sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        U[i, 0] = S[i, L.S_F_R]
+        for k in range(3):
+            U[i, 1 + k] = S[i, L.S_TAU_R + k]
+
+
+@njit
+def open_loop_reference(X, P, form, shapes, t0, dt, nsteps):
+    """Integrate (4.2) open loop with the flatness inputs f_r(t), τ_r(t) from state X (in place),
+    evaluated at every RK4 stage. Returns the largest ‖ρ − ρ_r‖ (m) seen at the steps, per agent.
+
+    Starting from the reference state this reproduces ρ_r(t) to integration accuracy iff the
+    flatness map (4.42)–(4.55) is right: the round trip of the thesis's feasibility claim."""
+    n, nx = X.shape
+    ws = (
+        np.zeros((5, 3)), np.zeros((5, 1)), np.zeros((5, 9)),
+        np.zeros((4, 3)), np.zeros((4, 9)), np.zeros((5, 3)),
+    )  # fmt: skip
+    S = np.zeros((n, L.NS))
+    U = np.zeros((n, L.NU_OUT))
+    A = np.zeros((n, L.NA))
+    dist = np.zeros((n, 8))
+    ks = np.empty((4, n, nx))
+    Xs = np.empty((n, nx))
+    err = np.zeros(n)
+    c = (0.0, 0.5, 0.5, 1.0)
+    for step in range(nsteps):
+        t = t0 + step * dt
+        for s in range(4):
+            for i in range(n):
+                for j in range(nx):
+                    Xs[i, j] = X[i, j] + (c[s] * dt * ks[s - 1, i, j] if s > 0 else 0.0)
+            _reference_inputs(t + c[s] * dt, P, form, shapes, ws, S, U)
+            _derivative_all(t + c[s] * dt, Xs, P, U, A, dist, ks[s])
+        for i in range(n):
+            for j in range(nx):
+                X[i, j] += dt / 6.0 * (ks[0, i, j] + 2.0 * ks[1, i, j] + 2.0 * ks[2, i, j] + ks[3, i, j])
+            store9(X[i], L.ROT, orthonormalize(load9(X[i], L.ROT)))
+        _reference_inputs(t + dt, P, form, shapes, ws, S, U)
+        for i in range(n):
+            e = 0.0
+            for k in range(3):
+                e += (X[i, L.RHO + k] - S[i, L.S_RHO_R + k]) ** 2
+            err[i] = max(err[i], np.sqrt(e))
+    return err

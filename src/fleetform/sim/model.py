@@ -61,6 +61,8 @@ class Agent:
     shape: sig.Signal = field(default_factory=lambda: sig.constant((0.0, 0.0, 0.0)))
     initial: InitialState = field(default_factory=InitialState)
     disturbance: Disturbance | None = None
+    #: layout.PRINTED_* bit flags: reproduce printed (wrong) thesis forms. Negative-control tests only.
+    printed_forms: int = 0
 
 
 @dataclass(frozen=True)

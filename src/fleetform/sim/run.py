@@ -13,11 +13,11 @@ from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
-from .integrate import controller_uncoupled, make_workspace, simulate
+from ..geometry.so3 import minimal_tilt
+from .integrate import LAW_CODES, control, make_workspace, open_loop_reference, simulate
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
 
-CONTROLLERS = {"none": controller_uncoupled}
 
 
 @njit
@@ -68,7 +68,10 @@ def pack(scenario: Scenario):
             dist[i, 3:6] = d.torque
             dist[i, 6] = d.t_on
             dist[i, 7] = d.t_off
-    P = pack_parameters([a.params for a in agents], [a.gains for a in agents], scenario.integration.e_max)
+    P = pack_parameters(
+        [a.params for a in agents], [a.gains for a in agents], scenario.integration.e_max,
+        [a.printed_forms for a in agents],
+    )  # fmt: skip
     f = scenario.formation
     axis = np.asarray(f.axis, dtype=float)
     form = (np.ascontiguousarray(f.rho_f.params), np.ascontiguousarray(f.psi.params), axis / np.linalg.norm(axis))
@@ -88,8 +91,8 @@ def check(scenario: Scenario) -> dict:
     dup = sorted({x for x in names if names.count(x) > 1})
     if dup:
         raise ParameterError(f"agents.name: duplicate agent names {dup}")
-    if scenario.law not in CONTROLLERS:
-        raise ParameterError(f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(CONTROLLERS)}")
+    if scenario.law not in LAW_CODES:
+        raise ParameterError(f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(LAW_CODES)}")
     scenario.integration.validate()
     f = scenario.formation
     if f.rho_f.ncomp != 3:
@@ -147,7 +150,7 @@ def run(scenario: Scenario, check_first: bool = True) -> SimResult:
     trec = np.zeros(nrec)
     X = X0.copy()
     steps, code, agent, t_fault, k = simulate(
-        CONTROLLERS[scenario.law], X, P, form, shapes, np.zeros(1), dist, 0.0, cfg.dt, nsteps,
+        LAW_CODES[scenario.law], X, P, form, shapes, np.zeros(1), dist, 0.0, cfg.dt, nsteps,
         cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
     )  # fmt: skip
     fault = None
@@ -163,3 +166,80 @@ def run(scenario: Scenario, check_first: bool = True) -> SimResult:
         scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
         fault=fault, analysis=analysis,
     )  # fmt: skip
+
+
+def reference_state(scenario: Scenario, t: float = 0.0) -> np.ndarray:
+    """The state (n, NX) of every agent's reference quadrotor at time t: ρ_r, ν_r, R_r, ω_r (4.2)."""
+    _, P, form, shapes, _ = pack(scenario)
+    n = P.shape[0]
+    S = _reference_rows(scenario, t)
+    X = np.zeros((n, L.NX))
+    X[:, L.RHO : L.RHO + 3] = S[:, L.S_RHO_R : L.S_RHO_R + 3]
+    X[:, L.NU : L.NU + 3] = S[:, L.S_NU_R : L.S_NU_R + 3]
+    X[:, L.ROT : L.ROT + 9] = S[:, L.S_R_R : L.S_R_R + 9]
+    X[:, L.OMEGA : L.OMEGA + 3] = S[:, L.S_OM_R : L.S_OM_R + 3]
+    return X
+
+
+def _reference_rows(scenario: Scenario, t: float) -> np.ndarray:
+    _, P, form, shapes, _ = pack(scenario)
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws = make_workspace()
+    formation_frame_jets(*form, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    n = P.shape[0]
+    S = np.zeros((n, L.NS))
+    X = np.zeros((n, L.NX))
+    for i in range(n):
+        sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+    del ws
+    return S
+
+
+def flatness_round_trip(scenario: Scenario, duration: float, dt: float = 1e-3) -> np.ndarray:
+    """Largest ‖ρ − ρ_r‖ (m) per agent when (4.2) is integrated open loop with f_r, τ_r from the
+    reference state at t = 0 (see :func:`fleetform.sim.integrate.open_loop_reference`)."""
+    _, P, form, shapes, _ = pack(scenario)
+    X = reference_state(scenario, 0.0)
+    return open_loop_reference(X, P, form, shapes, 0.0, dt, int(round(duration / dt)))
+
+
+def controller_snapshot(scenario: Scenario, X: np.ndarray, t: float = 0.0):
+    """Evaluate the controller once at state X (n, NX) and time t; returns (U, A, S, fault_code)."""
+    _, P, form, shapes, _ = pack(scenario)
+    n = P.shape[0]
+    S = np.zeros((n, L.NS))
+    U = np.zeros((n, L.NU_OUT))
+    A = np.zeros((n, L.NA))
+    code, _ = control(LAW_CODES[scenario.law], t, np.ascontiguousarray(X), P, form, shapes, np.zeros(1),
+                      make_workspace(), S, U, A)  # fmt: skip
+    return U, A, S, code
+
+
+def aligned_initial_state(scenario: Scenario, rho: np.ndarray, rho_dot: np.ndarray) -> np.ndarray:
+    """An initial state (n, NX) with given positions ρ (n, 3) and inertial velocities ρ̇ (n, 3)
+    whose attitude error is zero at t = 0: R = R_r R_d, ω such that ω_e = 0.
+
+    f_d and ω_d do not depend on ω (ERRATA.md, well-posedness), and f_d depends on R only
+    through ρ̇ = Rν, so R_d follows from one controller evaluation and ω from a second."""
+    rho = np.atleast_2d(np.asarray(rho, dtype=float))
+    rho_dot = np.atleast_2d(np.asarray(rho_dot, dtype=float))
+    n = rho.shape[0]
+    X = np.zeros((n, L.NX))
+    X[:, L.RHO : L.RHO + 3] = rho
+    X[:, L.NU : L.NU + 3] = rho_dot
+    X[:, L.ROT : L.ROT + 9] = np.eye(3).ravel()
+    _, A, S, _ = controller_snapshot(scenario, X)
+    for i in range(n):
+        R_r = S[i, L.S_R_R : L.S_R_R + 9].reshape(3, 3)
+        R = R_r @ _minimal_tilt_np(A[i, L.A_FD : L.A_FD + 3])
+        X[i, L.ROT : L.ROT + 9] = R.ravel()
+        X[i, L.NU : L.NU + 3] = R.T @ rho_dot[i]
+    _, A, S, _ = controller_snapshot(scenario, X)
+    for i in range(n):
+        R = X[i, L.ROT : L.ROT + 9].reshape(3, 3)
+        R_r = S[i, L.S_R_R : L.S_R_R + 9].reshape(3, 3)
+        X[i, L.OMEGA : L.OMEGA + 3] = R.T @ R_r @ S[i, L.S_OM_R : L.S_OM_R + 3] + A[i, L.A_OMD : L.A_OMD + 3]
+    return X
+
+
+def _minimal_tilt_np(r) -> np.ndarray:
+    return np.asarray(minimal_tilt(tuple(float(x) for x in r))).reshape(3, 3)

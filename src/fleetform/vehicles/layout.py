@@ -35,7 +35,14 @@ P_KNU = 26
 P_KOM = 35
 P_FMIN = 44  # thrust below which the run stops (N)
 P_EMAX = 45  # position error norm above which the run is declared divergent (m)
-NP = 46
+P_PRINTED = 46  # bit flags reproducing printed (wrong) thesis forms — negative-control tests only
+NP = 47
+
+# --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
+PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
+PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
+PRINTED_NO_J = 4  # (4.32): the J factor missing on the bracket
+PRINTED_OMEGA_R_DOT = 8  # (4.52): three wrong terms in ω̇_r
 
 # --- controller scratch S (n, NS): one row per agent, written by the sweeps ---
 S_RHO_R = 0  # ρ_r, ρ̇_r, ρ̈_r, ρ⃛_r, ρ_r⁽⁴⁾ (5×3, I)

@@ -127,8 +127,12 @@ class QuadrotorGains:
         return self.k_rho + float(np.linalg.norm(self.K_nu, 2))
 
 
-def pack_parameters(params: list[QuadrotorParams], gains: list[QuadrotorGains], e_max: float) -> np.ndarray:
-    """Pack per-agent parameters into the (n, layout.NP) array of the compiled hot path."""
+def pack_parameters(
+    params: list[QuadrotorParams], gains: list[QuadrotorGains], e_max: float, printed: list[int] | None = None
+) -> np.ndarray:
+    """Pack per-agent parameters into the (n, layout.NP) array of the compiled hot path.
+
+    printed: per-agent layout.PRINTED_* bit flags (negative-control tests only; default 0)."""
     n = len(params)
     P = np.zeros((n, L.NP))
     for i, (q, k) in enumerate(zip(params, gains, strict=True)):
@@ -144,4 +148,5 @@ def pack_parameters(params: list[QuadrotorParams], gains: list[QuadrotorGains], 
         P[i, L.P_KOM : L.P_KOM + 9] = k.K_omega.ravel()
         P[i, L.P_FMIN] = q.f_min
         P[i, L.P_EMAX] = e_max
+        P[i, L.P_PRINTED] = 0 if printed is None else printed[i]
     return P

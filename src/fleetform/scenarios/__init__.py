@@ -1,0 +1,1 @@
+"""Shipped scenarios (the thesis studies) by name."""

@@ -1,0 +1,65 @@
+"""Shared builders for the test suite."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from fleetform.reference import signals as sig
+from fleetform.scenarios.thesis import thesis_formation, thesis_gains
+from fleetform.sim.model import Agent, InitialState, Integration, Scenario
+from fleetform.vehicles.params import QuadrotorGains, QuadrotorParams
+
+
+def random_spd(rng: np.random.Generator, lo: float = 0.5, hi: float = 1.5) -> np.ndarray:
+    """A random symmetric positive definite 3×3 matrix with eigenvalues in [lo, hi], not diagonal."""
+    Q = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    return Q @ np.diag(rng.uniform(lo, hi, 3)) @ Q.T
+
+
+def random_agents(
+    rng, n, *, anisotropic=True, pos_err=1.0, vel_err=1.0, name="q", shape=None, gains=None, inertia=(0.02, 0.05)
+):
+    """n agents with random attitudes (uniform on SO(3)), random J ≠ I and, if ``anisotropic``,
+    random anisotropic K_ν and K_ω; position/velocity errors of the given scale; ``inertia``: the
+    range of J's eigenvalues (kg m²)."""
+    agents = []
+    Rs = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
+    for i in range(n):
+        nm = f"{name}{i}"
+        g = gains or QuadrotorGains(
+            k_rho=1.0,
+            K_nu=random_spd(rng, 0.6, 1.0) if anisotropic else np.eye(3),
+            kappa=0.7,
+            k_s=(0.8, 1.0, 1.3),
+            K_omega=random_spd(rng, 1.0, 2.0) if anisotropic else 1.5 * np.eye(3),
+            p=float(rng.choice([1.0, 1.5, 2.0])) if anisotropic else 1.0,
+            agent=nm,
+        )
+        agents.append(
+            Agent(
+                name=nm,
+                params=QuadrotorParams(mass=float(rng.uniform(0.8, 1.5)), inertia=random_spd(rng, *inertia)
+                                       if anisotropic else np.eye(3), agent=nm),  # fmt: skip
+                gains=g,
+                shape=shape if shape is not None else sig.constant((0.0, 0.3, 0.0)),
+                initial=InitialState(
+                    rho=tuple(rng.normal(0, pos_err, 3)),
+                    nu=tuple(rng.normal(0, vel_err, 3)),
+                    R=Rs[i],
+                    omega=tuple(rng.normal(0, 0.5, 3)),
+                ),
+            )
+        )
+    return tuple(agents)
+
+
+def scenario(agents, duration=5.0, formation=None, **integration) -> Scenario:
+    return Scenario(
+        agents=tuple(agents),
+        formation=formation or thesis_formation(),
+        integration=Integration(duration=duration, **integration),
+    )
+
+
+__all__ = ["random_agents", "random_spd", "scenario", "thesis_gains"]
