@@ -18,7 +18,16 @@ def random_spd(rng: np.random.Generator, lo: float = 0.5, hi: float = 1.5) -> np
 
 
 def random_agents(
-    rng, n, *, anisotropic=True, pos_err=1.0, vel_err=1.0, name="q", shape=None, gains=None, inertia=(0.02, 0.05)
+    rng,
+    n,
+    *,
+    anisotropic=True,
+    pos_err=1.0,
+    vel_err=1.0,
+    name="q",
+    shape=None,
+    gains=None,
+    inertia=(0.02, 0.05),
 ):
     """n agents with random attitudes (uniform on SO(3)), random J ≠ I and, if ``anisotropic``,
     random anisotropic K_ν and K_ω; position/velocity errors of the given scale; ``inertia``: the
@@ -39,8 +48,11 @@ def random_agents(
         agents.append(
             Agent(
                 name=nm,
-                params=QuadrotorParams(mass=float(rng.uniform(0.8, 1.5)), inertia=random_spd(rng, *inertia)
-                                       if anisotropic else np.eye(3), agent=nm),  # fmt: skip
+                params=QuadrotorParams(
+                    mass=float(rng.uniform(0.8, 1.5)),
+                    inertia=random_spd(rng, *inertia) if anisotropic else np.eye(3),
+                    agent=nm,
+                ),  # fmt: skip
                 gains=g,
                 shape=shape if shape is not None else sig.constant((0.0, 0.3, 0.0)),
                 initial=InitialState(

@@ -8,9 +8,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import random_agents, scenario
 from scipy.spatial.transform import Rotation
 
+from conftest import random_agents, scenario
 from fleetform.geometry.rotations import rot_z
 from fleetform.geometry.saturation import sigma_potential
 from fleetform.geometry.so3 import minimal_tilt_rate
@@ -85,8 +85,12 @@ def test_position_lyapunov_decreases_with_zero_attitude_error():
     sc = scenario(agents, duration=6.0, control="continuous", record_every=5)
     X0 = aligned_initial_state(sc, rng.normal(0, 2.0, (4, 3)), rng.normal(0, 1.5, (4, 3)))
     agents = tuple(
-        dataclasses.replace(a, initial=InitialState(rho=tuple(x[0:3]), nu=tuple(x[3:6]), R=x[6:15].reshape(3, 3),
-                                                    omega=tuple(x[15:18])))  # fmt: skip
+        dataclasses.replace(
+            a,
+            initial=InitialState(
+                rho=tuple(x[0:3]), nu=tuple(x[3:6]), R=x[6:15].reshape(3, 3), omega=tuple(x[15:18])
+            ),
+        )  # fmt: skip
         for a, x in zip(agents, X0, strict=True)
     )
     res = run(dataclasses.replace(sc, agents=agents))
@@ -167,29 +171,35 @@ def test_invariance_changing_formation_frame():
     shape_fix = sig.sinusoid((-r, r, 0.0), (1.0, 1.0, 0.0), (0.0, np.pi / 2, 0.0))  # R_z(t)(0,r,0) in I
     f_rot = thesis_single().formation
     f_fix = Formation(rho_f=sig.thesis_487a(), psi=sig.scalar_constant(0.0))
-    r0 = run(scenario([dataclasses.replace(a, shape=shape_rot) for a in agents], duration=3.0, formation=f_rot))
-    r1 = run(scenario([dataclasses.replace(a, shape=shape_fix) for a in agents], duration=3.0, formation=f_fix))
+    r0 = run(
+        scenario([dataclasses.replace(a, shape=shape_rot) for a in agents], duration=3.0, formation=f_rot)
+    )
+    r1 = run(
+        scenario([dataclasses.replace(a, shape=shape_fix) for a in agents], duration=3.0, formation=f_fix)
+    )
     np.testing.assert_allclose(r0.rho_r, r1.rho_r, atol=1e-12)
     for k, v in r0.error_norms().items():
         np.testing.assert_allclose(r1.error_norms()[k], v, rtol=1e-8, atol=1e-10, err_msg=k)
 
 
 def test_omega_d_and_its_derivative_are_exact_along_the_closed_loop():
-    """ω_d and ω̇_d recorded along a closed-loop run match finite differences of the recorded f_d and
-    ω_d (the actual closed loop, not the designed one)."""
+    """ω_d and ω̇_d recorded along a closed-loop run match finite differences (4th-order central) of
+    the recorded f_d and ω_d: the actual closed loop, not the designed one."""
     rng = np.random.default_rng(1)
-    agents = random_agents(rng, 3)
+    agents = random_agents(rng, 3, inertia=(0.5, 1.5))
     dt = 1e-3
     res = run(scenario(agents, duration=1.0, dt=dt, control="continuous", record_every=1))
+
+    def ddt(y):
+        return (-y[4:] + 8 * y[3:-1] - 8 * y[1:-3] + y[:-4]) / (12 * dt)
+
     fd, om_d = res.f_d, res.omega_d
     omdd = res.A[:, :, L.A_OMDD : L.A_OMDD + 3]
-    fd_dot = (fd[2:] - fd[:-2]) / (2 * dt)
-    om_fd = np.array([[minimal_tilt_rate(tuple(fd[k + 1, i]), tuple(fd_dot[k, i])) for i in range(fd.shape[1])]
+    fd_dot = ddt(fd)
+    om_fd = np.array([[minimal_tilt_rate(tuple(fd[k + 2, i]), tuple(fd_dot[k, i])) for i in range(fd.shape[1])]
                       for k in range(fd_dot.shape[0])])  # fmt: skip
-    scale = 1.0 + np.abs(om_d).max()
-    assert np.abs(om_fd - om_d[1:-1]).max() / scale < 1e-5
-    omd_fd = (om_d[2:] - om_d[:-2]) / (2 * dt)
-    assert np.abs(omd_fd - omdd[1:-1]).max() / (1.0 + np.abs(omdd).max()) < 1e-5
+    assert np.abs(om_fd - om_d[2:-2]).max() / (1.0 + np.abs(om_d).max()) < 1e-7
+    assert np.abs(ddt(om_d) - omdd[2:-2]).max() / (1.0 + np.abs(omdd).max()) < 1e-7
 
 
 # ---------------------------------------------------------------- negative controls (ERRATA.md, C)

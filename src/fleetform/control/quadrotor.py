@@ -87,7 +87,13 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     rho_r = load3(row, L.S_RHO_R)
     rho_rd = load3(row, L.S_RHO_R + 3)
     R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
-        rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12), m, g, J,
+        rho_rd,
+        load3(row, L.S_RHO_R + 6),
+        load3(row, L.S_RHO_R + 9),
+        load3(row, L.S_RHO_R + 12),
+        m,
+        g,
+        J,
         _printed(P, i, L.PRINTED_OMEGA_R_DOT),
     )
     store9(row, L.S_R_R, R_r)

@@ -132,16 +132,14 @@ def exp_so3(w):
 
 @njit(inline="always")
 def orthonormalize(R):
-    """Re-project a nearly orthonormal matrix onto SO(3) (Gram–Schmidt on the columns with a
-    symmetric correction of the first two), used after each integration step to remove drift.
-    """
+    """Re-project a nearly orthonormal matrix onto SO(3) by Gram–Schmidt on its first two columns
+    (c0 normalised, c1 made exactly orthogonal to it and normalised, c2 = c0 × c1). Used after each
+    integration step to remove the O(dt⁵) drift of RK4 off the manifold; on an exact rotation it
+    changes nothing beyond round-off."""
     c0 = (R[0], R[3], R[6])
     c1 = (R[1], R[4], R[7])
-    # symmetric split of the error between the first two columns
-    e = 0.5 * dot(c0, c1)
-    a0 = sub(c0, scale(e, c1))
-    a1 = sub(c1, scale(e, c0))
-    a0 = scale(1.0 / norm(a0), a0)
+    a0 = scale(1.0 / norm(c0), c0)
+    a1 = sub(c1, scale(dot(a0, c1), a0))
     a1 = scale(1.0 / norm(a1), a1)
     a2 = cross(a0, a1)
     return (a0[0], a1[0], a2[0], a0[1], a1[1], a2[1], a0[2], a1[2], a2[2])

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._jit import njit
+from ..errors import ParameterError
 
 __all__ = [
     "MAX_ORDER",
@@ -124,7 +125,7 @@ def smoothstep_coefficients(k: int) -> np.ndarray:
     are integers, so they are exact in float64.
     """
     if not 1 <= k <= MAX_SEG_K:
-        raise ValueError(f"smoothstep class k must be in 1..{MAX_SEG_K}, got {k}")
+        raise ParameterError(f"smoothstep class k must be in 1..{MAX_SEG_K}, got {k}")
     coeffs = np.zeros(2 * MAX_SEG_K + 2)
     for j in range(k + 1):
         coeffs[k + 1 + j] = (-1) ** j * math.comb(k + j, j) * math.comb(2 * k + 1, k - j)
@@ -184,11 +185,11 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
     """
     m = params.shape[0]
     if params.shape[1] != NPAR:
-        raise ValueError("signal_jet: params must have shape (m, NPAR=17)")
+        raise ParameterError("signal_jet: params must have shape (m, NPAR=17)")
     if order < 0 or order > MAX_ORDER:
-        raise ValueError("signal_jet: order must be in 0..MAX_ORDER=8")
+        raise ParameterError("signal_jet: order must be in 0..MAX_ORDER=8")
     if out.shape[0] < order + 1 or out.shape[1] != m:
-        raise ValueError("signal_jet: out must have shape (>= order + 1, m)")
+        raise ParameterError("signal_jet: out must have shape (>= order + 1, m)")
     for c in range(m):
         amp = params[c, SIN_A]
         omega = params[c, SIN_W]
@@ -204,11 +205,11 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
         if has_segment:
             duration = params[c, SEG_T1] - params[c, SEG_T0]
             if not duration > 0.0:
-                raise ValueError("signal_jet: segment needs t1 > t0")
+                raise ParameterError("signal_jet: segment needs t1 > t0")
             k_float = params[c, SEG_K]
             k = int(k_float)
             if k != k_float or k < 1 or k > MAX_SEG_K:
-                raise ValueError("signal_jet: segment class k must be an integer in 1..6")
+                raise ParameterError("signal_jet: segment class k must be an integer in 1..6")
             tau = (t - params[c, SEG_T0]) / duration
 
         omega_j = 1.0  # w^j
@@ -235,7 +236,7 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
 def signal_jet_many(params_stack: np.ndarray, t: float, order: int, out: np.ndarray) -> None:
     """Batched :func:`signal_jet`: ``params_stack`` (n, m, NPAR) into ``out`` (n, ≥ order + 1, m)."""
     if out.shape[0] != params_stack.shape[0]:
-        raise ValueError("signal_jet_many: out and params_stack must hold the same number of signals")
+        raise ParameterError("signal_jet_many: out and params_stack must hold the same number of signals")
     for i in range(params_stack.shape[0]):
         signal_jet(params_stack[i], t, order, out[i])
 
@@ -244,9 +245,9 @@ def signal_jet_array(params: ArrayLike, t: float, order: int) -> np.ndarray:
     """Allocating convenience around :func:`signal_jet`: returns the jet, shape (order + 1, m)."""
     params = np.ascontiguousarray(params, dtype=np.float64)
     if params.ndim != 2 or params.shape[1] != NPAR:
-        raise ValueError(f"params must have shape (m, {NPAR}), got {params.shape}")
+        raise ParameterError(f"params must have shape (m, {NPAR}), got {params.shape}")
     if not 0 <= order <= MAX_ORDER:
-        raise ValueError(f"order must be in 0..{MAX_ORDER}, got {order}")
+        raise ParameterError(f"order must be in 0..{MAX_ORDER}, got {order}")
     out = np.empty((order + 1, params.shape[0]))
     signal_jet(params, float(t), int(order), out)
     return out
@@ -258,19 +259,19 @@ def signal_jet_array(params: ArrayLike, t: float, order: int) -> np.ndarray:
 def _validate_params(params: np.ndarray) -> None:
     """Shapes, finite values, and well-formed segments; errors name the component and slot."""
     if params.ndim != 2 or params.shape[0] < 1 or params.shape[1] != NPAR:
-        raise ValueError(f"Signal.params must have shape (m >= 1, {NPAR}), got {params.shape}")
+        raise ParameterError(f"Signal.params must have shape (m >= 1, {NPAR}), got {params.shape}")
     bad = np.argwhere(~np.isfinite(params))
     if bad.size:
         c, slot = (int(i) for i in bad[0])
-        raise ValueError(f"Signal.params[{c}, {SLOT_NAMES[slot]}] must be finite, got {params[c, slot]}")
+        raise ParameterError(f"Signal.params[{c}, {SLOT_NAMES[slot]}] must be finite, got {params[c, slot]}")
     for c in range(params.shape[0]):
         if params[c, SEG_DELTA] == 0.0:
             continue
         t0, t1, k = params[c, SEG_T0], params[c, SEG_T1], params[c, SEG_K]
         if not t1 > t0:
-            raise ValueError(f"Signal.params[{c}]: segment needs SEG_T1 > SEG_T0, got t0={t0}, t1={t1}")
+            raise ParameterError(f"Signal.params[{c}]: segment needs SEG_T1 > SEG_T0, got t0={t0}, t1={t1}")
         if k != int(k) or not 1 <= k <= MAX_SEG_K:
-            raise ValueError(f"Signal.params[{c}, SEG_K] must be an integer in 1..{MAX_SEG_K}, got {k}")
+            raise ParameterError(f"Signal.params[{c}, SEG_K] must be an integer in 1..{MAX_SEG_K}, got {k}")
 
 
 def _roughest_segment(params: np.ndarray) -> tuple[int, int] | None:
@@ -321,7 +322,7 @@ class Signal:
         if not isinstance(other, Signal):
             return NotImplemented
         if other.ncomp != self.ncomp:
-            raise ValueError(f"cannot add signals with {self.ncomp} and {other.ncomp} components")
+            raise ParameterError(f"cannot add signals with {self.ncomp} and {other.ncomp} components")
         merged = self.params.copy()
         merged[:, POLY0 : POLY0 + NPOLY] += other.params[:, POLY0 : POLY0 + NPOLY]
         for slot_name, used_if_nonzero, slots in (
@@ -332,7 +333,7 @@ class Signal:
                 if other.params[c, used_if_nonzero] == 0.0:
                     continue
                 if self.params[c, used_if_nonzero] != 0.0:
-                    raise ValueError(
+                    raise ParameterError(
                         f"cannot add {self.description!r} and {other.description!r}: component {c} "
                         f"has a {slot_name} term in both (slot {SLOT_NAMES[used_if_nonzero]})"
                     )
@@ -344,7 +345,7 @@ class Signal:
         roughest = _roughest_segment(self.params)
         if roughest is not None and roughest[0] < required:
             k, c = roughest
-            raise ValueError(
+            raise ParameterError(
                 f"{name}: trajectory is only C^{k}, C^{required} is required (segment k={k} on component {c})"
             )
 
@@ -355,7 +356,7 @@ class Signal:
 def _finite_scalar(name: str, value: float) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
+        raise ParameterError(f"{name} must be finite, got {value}")
     return value
 
 
@@ -364,10 +365,10 @@ def _finite_vector(name: str, value: ArrayLike, m: int | None = None) -> np.ndar
     arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
     if arr.ndim != 1 or arr.size < 1 or (m is not None and arr.size != m):
         expected = f"length {m}" if m is not None else "a non-empty 1-D sequence"
-        raise ValueError(f"{name} must be {expected}, got shape {np.shape(value)}")
+        raise ParameterError(f"{name} must be {expected}, got shape {np.shape(value)}")
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValueError(f"{name}[{bad[0]}] must be finite, got {arr[bad[0]]}")
+        raise ParameterError(f"{name}[{bad[0]}] must be finite, got {arr[bad[0]]}")
     return arr
 
 
@@ -397,11 +398,13 @@ def polynomial(coeffs: ArrayLike) -> Signal:
     """Σ_i coeffs[i] t^i with ``coeffs`` of shape (deg + 1, m), deg ≤ 9."""
     coeffs = np.asarray(coeffs, dtype=np.float64)
     if coeffs.ndim != 2 or not 1 <= coeffs.shape[0] <= NPOLY or coeffs.shape[1] < 1:
-        raise ValueError(f"polynomial: coeffs must have shape (deg + 1 <= {NPOLY}, m), got {coeffs.shape}")
+        raise ParameterError(
+            f"polynomial: coeffs must have shape (deg + 1 <= {NPOLY}, m), got {coeffs.shape}"
+        )
     bad = np.argwhere(~np.isfinite(coeffs))
     if bad.size:
         i, c = (int(x) for x in bad[0])
-        raise ValueError(f"polynomial: coeffs[{i}, {c}] must be finite, got {coeffs[i, c]}")
+        raise ParameterError(f"polynomial: coeffs[{i}, {c}] must be finite, got {coeffs[i, c]}")
     params = _empty(coeffs.shape[1])
     params[:, POLY0 : POLY0 + coeffs.shape[0]] = coeffs.T
     return Signal(params, f"polynomial of degree {coeffs.shape[0] - 1}")
@@ -411,7 +414,7 @@ def sinusoid(amplitude: ArrayLike, omega: ArrayLike, phase: ArrayLike, offset: A
     """offset + amplitude sin(omega t + phase), per component (scalars broadcast)."""
     m = np.broadcast_shapes(*(np.shape(np.atleast_1d(x)) for x in (amplitude, omega, phase, offset)))
     if len(m) != 1:
-        raise ValueError(f"sinusoid: arguments must be scalars or 1-D sequences, got broadcast shape {m}")
+        raise ParameterError(f"sinusoid: arguments must be scalars or 1-D sequences, got broadcast shape {m}")
     fields = {
         name: _finite_vector(f"sinusoid: {name}", np.broadcast_to(np.atleast_1d(value), m))
         for name, value in (("amplitude", amplitude), ("omega", omega), ("phase", phase), ("offset", offset))
@@ -467,9 +470,9 @@ def segment(p0: ArrayLike, p1: ArrayLike, t0: float, t1: float, k: int = 5) -> S
     t0 = _finite_scalar("segment: t0", t0)
     t1 = _finite_scalar("segment: t1", t1)
     if not t1 > t0:
-        raise ValueError(f"segment: t1 must be > t0, got t0={t0}, t1={t1}")
+        raise ParameterError(f"segment: t1 must be > t0, got t0={t0}, t1={t1}")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= MAX_SEG_K:
-        raise ValueError(f"segment: k must be an integer in 1..{MAX_SEG_K}, got {k!r}")
+        raise ParameterError(f"segment: k must be an integer in 1..{MAX_SEG_K}, got {k!r}")
     delta = p1 - p0
     params = _empty(p0.size)
     params[:, POLY0] = p0

@@ -26,13 +26,17 @@ class InitialState:
     omega: tuple = (0.0, 0.0, 0.0)
 
     def rotation(self) -> np.ndarray:
-        return np.asarray(self.R, dtype=float) if self.R is not None else matrix_from_rpy(np.asarray(self.rpy))
+        return (
+            np.asarray(self.R, dtype=float) if self.R is not None else matrix_from_rpy(np.asarray(self.rpy))
+        )
 
     def validate(self, agent: str) -> None:
         for name in ("rho", "nu", "rpy", "omega"):
             v = _finite(agent, f"initial.{name}", getattr(self, name))
             if v.shape != (3,):
-                raise ParameterError(f"{_where(agent, 'initial.' + name)}: must be 3 values, got {getattr(self, name)!r}")
+                raise ParameterError(
+                    f"{_where(agent, 'initial.' + name)}: must be 3 values, got {getattr(self, name)!r}"
+                )
         if self.R is not None:
             R = _finite(agent, "initial.R", self.R)
             if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:

@@ -9,15 +9,14 @@ import numpy as np
 
 from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
+from ..geometry.so3 import minimal_tilt
 from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
-from ..geometry.so3 import minimal_tilt
 from .integrate import LAW_CODES, control, make_workspace, open_loop_reference, simulate
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
-
 
 
 @njit
@@ -74,7 +73,11 @@ def pack(scenario: Scenario):
     )  # fmt: skip
     f = scenario.formation
     axis = np.asarray(f.axis, dtype=float)
-    form = (np.ascontiguousarray(f.rho_f.params), np.ascontiguousarray(f.psi.params), axis / np.linalg.norm(axis))
+    form = (
+        np.ascontiguousarray(f.rho_f.params),
+        np.ascontiguousarray(f.psi.params),
+        axis / np.linalg.norm(axis),
+    )
     return X0, P, form, shapes, dist
 
 
@@ -92,7 +95,9 @@ def check(scenario: Scenario) -> dict:
     if dup:
         raise ParameterError(f"agents.name: duplicate agent names {dup}")
     if scenario.law not in LAW_CODES:
-        raise ParameterError(f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(LAW_CODES)}")
+        raise ParameterError(
+            f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(LAW_CODES)}"
+        )
     scenario.integration.validate()
     f = scenario.formation
     if f.rho_f.ncomp != 3:

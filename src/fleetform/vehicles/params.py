@@ -10,11 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ParameterError
 from . import layout as L
 
-
-class ParameterError(ValueError):
-    """Bad input: the message names the field (dotted path), the agent and the value."""
+__all__ = ["ParameterError", "QuadrotorGains", "QuadrotorParams", "pack_parameters"]
 
 
 def _where(agent: str | None, name: str) -> str:

@@ -11,7 +11,7 @@ with a full symmetric positive definite inertia J (kg m², body frame).
 from __future__ import annotations
 
 from .._jit import njit
-from ..geometry.vec import add, cross, load3, load9, matTvec, matmul, matvec, skew, sub
+from ..geometry.vec import add, cross, load3, load9, matmul, matTvec, matvec, skew, sub
 from . import layout as L
 
 

@@ -1,0 +1,35 @@
+"""The hot path runs compiled (numba nopython) and as plain Python (NUMBA_DISABLE_JIT=1) with the
+same results on a small case."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SCRIPT = """
+import json, numpy as np
+from fleetform.scenarios.thesis import thesis_single
+from fleetform.sim.run import run
+r = run(thesis_single(duration=0.05, record_every=5, check_samples=11))
+print(json.dumps({"X": r.X.tolist(), "U": r.U.tolist(), "ok": r.ok}))
+"""
+
+
+def _run(disable_jit: bool):
+    env = dict(os.environ)
+    env["NUMBA_DISABLE_JIT"] = "1" if disable_jit else "0"
+    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_compiled_and_python_paths_agree():
+    a = _run(False)
+    b = _run(True)
+    assert a["ok"] and b["ok"]
+    np.testing.assert_allclose(np.array(a["X"]), np.array(b["X"]), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.array(a["U"]), np.array(b["U"]), rtol=1e-12, atol=1e-12)
