@@ -193,9 +193,15 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
     for c in range(m):
         amp = params[c, SIN_A]
         omega = params[c, SIN_W]
-        arg = omega * t + params[c, SIN_PHI]
-        sin_arg = math.sin(arg)
-        cos_arg = math.cos(arg)
+        sin_arg = 0.0
+        cos_arg = 0.0
+        if amp != 0.0:  # skip the trigonometry of absent sinusoids (hot path)
+            arg = omega * t + params[c, SIN_PHI]
+            sin_arg = math.sin(arg)
+            cos_arg = math.cos(arg)
+        npoly = NPOLY  # effective number of coefficients: skip trailing zeros (hot path)
+        while npoly > 0 and params[c, POLY0 + npoly - 1] == 0.0:
+            npoly -= 1
 
         delta = params[c, SEG_DELTA]
         has_segment = delta != 0.0
@@ -215,7 +221,7 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
         omega_j = 1.0  # w^j
         inv_duration_j = 1.0  # (t1 − t0)^−j
         for j in range(order + 1):
-            value = _poly_derivative(params, c, POLY0, NPOLY, j, t)
+            value = _poly_derivative(params, c, POLY0, npoly, j, t)
             quarter = j % 4
             if quarter == 0:
                 value += amp * omega_j * sin_arg
