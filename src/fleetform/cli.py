@@ -4,7 +4,12 @@ Every subcommand is a pair of functions, one that adds its options to an
 :class:`argparse.ArgumentParser` and one that runs it from the parsed namespace and returns an
 exit code, registered once in :data:`COMMANDS`. Exit codes: 0 ok, 2 bad input (usage errors and
 :class:`~fleetform.vehicles.params.ParameterError`, reported as one ``error: <message>`` line on
-stderr), 1 any other failure (``--traceback`` shows the traceback).
+stderr), 1 any other failure (``--traceback`` shows the traceback), including a run that faults
+(its partial result is still written).
+
+Commands: ``scenarios`` (the shipped scenarios, :mod:`fleetform.scenarios.registry`), ``check NAME``
+(validation and thrust margins), ``run NAME [--out DIR] [--quiet] [--set KEY=VALUE]…`` (result.nc and
+figures), ``demo [--out DIR]`` (every scenario and a report.md), ``bench`` and ``version``.
 """
 
 from __future__ import annotations
@@ -15,6 +20,9 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
 
 from . import __version__
 
@@ -109,9 +117,428 @@ def cmd_version(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# --- shared by scenarios, check, run and demo -------------------------------------------------
+
+
+def _set_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario field by its dotted key, e.g. integration.duration=2.0, "
+        "agents.uav1.params.mass=1.2 or agents.*.gains.k_rho=0.8 (repeatable)",
+    )  # fmt: skip
+
+
+def _load_scenario(name: str, assignments: Sequence[str]):
+    from .scenarios import registry
+
+    return registry.override(registry.get(name), assignments)
+
+
+def _fmt(x: float) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.3g}"
+
+
+def _final(result) -> dict[str, np.ndarray]:
+    """Per agent, the last recorded ‖ρ_e‖, ‖ν_e‖, ∠R_e, ‖ω_e‖ and shape error."""
+    from .sim.dataset import shape_error
+
+    n = result.X.shape[1]
+    if result.t.shape[0] == 0:
+        return {k: np.full(n, np.nan) for k in (*ERROR_LABELS, "shape_err")}
+    out = {k: np.asarray(v[-1], dtype=float) for k, v in result.error_norms().items()}
+    out["shape_err"] = shape_error(result.rho[-1:], result.rho_r[-1:])[0]
+    return out
+
+
+#: error name → (label, units) in summaries
+ERROR_LABELS = {
+    "rho_e": ("‖ρ_e‖", "m"),
+    "nu_e": ("‖ν_e‖", "m/s"),
+    "att_err": ("∠R_e", "rad"),
+    "omega_e": ("‖ω_e‖", "rad/s"),
+}
+
+
+def _agent_names(result) -> list[str]:
+    return [a.name for a in result.scenario.agents]
+
+
+def _fault_text(fault: dict) -> str:
+    who = f", agent '{fault['agent']}'" if fault.get("agent") else ""
+    return f"{fault['what']} at t = {fault['time']:.6g} s (step {fault['step']}{who})"
+
+
+def _setup_text(sc, result) -> str:
+    cfg = sc.integration
+    n = len(sc.agents)
+    return (
+        f"{n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s (RK4, dt = {cfg.dt:g} s, "
+        f"{cfg.control}{f' hold {cfg.hold}' if cfg.control == 'zoh' and cfg.hold > 1 else ''}), "
+        f"{result.t.shape[0]} samples"
+    )
+
+
+def _errors_text(result) -> str:
+    final = _final(result)
+    names = _agent_names(result)
+    many = len(names) > 1
+    parts = []
+    for key, (label, unit) in ERROR_LABELS.items():
+        v = final[key]
+        if many and np.isfinite(v).any():
+            i = int(np.nanargmax(v))
+            parts.append(f"{label} = {_fmt(v[i])} {unit} ({names[i]})")
+        else:
+            parts.append(f"{label} = {_fmt(np.nanmax(v) if np.isfinite(v).any() else np.nan)} {unit}")
+    if many:
+        v = final["shape_err"]
+        parts.append(f"shape error = {_fmt(np.nanmax(v) if np.isfinite(v).any() else np.nan)} m")
+    return ("final errors (worst agent): " if many else "final errors: ") + ", ".join(parts)
+
+
+def _run_and_write(sc, out: Path):
+    """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
+
+    A faulted run is written as well (the partial result up to the fault)."""
+    from .sim.dataset import save_netcdf
+    from .sim.run import run
+    from .viz.plots import plot_errors, plot_paths
+
+    result = run(sc)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [save_netcdf(result, out / "result.nc")]
+    files += plot_errors(result, out / "errors")
+    files += plot_paths(result, out / "paths")
+    return result, files
+
+
+def _summary(sc, result, files: list[Path]) -> str:
+    import textwrap
+
+    head = f"{sc.name}: {sc.description}. " if sc.description else f"{sc.name}: "
+    status = (
+        f"FAULT: {_fault_text(result.fault)}; the files hold the partial result up to the fault. "
+        if result.fault is not None
+        else "Completed without fault. "
+    )
+    where = f"Wrote {files[0].parent}/: {', '.join(f.name for f in files)}." if files else ""
+    text = f"{head}{_setup_text(sc, result)}; {_errors_text(result)}. {status}{where}"
+    return textwrap.fill(text, width=100, break_on_hyphens=False, break_long_words=False)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# --- scenarios ----------------------------------------------------------------------------------
+
+
+def _scenarios_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print {name: description} as one JSON document")
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import registry
+
+    entries = {name: desc for name, (_, desc) in registry.SCENARIOS.items()}
+    if args.json:
+        print(json.dumps(entries, indent=2, ensure_ascii=False))
+        return EXIT_OK
+    width = max((len(n) for n in entries), default=0)
+    for name, desc in entries.items():
+        print(f"{name:<{width}}  {desc}")
+    return EXIT_OK
+
+
+# --- check --------------------------------------------------------------------------------------
+
+
+def _check_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", metavar="NAME", help="a shipped scenario (see 'fleetform scenarios')")
+    _set_argument(p)
+    p.add_argument("--json", action="store_true", help="print the analysis as one JSON document")
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from .sim.run import check
+
+    sc = _load_scenario(args.name, args.set)
+    analysis = check(sc)  # ParameterError: invalid, exit 2
+    if args.json:
+        print(json.dumps({"scenario": sc.name, "valid": True, **analysis}, indent=2))
+        return EXIT_OK
+    cfg = sc.integration
+    n = len(sc.agents)
+    print(
+        f"{sc.name}: valid; {n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s, "
+        f"dt = {cfg.dt:g} s, control {cfg.control}"
+    )
+    names = analysis["agents"]
+    width = max(5, *(len(a) for a in names))
+    print(f"  {'agent':<{width}}  {'f_r_min (N)':>12}  {'m(k_rho+|K_nu|_2) (N)':>22}  {'margin (N)':>11}")
+    for a, fmin, need in zip(names, analysis["f_r_min"], analysis["thrust_bound"], strict=True):
+        print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>22.6g}  {fmin - need:>11.6g}")
+    print(
+        "  f_r_min: least reference thrust over the run; f > 0 is guaranteed where "
+        "m(k_rho + |K_nu|_2) <= f_r_min ((4.19), ERRATA.md)"
+    )
+    return EXIT_OK
+
+
+# --- run ----------------------------------------------------------------------------------------
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", metavar="NAME", help="a shipped scenario (see 'fleetform scenarios')")
+    p.add_argument("--out", metavar="DIR", default=None, help="output directory (default: out/NAME)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    _set_argument(p)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    sc = _load_scenario(args.name, args.set)
+    out = Path(args.out) if args.out else Path("out") / args.name
+    result, files = _run_and_write(sc, out)
+    if not args.quiet:
+        print(_summary(sc, result, files))
+    if result.fault is not None:
+        print(f"error: {sc.name}: run faulted: {_fault_text(result.fault)}; partial result in {out}",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_FAILURE
+    return EXIT_OK
+
+
+# --- demo ---------------------------------------------------------------------------------------
+
+
+def _demo_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out", metavar="DIR", default="demo-output", help="output directory (default: %(default)s)"
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    _set_argument(p)
+
+
+def _md_anchor(heading: str) -> str:
+    """The anchor that GitHub-style renderers give a heading: lower case, punctuation dropped."""
+    import re
+
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def _md_link(path: str) -> str:
+    from urllib.parse import quote
+
+    return quote(path, safe="/")
+
+
+def _report_section(name: str, desc: str, entry: dict) -> list[str]:
+    lines = [f"## {name}", "", desc, ""]
+    if entry.get("error"):
+        lines += [f"**Not run:** {entry['error']}", ""]
+        return lines
+    sc, result = entry["scenario"], entry["result"]
+    lines.append(f"- setup: {_setup_text(sc, result)}")
+    lines.append(
+        f"- status: **FAULT**: {_fault_text(result.fault)}; the files hold the partial result up to the fault"
+        if result.fault is not None
+        else "- status: completed without fault"
+    )
+    final = _final(result)
+    names = _agent_names(result)
+    head = " | ".join(f"{label} ({unit})" for label, unit in ERROR_LABELS.values())
+    lines += ["", f"| agent | {head} | shape error (m) |", "|---|" + "---|" * (len(ERROR_LABELS) + 1)]
+    rows = range(len(names))
+    if len(names) > 12:  # the worst agents by final position error
+        order = np.argsort(-np.nan_to_num(final["rho_e"], nan=np.inf))
+        rows = order[:12]
+    for i in rows:
+        vals = " | ".join(_fmt(final[k][i]) for k in ERROR_LABELS)
+        lines.append(f"| {names[i]} | {vals} | {_fmt(final['shape_err'][i])} |")
+    if len(names) > 12:
+        lines.append(f"| ({len(names) - 12} more agents with smaller final ‖ρ_e‖) | | | | | |")
+    d = _md_link(name)
+    lines += [
+        "",
+        f'Data: [{name}/result.nc]({d}/result.nc) (netCDF4; `xarray.open_dataset(path, engine="h5netcdf")`)',
+        "",
+        f"![error magnitudes of {name}]({d}/errors.png)",
+        "",
+        f"Error magnitudes ([PNG]({d}/errors.png), [PDF]({d}/errors.pdf))",
+        "",
+        f"![spatial paths of {name}]({d}/paths.png)",
+        "",
+        f"Spatial paths ([PNG]({d}/paths.png), [PDF]({d}/paths.pdf))",
+        "",
+    ]
+    return lines
+
+
+def _report(entries: dict[str, dict], descs: dict[str, str]) -> str:
+    import datetime as dt
+
+    now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    lines = [
+        "# fleetform demo",
+        "",
+        f"Generated by fleetform {__version__} on {now}: every shipped scenario, run and written to its own "
+        "directory (`result.nc`, `errors.png/.pdf`, `paths.png/.pdf`). Errors are the last recorded values: "
+        "‖ρ_e‖, ‖ν_e‖ position and velocity errors in F (4.7), ∠R_e the attitude error angle (4.29a), "
+        "‖ω_e‖ the angular velocity error (4.29b).",
+        "",
+        "| scenario | agents | status | "
+        + " | ".join(f"{lb} ({u})" for lb, u in ERROR_LABELS.values())
+        + " |",
+        "|---|---|---|" + "---|" * len(ERROR_LABELS),
+    ]
+    for name, entry in entries.items():
+        if entry.get("error"):
+            lines.append(
+                f"| [{name}](#{_md_anchor(name)}) | | not run | "
+                + " | ".join("" for _ in ERROR_LABELS)
+                + " |"
+            )
+            continue
+        result = entry["result"]
+        final = _final(result)
+        status = "FAULT" if result.fault is not None else "ok"
+        worst = " | ".join(
+            _fmt(np.nanmax(final[k]) if np.isfinite(final[k]).any() else np.nan) for k in ERROR_LABELS
+        )
+        lines.append(f"| [{name}](#{_md_anchor(name)}) | {result.X.shape[1]} | {status} | {worst} |")
+    if len(entries) == 0:
+        lines.append("| (no shipped scenarios) | | | | | | |")
+    lines.append("")
+    for name, entry in entries.items():
+        lines += _report_section(name, descs[name], entry)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _prepare_demo(names: list[str], assignments: Sequence[str]) -> dict[str, dict]:
+    """Build, override and check every scenario before anything runs.
+
+    A bad ``--set`` (unknown key, or a value that makes a valid scenario invalid) raises
+    ParameterError: bad input, exit 2, nothing written. A shipped scenario that is broken by
+    itself is recorded as an error and the others still run."""
+    from .scenarios import registry
+    from .sim.run import check
+    from .vehicles.params import ParameterError
+
+    plan: dict[str, dict] = {}
+    for name in names:
+        try:
+            base = registry.get(name)
+        except Exception as exc:
+            plan[name] = {"error": f"cannot build: {type(exc).__name__}: {_one_line(exc)}"}
+            continue
+        sc = registry.override(base, assignments)  # ParameterError: a bad key or value, exit 2
+        try:
+            check(sc)
+        except ParameterError as exc:
+            if assignments and _valid(base):
+                raise ParameterError(f"scenario '{name}' with --set: {_one_line(exc)}") from None
+            plan[name] = {"error": f"invalid scenario: {_one_line(exc)}"}
+            continue
+        plan[name] = {"scenario": sc}
+    return plan
+
+
+def _valid(sc) -> bool:
+    from .sim.run import check
+    from .vehicles.params import ParameterError
+
+    try:
+        check(sc)
+    except ParameterError:
+        return False
+    return True
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .scenarios import registry
+
+    out = Path(args.out)
+    names = registry.names()
+    descs = {name: registry.describe(name) for name in names}
+    entries = _prepare_demo(names, args.set)
+    failed = False
+    for k, name in enumerate(names, 1):
+        entry = entries[name]
+        if "error" not in entry:
+            try:
+                entry["result"], entry["files"] = _run_and_write(entry["scenario"], out / name)
+            except Exception as exc:  # keep going: one broken scenario should not hide the others
+                if args.traceback:
+                    traceback.print_exc()
+                entry["error"] = f"{type(exc).__name__}: {_one_line(exc)}"
+        if "error" in entry:
+            failed = True
+            print(f"error: {name}: {entry['error']}", file=sys.stderr)
+            continue
+        result = entry["result"]
+        if result.fault is not None:
+            failed = True
+            print(f"error: {name}: run faulted: {_fault_text(result.fault)}; partial result in {out / name}",
+                  file=sys.stderr)  # fmt: skip
+        if not args.quiet:
+            status = "FAULT" if result.fault is not None else "ok"
+            print(f"[{k}/{len(names)}] {name}: {status}; {_errors_text(result)} -> {out / name}/")
+    report = out / "report.md"
+    _atomic_write_text(report, _report(entries, descs))
+    if not args.quiet:
+        print(f"wrote {report}")
+    return EXIT_FAILURE if failed else EXIT_OK
+
+
 # --- registry: the one place where subcommands are listed --------------------------------------
 
 COMMANDS: tuple[Command, ...] = (
+    Command(
+        "scenarios",
+        "list the shipped scenarios",
+        _scenarios_arguments,
+        cmd_scenarios,
+        description="List the shipped scenarios by name, each with a one-line description.",
+    ),
+    Command(
+        "check",
+        "validate a shipped scenario and print its analysis",
+        _check_arguments,
+        cmd_check,
+        description="Validate a shipped scenario without running it: fields, reference feasibility and the "
+        "thrust margin m(k_rho + |K_nu|_2) <= f_r_min ((4.19), ERRATA.md). Exit 0 valid, 2 invalid.",
+    ),
+    Command(
+        "run",
+        "run a shipped scenario and write its data and figures",
+        _run_arguments,
+        cmd_run,
+        description="Run a shipped scenario; write DIR/result.nc (netCDF, time x agent x component), "
+        "DIR/errors.png/.pdf and DIR/paths.png/.pdf, and print a summary. A run that faults still writes "
+        "its partial result and exits 1.",
+    ),
+    Command(
+        "demo",
+        "run every shipped scenario and write a report",
+        _demo_arguments,
+        cmd_demo,
+        description="Run every shipped scenario into DIR/<name>/ and write DIR/report.md with each "
+        "scenario's description, final errors, fault and figures. Exit 1 if any run faulted.",
+    ),
     Command(
         "bench",
         "measure closed-loop agent-steps per second",

@@ -4,17 +4,26 @@
 :data:`SCENARIOS` maps a name to ``(builder, description)``: ``builder()`` returns a fresh, frozen
 :class:`~fleetform.sim.model.Scenario` and ``description`` is one line for listings. The command
 line looks names up here at call time, so tests (and plugins) may replace entries.
+
+:func:`override` applies ``KEY=VALUE`` assignments (the ``--set`` option) to a scenario's nested
+frozen dataclasses with :func:`dataclasses.replace`, e.g. ``integration.duration=2.0``,
+``agents.uav1.params.mass=1.2`` (an agent by name or index; ``agents.*.…`` sets every agent) or
+``agents.0.initial.rho=(0.1, 0, 0)``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import ast
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import numpy as np
 
 from ..sim.model import Scenario
 from ..vehicles.params import ParameterError
 from .thesis import thesis_single
 
-__all__ = ["SCENARIOS", "describe", "get", "names"]
+__all__ = ["SCENARIOS", "describe", "get", "names", "override"]
 
 #: name → (builder returning a Scenario, one-line description)
 SCENARIOS: dict[str, tuple[Callable[[], Scenario], str]] = {
@@ -50,3 +59,124 @@ def get(name: str) -> Scenario:
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario {name!r}: builder returned {type(scenario).__name__}, not a Scenario")
     return scenario
+
+
+# --- KEY=VALUE overrides ------------------------------------------------------------------------
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+def override(scenario: Scenario, assignments: Sequence[str]) -> Scenario:
+    """``scenario`` with each ``"dotted.key=value"`` of ``assignments`` applied in order.
+
+    The value is parsed to the type of the field it replaces (bool, int, float, str, a tuple or an
+    array as a Python literal such as ``(1, 0, 0)``); the new objects are built with
+    :func:`dataclasses.replace`, so their own validation runs. Raises ParameterError naming the key
+    for a malformed assignment, an unknown key, a value of the wrong type or an invalid value.
+    Checks that need the whole scenario (``integration.dt`` > 0, thrust margins, …) are left to
+    :func:`fleetform.sim.run.check`, which names the same dotted key."""
+    for item in assignments:
+        key, sep, raw = str(item).partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set: expected KEY=VALUE, got {item!r}")
+        parts = key.split(".")
+        if any(not p for p in parts):
+            raise ParameterError(f"--set {key}: empty component in the key")
+        scenario = _assign(scenario, parts, 0, raw.strip(), key)
+    return scenario
+
+
+def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
+    head = parts[depth]
+    here = ".".join(parts[:depth]) or "scenario"
+    last = depth == len(parts) - 1
+    if isinstance(obj, tuple) and obj and all(dataclasses.is_dataclass(x) for x in obj):
+        if last:
+            raise ParameterError(f"--set {key}: '{here}' is a list of groups; name an element and a field")
+        if head == "*":
+            return tuple(_assign(x, parts, depth + 1, raw, key) for x in obj)
+        idx = _element(obj, head, here, key)
+        items = list(obj)
+        items[idx] = _assign(obj[idx], parts, depth + 1, raw, key)
+        return tuple(items)
+    if not (dataclasses.is_dataclass(obj) and not isinstance(obj, type)):
+        what = "not set" if obj is None else f"a {type(obj).__name__}, not a group"
+        raise ParameterError(f"--set {key}: unknown key: '{here}' is {what}")
+    fields = {f.name: f for f in dataclasses.fields(obj) if f.init}
+    if head not in fields:
+        raise ParameterError(f"--set {key}: unknown key '{head}' in '{here}'; known: {', '.join(fields)}")
+    current = getattr(obj, head)
+    new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
+    try:
+        return dataclasses.replace(obj, **{head: new})
+    except ParameterError as exc:
+        raise ParameterError(f"--set {key}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"--set {key}: invalid value {raw!r}: {exc}") from None
+
+
+def _element(items: tuple, head: str, here: str, key: str) -> int:
+    for i, x in enumerate(items):
+        if getattr(x, "name", None) == head:
+            return i
+    try:
+        idx = int(head)
+    except ValueError:
+        idx = None
+    if idx is not None and -len(items) <= idx < len(items):
+        return idx % len(items)
+    known = ", ".join(str(getattr(x, "name", i)) for i, x in enumerate(items))
+    raise ParameterError(
+        f"--set {key}: unknown key '{head}' in '{here}': not an index 0..{len(items) - 1} or a name ({known})"
+    )
+
+
+def _literal(raw: str, key: str):
+    try:
+        return ast.literal_eval(raw)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        raise ParameterError(f"--set {key}: cannot parse {raw!r} as a Python literal") from None
+
+
+def _parse(current, raw: str, key: str):
+    """``raw`` as a value of the type of ``current`` (the field's present value)."""
+    if dataclasses.is_dataclass(current) and not isinstance(current, type):
+        names = ", ".join(f.name for f in dataclasses.fields(current) if f.init)
+        raise ParameterError(f"--set {key}: is a group; set one of its fields ({names})")
+    if isinstance(current, bool):
+        low = raw.lower()
+        if low in _TRUE or low in _FALSE:
+            return low in _TRUE
+        raise ParameterError(f"--set {key}: expected true or false, got {raw!r}")
+    if isinstance(current, int | np.integer):
+        try:
+            return int(raw)
+        except ValueError:
+            raise ParameterError(f"--set {key}: expected an integer, got {raw!r}") from None
+    if isinstance(current, float | np.floating):
+        try:
+            return float(raw)
+        except ValueError:
+            raise ParameterError(f"--set {key}: expected a number, got {raw!r}") from None
+    if isinstance(current, str):
+        if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
+            return raw[1:-1]
+        return raw
+    if isinstance(current, np.ndarray):
+        try:
+            return np.asarray(_literal(raw, key), dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"--set {key}: expected numbers, got {raw!r}") from None
+    if isinstance(current, tuple | list):
+        value = _literal(raw, key)
+        if not isinstance(value, tuple | list):
+            raise ParameterError(f"--set {key}: expected a sequence such as (1, 2, 3), got {raw!r}")
+        return tuple(value)
+    if current is None:  # an optional field: a literal (e.g. a matrix for initial.R)
+        value = _literal(raw, key)
+        return np.asarray(value, dtype=float) if isinstance(value, tuple | list) else value
+    raise ParameterError(
+        f"--set {key}: fields of type {type(current).__name__} cannot be set from the command line"
+    )

@@ -1,0 +1,189 @@
+"""Figures of a :class:`~fleetform.sim.result.SimResult`, written as PNG and PDF.
+
+- :func:`plot_errors`: ‖ρ_e‖, ‖ν_e‖, the attitude error angle ∠R_e and ‖ω_e‖ over time per agent on
+  log axes, like thesis Figures 4.3 and 4.5.
+- :func:`plot_paths`: the 3D paths of the formation centre ρ_f, the references ρ_ir and the
+  vehicles ρ_i, like thesis Figure 4.4.
+
+Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no display,
+no global figure state), and each file is written atomically: a temporary file in the same
+directory, then :func:`os.replace`. ``path_stem`` is a path without suffix; ``.png`` and ``.pdf``
+are appended to it as text (so a stem such as ``out/thesis-4.3-single`` keeps its dots).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = ["FORMATS", "plot_errors", "plot_paths"]
+
+FORMATS = ("png", "pdf")
+#: above this many agents, lines are thin and unlabelled (one legend entry per kind)
+LEGEND_MAX_AGENTS = 10
+
+
+def _names(result) -> list[str]:
+    agents = getattr(result.scenario, "agents", None)
+    n = result.X.shape[1]
+    return [a.name for a in agents] if agents else [f"agent{i}" for i in range(n)]
+
+
+def _colors(n: int):
+    from matplotlib import colormaps
+
+    if n <= LEGEND_MAX_AGENTS:
+        cmap = colormaps["tab10"]
+        return [cmap(i % 10) for i in range(n)]
+    cmap = colormaps["viridis"]
+    return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
+
+
+def _title(result, what: str) -> str:
+    name = getattr(result.scenario, "name", "custom")
+    title = f"{name}: {what}"
+    if result.fault is not None:
+        f = result.fault
+        who = f" (agent '{f['agent']}')" if f.get("agent") else ""
+        title += f"\nFAULT at t = {f['time']:.4g} s{who}: {f['what']}"
+    return title
+
+
+def _file_mode() -> int:
+    """0o666 less the umask: what a plain ``open(path, "w")`` would give (mkstemp gives 0o600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _save(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
+    """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths."""
+    stem = Path(path_stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = []
+    for fmt in FORMATS:
+        target = Path(f"{stem}.{fmt}")
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        os.close(fd)
+        try:
+            fig.savefig(tmp, format=fmt, dpi=dpi)
+            os.chmod(tmp, _file_mode())
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        out.append(target)
+    return out
+
+
+def _positive(y: np.ndarray) -> np.ndarray:
+    """y with values that a log axis cannot show (≤ 0, non-finite) replaced by NaN (gaps)."""
+    y = np.array(y, dtype=float)
+    y[~(np.isfinite(y) & (y > 0))] = np.nan
+    return y
+
+
+def plot_errors(result, path_stem) -> list[Path]:
+    """Error magnitudes over time per agent (log y): ‖ρ_e‖ (m), ‖ν_e‖ (m/s), ∠R_e (rad), ‖ω_e‖ (rad/s).
+
+    Writes ``<path_stem>.png`` and ``<path_stem>.pdf``; returns their paths. A fault time is marked."""
+    norms = result.error_norms()
+    panels = (
+        ("rho_e", r"$\|\rho_e\|$ (m)", "position error"),
+        ("nu_e", r"$\|\nu_e\|$ (m/s)", "velocity error"),
+        ("att_err", r"$\angle R_e$ (rad)", "attitude error angle"),
+        ("omega_e", r"$\|\omega_e\|$ (rad/s)", "angular velocity error"),
+    )
+    t = np.asarray(result.t, dtype=float)
+    names = _names(result)
+    n = len(names)
+    colors = _colors(n)
+    many = n > LEGEND_MAX_AGENTS
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, (key, ylabel, what) in zip(axes, panels, strict=True):
+        y = _positive(norms[key])
+        for i in range(n):
+            ax.plot(t, y[:, i], color=colors[i], lw=0.7 if many else 1.3, label=None if many else names[i])
+        if np.isfinite(y).any():
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.set_title(what, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        if result.fault is not None:
+            ax.axvline(result.fault["time"], color="red", ls="--", lw=1.0)
+    for ax in axes[2:]:
+        ax.set_xlabel("t (s)")
+    if many:
+        axes[0].text(0.98, 0.97, f"{n} agents (colour: agent order)", transform=axes[0].transAxes,
+                     ha="right", va="top", fontsize=8)  # fmt: skip
+    else:
+        axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(_title(result, "error magnitudes (cf. thesis Fig. 4.3, 4.5)"))
+    return _save(fig, path_stem)
+
+
+def _formation_centre(result, t: np.ndarray) -> np.ndarray | None:
+    formation = getattr(result.scenario, "formation", None)
+    rho_f = getattr(formation, "rho_f", None)
+    if rho_f is None or not callable(rho_f):
+        return None
+    try:
+        return np.array([rho_f(float(tk)) for tk in t], dtype=float).reshape(len(t), 3)
+    except Exception:
+        return None
+
+
+def _enu(p: np.ndarray):
+    """NED (x north, y east, z down) → display axes (east, north, up = −z): a right-handed picture."""
+    return p[..., 1], p[..., 0], -p[..., 2]
+
+
+def plot_paths(result, path_stem) -> list[Path]:
+    """3D paths: formation centre ρ_f (grey, dotted), references ρ_ir (dashed) and vehicles ρ_i
+    (solid, start ○, end ×) per agent. NED is shown as east, north, up (z inverted).
+
+    Writes ``<path_stem>.png`` and ``<path_stem>.pdf``; returns their paths."""
+    t = np.asarray(result.t, dtype=float)
+    rho = np.asarray(result.rho, dtype=float)
+    rho_r = np.asarray(result.rho_r, dtype=float)
+    names = _names(result)
+    n = len(names)
+    colors = _colors(n)
+    many = n > LEGEND_MAX_AGENTS
+    fig = Figure(figsize=(8, 7), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    centre = _formation_centre(result, t)
+    if centre is not None:
+        ax.plot(*_enu(centre), color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
+    lw = 0.7 if many else 1.3
+    for i in range(n):
+        c = colors[i]
+        first = i == 0
+        ref_label = (
+            r"references $\rho_{ir}$" if many and first else (None if many else rf"{names[i]} $\rho_r$")
+        )
+        veh_label = r"vehicles $\rho_i$" if many and first else (None if many else rf"{names[i]} $\rho$")
+        dark = tuple(0.55 * x for x in c[:3])  # the reference in a darker shade, drawn over the vehicle
+        ax.plot(*_enu(rho[:, i]), color=c, ls="-", lw=lw + 0.8, alpha=0.6, label=veh_label)
+        ax.plot(*_enu(rho_r[:, i]), color=dark, ls="--", lw=lw, label=ref_label)
+        if len(t):
+            ax.scatter(*_enu(rho[0, i]), color=c, marker="o", s=18)
+            ax.scatter(*_enu(rho[-1, i]), color=c, marker="x", s=24)
+    ax.set_xlabel(r"east $\rho_y$ (m)")
+    ax.set_ylabel(r"north $\rho_x$ (m)")
+    ax.set_zlabel(r"up $-\rho_z$ (m)")
+    try:
+        ax.set_aspect("equal")
+    except (NotImplementedError, ValueError):  # older matplotlib: keep the automatic box
+        pass
+    ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle(_title(result, "spatial paths (NED shown as east, north, up; cf. thesis Fig. 4.4)"))
+    return _save(fig, path_stem)
