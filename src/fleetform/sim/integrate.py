@@ -25,6 +25,7 @@ from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
 
+@njit
 def make_workspace():
     """Scratch arrays of the formation frame jets (shared by all agents at one time)."""
     return (
@@ -102,10 +103,7 @@ def simulate(
     """
     n = X.shape[0]
     nx = X.shape[1]
-    ws = (
-        np.zeros((5, 3)), np.zeros((5, 1)), np.zeros((5, 9)),
-        np.zeros((4, 3)), np.zeros((4, 9)), np.zeros((5, 3)),
-    )  # fmt: skip
+    ws = make_workspace()
     S = np.zeros((n, L.NS))
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
@@ -198,10 +196,7 @@ def open_loop_reference(X, P, form, shapes, t0, dt, nsteps):
     Starting from the reference state this reproduces ρ_r(t) to integration accuracy iff the
     flatness map (4.42)–(4.55) is right: the round trip of the thesis's feasibility claim."""
     n, nx = X.shape
-    ws = (
-        np.zeros((5, 3)), np.zeros((5, 1)), np.zeros((5, 9)),
-        np.zeros((4, 3)), np.zeros((4, 9)), np.zeros((5, 3)),
-    )  # fmt: skip
+    ws = make_workspace()
     S = np.zeros((n, L.NS))
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
