@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -67,9 +69,10 @@ def random_agents(
 
 
 def scenario(agents, duration=5.0, formation=None, **integration) -> Scenario:
+    """Independent agents (law none); their references may coincide (min_separation 0)."""
     return Scenario(
         agents=tuple(agents),
-        formation=formation or thesis_formation(),
+        formation=dataclasses.replace(formation or thesis_formation(), min_separation=0.0),
         integration=Integration(duration=duration, **integration),
     )
 

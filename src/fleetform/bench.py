@@ -19,11 +19,13 @@ import platform
 import time
 from collections.abc import Iterable
 
+import networkx as nx
 import numba
 import numpy as np
 
+from .coupling.graph import Coupling
+from .coupling.pack import LAW_CODES
 from .reference import signals as sig
-from .sim.integrate import LAW_CODES
 from .sim.model import Agent, Formation, InitialState, Integration, Scenario
 from .sim.run import check, run
 from .vehicles.params import ParameterError
@@ -69,12 +71,18 @@ def machine_info() -> dict:
     }
 
 
-def bench_scenario(n: int, steps: int, dt: float = 1e-3, law: str = "none") -> Scenario:
-    """n independent agents tracking (4.87a) with ψ = t for ``steps`` steps of ``dt``, unrecorded.
+def bench_scenario(
+    n: int, steps: int, dt: float = 1e-3, law: str = "none", graph: str | None = None
+) -> Scenario:
+    """n agents tracking (4.87a) with ψ = t for ``steps`` steps of ``dt``, unrecorded.
 
     Agent i has the shape p_i = r[cos 2πi/n, sin 2πi/n, 0]ᵀ (r = 0.3 m) and starts at
-    ρ_f(0) + p_i + (0.5, −0.3, 0.2) m with ω = (0.1, 0.2, −0.1) rad/s."""
+    ρ_f(0) + p_i + (0.5, −0.3, 0.2) m with ω = (0.1, 0.2, −0.1) rad/s. With a coupling law the
+    agents are coupled on ``graph`` (``ring`` by default, or ``grid``, ``path``, ``complete``) with
+    k̃_ρ = k̃_ν = 0.1 (K̃ = I − L positive definite on a ring: eigenvalues in [0.6, 1]). The
+    references overlap at large n, so the separation check is off (a compute workload)."""
     n, steps, dt = _check_inputs(n, steps, dt, law)
+    graph = _graph_name(law, graph, n)
     rho_f = sig.thesis_487a()
     rho_f0 = rho_f(0.0)
     agents = []
@@ -86,12 +94,14 @@ def bench_scenario(n: int, steps: int, dt: float = 1e-3, law: str = "none") -> S
             Agent(name=f"q{i}", shape=sig.constant(p), initial=InitialState(rho=rho0, omega=INITIAL_OMEGA))
         )
     integration = Integration(dt=dt, duration=steps * dt, control="zoh", hold=1, record_every=steps + 1)
+    names = [a.name for a in agents]
+    coupling = Coupling(law=law) if graph is None else _bench_coupling(names, graph, law)
     return Scenario(
         agents=tuple(agents),
-        formation=Formation(rho_f=rho_f, psi=sig.scalar_line(0.0, 1.0)),
+        formation=Formation(rho_f=rho_f, psi=sig.scalar_line(0.0, 1.0), min_separation=0.0),
         integration=integration,
-        law=law,
-        name=f"bench-{law}-{n}",
+        coupling=coupling,
+        name=f"bench-{law}-{graph or 'none'}-{n}",
         description=f"benchmark: {n} agents, law {law}, (4.87a), {steps} steps of {dt} s",
     )
 
@@ -122,6 +132,7 @@ def bench(
     steps: int | None = None,
     repeats: int = 3,
     law: str = "none",
+    graph: str | None = None,
     *,
     target_s: float = TARGET_S,
 ) -> list[dict]:
@@ -142,27 +153,28 @@ def bench(
         raise ParameterError(f"bench.target_s: must be finite and > 0, got {target_s!r}")
     for n in ns:
         _check_inputs(n, MIN_STEPS if steps is None else steps, dt, law)
+        _graph_name(law, graph, int(n))
     machine = machine_info()
     records = []
     for n in ns:
         n = int(n)
-        warm = bench_scenario(n, 10, dt, law)
+        warm = bench_scenario(n, 10, dt, law, graph)
         check(warm)
         warmup_s = _timed_run(warm)
         if steps is None:
             probe_steps = max(MIN_STEPS, 20_000 // n)
-            probe = _timed_run(bench_scenario(n, probe_steps, dt, law))
+            probe = _timed_run(bench_scenario(n, probe_steps, dt, law, graph))
             k = choose_steps(probe / probe_steps, target_s)
         else:
             k = int(steps)
-        scenario = bench_scenario(n, k, dt, law)
+        scenario = bench_scenario(n, k, dt, law, graph)
         check(scenario)
         seconds = min(_timed_run(scenario) for _ in range(repeats))
         records.append(
             {
                 "n": n,
                 "law": law,
-                "graph": None,
+                "graph": _graph_name(law, graph, n),
                 "dt": float(dt),
                 "steps": k,
                 "repeats": int(repeats),
@@ -185,6 +197,32 @@ def _check_inputs(n, steps, dt, law):
         raise ParameterError(f"bench.dt: must be finite and > 0, got {dt!r}")
     if law not in LAW_CODES:
         raise ParameterError(f"bench.law: unknown law {law!r}, expected one of {sorted(LAW_CODES)}")
-    if law != "none":
-        raise ParameterError(f"bench.law: only 'none' is benchmarked so far, got {law!r}")
     return int(n), int(steps), float(dt)
+
+
+BENCH_K = 0.1
+GRAPHS = ("ring", "grid", "path", "complete")
+
+
+def _graph_name(law: str, graph: str | None, n: int) -> str | None:
+    if law == "none" or n == 1:
+        return None
+    graph = graph or "ring"
+    if graph not in GRAPHS:
+        raise ParameterError(f"bench.graph: unknown graph {graph!r}, expected one of {list(GRAPHS)}")
+    return graph
+
+
+def _bench_coupling(names, graph: str, law: str) -> Coupling:
+    if graph != "grid":
+        return Coupling.uniform(names, graph, BENCH_K, law=law)
+    n = len(names)
+    w = max(1, int(math.isqrt(n)))
+    G = nx.Graph()
+    G.add_nodes_from(names)
+    for i in range(n):
+        if (i + 1) % w and i + 1 < n:
+            G.add_edge(names[i], names[i + 1])
+        if i + w < n:
+            G.add_edge(names[i], names[i + w])
+    return Coupling.from_graph(G, law=law, k_rho=BENCH_K, k_nu=BENCH_K)

@@ -94,7 +94,7 @@ def test_cli_bench_table(capsys):
     assert cli.main(["bench", "--n", "2", "--repeats", "1", "--steps", "20"]) == 0
     out = capsys.readouterr().out
     assert "agent-steps/s" in out and "real-time" in out
-    assert out.strip().splitlines()[-1].split()[0] == "2"
+    assert out.strip().splitlines()[-1].split()[:3] == ["none", "-", "2"]
 
 
 @pytest.mark.parametrize("command", [None, *(c.name for c in cli.COMMANDS)])

@@ -272,7 +272,7 @@ def test_check(capsys):
 
 def test_check_invalid_exits_2(capsys):
     assert cli.main(["check", NAME, "--set", "agents.uav1.gains.k_rho=9"]) == 2
-    assert "f > 0 is not guaranteed" in _one_error_line(capsys.readouterr().err)
+    assert "f > 0 and f_d3 > 0 are not guaranteed" in _one_error_line(capsys.readouterr().err)
 
 
 # --- demo ---------------------------------------------------------------------------------------

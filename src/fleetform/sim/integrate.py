@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit
+from ..control.coupling import coupled_law
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
 from ..geometry.vec import load9, store9
@@ -61,13 +62,44 @@ def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
     return 0, -1
 
 
-LAW_CODES = {"none": 0}
+@njit
+def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
+    """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
+    agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
+    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    n = X.shape[0]
+    for i in range(n):
+        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        if code != 0:
+            A[i, L.A_STATUS] = code
+            return code, i
+    coupled_law(law_code, law, P, S, 0)
+    for i in range(n):
+        sweep1(i, X, P, Rf_jet, wf_jet, S)
+    coupled_law(law_code, law, P, S, 1)
+    for i in range(n):
+        sweep2(i, X, P, Rf_jet, wf_jet, S)
+    coupled_law(law_code, law, P, S, 2)
+    first = 0
+    agent = -1
+    for i in range(n):
+        code = final_sweep(i, X, P, Rf_jet, S, U, A)
+        if code != 0 and first == 0:
+            first = code
+            agent = i
+    return first, agent
 
 
 @njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
-    """Evaluate the controller of every agent with the coupling law ``law_code``."""
-    return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
+    """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
+    ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`."""
+    if law_code == 0:
+        return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
+    return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
 
 
 @njit

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..coupling.graph import Coupling
 from ..geometry.rotations import matrix_from_rpy
 from ..reference import signals as sig
 from ..vehicles.params import ParameterError, QuadrotorGains, QuadrotorParams, _finite, _where
@@ -71,11 +72,15 @@ class Agent:
 
 @dataclass(frozen=True)
 class Formation:
-    """The virtual structure (4.40)–(4.41): ρ_f(t) (m, I), R_f(t) = exp(ψ(t) S(axis))."""
+    """The virtual structure (4.40)–(4.41): ρ_f(t) (m, I), R_f(t) = exp(ψ(t) S(axis)).
+
+    min_separation (m): two agents' references ρ_{i,r}, ρ_{j,r} closer than this at any checked
+    time are rejected before the run (a shape that makes the fleet collide on its reference)."""
 
     rho_f: sig.Signal = field(default_factory=lambda: sig.constant((0.0, 0.0, 0.0)))
     psi: sig.Signal = field(default_factory=lambda: sig.constant((0.0,)))
     axis: tuple = (0.0, 0.0, 1.0)
+    min_separation: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -110,13 +115,23 @@ class Integration:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete simulation: agents, formation, coupling law (``none`` for independent agents),
-    integration settings and a seed (for scenarios that draw random initial states)."""
+    """A complete simulation: agents, formation, coupling (law and graph; law ``none`` for
+    independent agents), integration settings and a seed (for scenarios that draw random initial
+    states)."""
 
     agents: tuple[Agent, ...]
     formation: Formation = field(default_factory=Formation)
     integration: Integration = field(default_factory=Integration)
-    law: str = "none"
+    coupling: Coupling = field(default_factory=Coupling)
     name: str = "custom"
     description: str = ""
     seed: int = 0
+
+    @property
+    def law(self) -> str:
+        """The coupling law's name (``coupling.law``)."""
+        return self.coupling.law
+
+    @property
+    def names(self) -> list[str]:
+        return [a.name for a in self.agents]

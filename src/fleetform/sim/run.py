@@ -9,12 +9,15 @@ import numpy as np
 
 from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
+from ..coupling.graph import components, condition_number, edge_pairs, k_tilde, laplacians, spectrum
+from ..coupling.graph import validate as validate_coupling
+from ..coupling.pack import LAW_CODES, pack_law
 from ..geometry.so3 import minimal_tilt
 from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
-from .integrate import LAW_CODES, control, make_workspace, open_loop_reference, simulate
+from .integrate import control, make_workspace, open_loop_reference, simulate
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
 
@@ -23,7 +26,7 @@ from .result import REC_S_COLS, SimResult
 def reference_scan(times, P, form, shapes, ws):
     """Minimum reference thrust f_r and minimum 1 + r3 of every agent over the sample times.
 
-    Returns (fmin (n,), tfmin (n,), r3min (n,), tr3min (n,))."""
+    Returns (fmin (n,), tfmin (n,), r3min (n,), tr3min (n,), rho_r (times, n, 3))."""
     n = P.shape[0]
     rho_f_par, psi_par, axis = form
     rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
@@ -33,10 +36,14 @@ def reference_scan(times, P, form, shapes, ws):
     tf = np.zeros(n)
     r3min = np.full(n, np.inf)
     tr = np.zeros(n)
-    for t in times:
+    rho_r = np.zeros((times.shape[0], n, 3))
+    for k in range(times.shape[0]):
+        t = times[k]
         formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
         for i in range(n):
             sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+            for c in range(3):
+                rho_r[k, i, c] = S[i, L.S_RHO_R + c]
             fr = S[i, L.S_F_R]
             r3 = S[i, L.S_R_R + 8]
             if not (fr >= fmin[i]):
@@ -45,7 +52,7 @@ def reference_scan(times, P, form, shapes, ws):
             if not (1.0 + r3 >= r3min[i]):
                 r3min[i] = 1.0 + r3
                 tr[i] = t
-    return fmin, tf, r3min, tr
+    return fmin, tf, r3min, tr, rho_r
 
 
 def pack(scenario: Scenario):
@@ -81,6 +88,12 @@ def pack(scenario: Scenario):
     return X0, P, form, shapes, dist
 
 
+def law_tuple(scenario: Scenario) -> tuple:
+    """The coupling arrays of the compiled loop (K̃ factored once, :mod:`fleetform.coupling.pack`)."""
+    printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in scenario.agents)
+    return pack_law(scenario.coupling, scenario.names, printed)
+
+
 def check(scenario: Scenario) -> dict:
     """Validate a scenario before anything runs; returns the analysis (reference thrust margins).
 
@@ -94,10 +107,7 @@ def check(scenario: Scenario) -> dict:
     dup = sorted({x for x in names if names.count(x) > 1})
     if dup:
         raise ParameterError(f"agents.name: duplicate agent names {dup}")
-    if scenario.law not in LAW_CODES:
-        raise ParameterError(
-            f"coupling.law: unknown law {scenario.law!r}, expected one of {sorted(LAW_CODES)}"
-        )
+    validate_coupling(scenario.coupling, names)
     scenario.integration.validate()
     f = scenario.formation
     if f.rho_f.ncomp != 3:
@@ -117,7 +127,7 @@ def check(scenario: Scenario) -> dict:
     X0, P, form, shapes, dist = pack(scenario)
     T = scenario.integration.duration
     times = np.linspace(0.0, T, scenario.integration.check_samples)
-    fmin, tf, r3min, tr = reference_scan(times, P, form, shapes, make_workspace())
+    fmin, tf, r3min, tr, rho_r = reference_scan(times, P, form, shapes, make_workspace())
     analysis = {"agents": names, "f_r_min": fmin.tolist(), "thrust_bound": []}
     for i, a in enumerate(scenario.agents):
         if not fmin[i] > a.params.f_min:
@@ -130,14 +140,101 @@ def check(scenario: Scenario) -> dict:
                 f"agent '{a.name}': reference: thrust direction r = R_r e3 reaches the minimal-tilt singularity "
                 f"r3 = −1 (1 + r3 = {r3min[i]:.3g}) at t = {tr[i]:.4g} s"
             )
-        need = a.params.mass * a.gains.thrust_bound()
-        analysis["thrust_bound"].append(need)
-        if scenario.law == "none" and need > fmin[i] and not scenario.integration.allow_thrust_margin:
+    check_separation(scenario, times, rho_r)
+    analysis.update(coupling_analysis(scenario))
+    analysis["thrust_bound"] = need = thrust_bounds(scenario, analysis)
+    analysis["thrust_margin"] = (fmin - need).tolist()
+    for i, a in enumerate(scenario.agents):
+        if need[i] > fmin[i] and not scenario.integration.allow_thrust_margin:
             raise ParameterError(
-                f"agent '{a.name}': gains: m(k_rho + ‖K_nu‖₂) = {need:.4g} N exceeds f_r^min = {fmin[i]:.4g} N, so "
-                f"f > 0 is not guaranteed ((4.19), ERRATA.md); lower the gains or set integration.allow_thrust_margin"
+                f"agent '{a.name}': gains: {THRUST_FORMULA[scenario.law]} = {need[i]:.4g} N exceeds f_r^min = "
+                f"{fmin[i]:.4g} N by {need[i] - fmin[i]:.4g} N, so f > 0 and f_d3 > 0 are not guaranteed "
+                f"((4.19), ERRATA.md Findings); lower the gains or set integration.allow_thrust_margin"
             )
     return analysis
+
+
+#: the sufficient thrust condition per law (ERRATA.md (4.19) and Findings), as printed in messages
+THRUST_FORMULA = {
+    "none": "m(k_rho + ‖K_nu‖₂)",
+    "thesis": "m Σ_j |[K̃_ν⁻¹]_ij| (k_rho,j + ‖K_nu,j‖₂)",
+    "consensus": "m(k_rho + ‖K_nu‖₂ + Σ_j (k̃_rho,ij + k̃_nu,ij))",
+}
+
+
+def coupling_analysis(scenario: Scenario) -> dict:
+    """Graph, components, K̃ spectra and condition numbers; rejects a (nearly) singular K̃ for the
+    thesis law (ERRATA.md, Findings: K̃ = I − L is singular iff L has an eigenvalue 1)."""
+    c = scenario.coupling
+    names = scenario.names
+    out = {
+        "law": c.law,
+        "edges": [[names[i], names[j], kr, kn] for i, j, kr, kn in edge_pairs(c, names)],
+        "components": components(c, names),
+    }
+    if c.law == "none":
+        return out
+    Kr, Kn = k_tilde(c, names)
+    for key, K in (("rho", Kr), ("nu", Kn)):
+        eig = spectrum(K)
+        cond = condition_number(eig)
+        out[f"K_tilde_{key}_spectrum"] = eig.tolist()
+        out[f"K_tilde_{key}_condition"] = cond
+        if c.law == "thesis" and key == "nu" and not cond <= c.max_condition:
+            k = int(np.argmin(np.abs(eig)))
+            lap = 1.0 - eig[k]
+            raise ParameterError(
+                f"coupling.edges: K̃_nu = I − L is {'singular' if cond == np.inf else 'ill-conditioned'} "
+                f"(condition number {cond:.3g} > coupling.max_condition = {c.max_condition:g}): eigenvalue "
+                f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (ERRATA.md Findings); change the gains "
+                f"(edges: {_edge_list(out['edges'])})"
+            )
+    out["equal_position_velocity_gains"] = bool(abs(Kr - Kn).max() == 0.0) if Kr.nnz else True
+    return out
+
+
+def _edge_list(edges) -> str:
+    shown = ", ".join(f"({a}, {b}: k_rho={kr:g}, k_nu={kn:g})" for a, b, kr, kn in edges[:6])
+    return shown + (f", … {len(edges) - 6} more" if len(edges) > 6 else "")
+
+
+def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
+    """Per agent, the bound on the thrust the law can take from the reference (N): the sufficient
+    condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (ERRATA.md (4.19) and Findings)."""
+    agents = scenario.agents
+    own = np.array([a.gains.thrust_bound() for a in agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
+    m = np.array([a.params.mass for a in agents])
+    law = scenario.law
+    if law == "thesis":
+        _, Kn = k_tilde(scenario.coupling, scenario.names)
+        Kinv = np.linalg.inv(Kn.toarray())
+        return m * (np.abs(Kinv) @ own)
+    if law == "consensus":
+        Lr, Ln = laplacians(scenario.coupling, scenario.names)
+        return m * (own + Lr.diagonal() + Ln.diagonal())
+    return m * own
+
+
+def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:
+    """Reject references of two agents closer than formation.min_separation at a checked time."""
+    d_min = scenario.formation.min_separation
+    if not (isinstance(d_min, int | float) and np.isfinite(d_min) and d_min >= 0.0):
+        raise ParameterError(f"formation.min_separation: must be a finite number ≥ 0, got {d_min!r}")
+    n = rho_r.shape[1]
+    if n < 2 or d_min == 0.0:
+        return
+    from scipy.spatial import cKDTree
+
+    for k in range(times.shape[0]):
+        pairs = cKDTree(rho_r[k]).query_pairs(d_min, output_type="ndarray")
+        if len(pairs):
+            i, j = (int(x) for x in pairs[0])
+            d = float(np.linalg.norm(rho_r[k, i] - rho_r[k, j]))
+            a, b = scenario.agents[i].name, scenario.agents[j].name
+            raise ParameterError(
+                f"agent '{a}': shape: its reference comes within {d:.4g} m of agent '{b}''s at t = {times[k]:.4g} s, "
+                f"closer than formation.min_separation = {d_min:g} m"
+            )
 
 
 def run(scenario: Scenario, check_first: bool = True) -> SimResult:
@@ -155,7 +252,7 @@ def run(scenario: Scenario, check_first: bool = True) -> SimResult:
     trec = np.zeros(nrec)
     X = X0.copy()
     steps, code, agent, t_fault, k = simulate(
-        LAW_CODES[scenario.law], X, P, form, shapes, np.zeros(1), dist, 0.0, cfg.dt, nsteps,
+        LAW_CODES[scenario.law], X, P, form, shapes, law_tuple(scenario), dist, 0.0, cfg.dt, nsteps,
         cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
     )  # fmt: skip
     fault = None
@@ -214,7 +311,7 @@ def controller_snapshot(scenario: Scenario, X: np.ndarray, t: float = 0.0):
     S = np.zeros((n, L.NS))
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
-    code, _ = control(LAW_CODES[scenario.law], t, np.ascontiguousarray(X), P, form, shapes, np.zeros(1),
+    code, _ = control(LAW_CODES[scenario.law], t, np.ascontiguousarray(X), P, form, shapes, law_tuple(scenario),
                       make_workspace(), S, U, A)  # fmt: skip
     return U, A, S, code
 

@@ -43,6 +43,7 @@ PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (
 PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
 PRINTED_NO_J = 4  # (4.32): the J factor missing on the bracket
 PRINTED_OMEGA_R_DOT = 8  # (4.52): three wrong terms in ω̇_r
+PRINTED_MASS_MATRIX = 16  # (4.70)–(4.72): K̃⁻¹ M Ũ instead of M K̃⁻¹ Ũ (thesis law; any agent sets it)
 
 # --- controller scratch S (n, NS): one row per agent, written by the sweeps ---
 S_RHO_R = 0  # ρ_r, ρ̇_r, ρ̈_r, ρ⃛_r, ρ_r⁽⁴⁾ (5×3, I)
@@ -58,8 +59,9 @@ S_U = 57  # û, û̇, û̈ (3×3, F): the virtual input realised by the thrust v
 S_H = 66  # h, ḣ (2×3, I): h = m(g e3 − ρ̈_r + R_f û)
 S_F = 72  # f, ḟ
 S_A = 74  # a = R_fᵀ(ρ̈_r − ρ̈): actual acceleration error (F)
-S_SIG = 77  # coupled laws: ρ̃, ν̃ jets or edge sums (scratch, 18)
-NS = 95
+S_GEN = 77  # generalized coordinates (4.62): ρ̃, ρ̃̇, ρ̃̈ (9) then ν̃, ν̃̇, ν̃̈ (9), F (thesis law)
+S_UT = 95  # commanded virtual input and derivatives (3×3, F): Ũ (4.66) (thesis) or u (consensus)
+NS = 104
 
 # --- control output U (n, NU_OUT): f (N), τ (N m, B) ---
 U_F = 0

@@ -1,0 +1,172 @@
+"""The two coupling laws between the controller sweeps (thesis Section 4.2.2, ERRATA.md).
+
+Each law maps every agent's position errors (the jets ρ_e, ρ̇_e, ρ̈_e and ν_e, ν̇_e, ν̈_e written by
+the sweeps of :mod:`fleetform.control.quadrotor`) to the virtual inputs û^(k) that the thrust
+realises, at order k = 0, 1, 2, for all agents at once ("three network-wide sweeps").
+
+``thesis`` — generalized coordinates (4.62) ρ̃ = (K̃_ρ ⊗ I₃)ρ_e, ν̃ = (K̃_ν ⊗ I₃)ν_e, the law (4.66)
+Ũ_i = −k_ρ,i σ(ρ̃_i) − K_ν,i σ(ν̃_i), and the stacked solve (4.70)–(4.73) corrected: the thrust of
+agent i realises the acceleration error a_i = û_i = [K̃_ν⁻¹ Ũ]_i, so that the generalized input is
+ũ = (K̃_ν ⊗ I₃) a = Ũ. The sweeps build h_i = m_i(g e3 − ρ̈_r + R_f û_i), which is the row i of
+(M K̃⁻¹ ⊗ I₃) Ũ scaled back per agent — the mass matrix where ERRATA.md (4.70)–(4.72) puts it. The
+printed K̃⁻¹ M Ũ is kept behind a flag for the negative-control test. Derivatives: Ũ̇, Ũ̈ from the
+jets of σ along ρ̃^(k) = K̃_ρ ρ_e^(k) (K̃ is constant), and û^(k) = K̃_ν⁻¹ Ũ^(k).
+
+``consensus`` — the saturated edge-potential law of ERRATA.md (Findings):
+u_i = −k_ρ,i σ(ρ_i) − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j) − K_ν,i σ(ν_i) − Σ_j k̃_ν,ij σ(ν_i − ν_j) with
+ρ_i = ρ_{i,e}, ν_i = ν_{i,e}: only neighbours' errors, no solve, û = u (stability: docs/coupling.md).
+
+Per-agent saturation orders are used for the agent's own terms; an edge uses the order of its lower
+index agent (the check requires equal orders on every edge, so the edge potential is symmetric).
+"""
+
+from __future__ import annotations
+
+from .._jit import njit
+from ..geometry.saturation import sigma, sigma_jet
+from ..geometry.vec import load3, load9, store3
+from ..vehicles import layout as L
+from .quadrotor import saturated_pd
+
+LAW_NONE = 0
+LAW_THESIS = 1
+LAW_CONSENSUS = 2
+
+
+@njit(inline="always")
+def _csr_row_apply(ptr, idx, val, S, i, col):
+    """Σ_j M_ij S[j, col:col+3] for the CSR matrix (ptr, idx, val)."""
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    for q in range(ptr[i], ptr[i + 1]):
+        j = idx[q]
+        w = val[q]
+        x += w * S[j, col]
+        y += w * S[j, col + 1]
+        z += w * S[j, col + 2]
+    return (x, y, z)
+
+
+@njit
+def solve_factored(law, S, src, dst, P, printed_mass):
+    """S[:, dst:dst+3] = K̃⁻¹ S[:, src:src+3] with the SuperLU factors in ``law`` (P_r K̃ P_c = LU).
+
+    printed_mass: reproduce the printed (4.70)–(4.72), û = M⁻¹ K̃⁻¹ M Ũ (wrong for unequal masses)."""
+    Lp, Li, Lv, Ld = law[7], law[8], law[9], law[10]
+    Up, Ui, Uv, Ud = law[11], law[12], law[13], law[14]
+    perm_r, perm_c, w = law[15], law[16], law[17]
+    n = w.shape[0]
+    for k in range(n):  # y = P_r b
+        s = P[k, L.P_M] if printed_mass else 1.0
+        for c in range(3):
+            w[perm_r[k], c] = s * S[k, src + c]
+    for r in range(n):  # forward: L z = y
+        for c in range(3):
+            acc = w[r, c]
+            for q in range(Lp[r], Lp[r + 1]):
+                acc -= Lv[q] * w[Li[q], c]
+            w[r, c] = acc / Ld[r]
+    for r in range(n - 1, -1, -1):  # backward: U v = z
+        for c in range(3):
+            acc = w[r, c]
+            for q in range(Up[r], Up[r + 1]):
+                acc -= Uv[q] * w[Ui[q], c]
+            w[r, c] = acc / Ud[r]
+    for k in range(n):  # x = v[perm_c]
+        s = 1.0 / P[k, L.P_M] if printed_mass else 1.0
+        for c in range(3):
+            S[k, dst + c] = s * w[perm_c[k], c]
+
+
+@njit
+def law_thesis(law, P, S, order):
+    """Order-th derivative of û for all agents under the thesis law (see the module docstring)."""
+    Kr_p, Kr_i, Kr_v = law[1], law[2], law[3]
+    Kn_p, Kn_i, Kn_v = law[4], law[5], law[6]
+    n = S.shape[0]
+    o3 = 3 * order
+    for i in range(n):  # ρ̃^(k) = K̃_ρ ρ_e^(k), ν̃^(k) = K̃_ν ν_e^(k)   (4.62)
+        store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
+        store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
+    for i in range(n):  # Ũ^(k) = d^k/dt^k [−k_ρ σ(ρ̃) − K_ν σ(ν̃)]   (4.66)
+        row = S[i]
+        Ut = saturated_pd(
+            P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
+            load3(row, L.S_GEN), load3(row, L.S_GEN + 3), load3(row, L.S_GEN + 6),
+            load3(row, L.S_GEN + 9), load3(row, L.S_GEN + 12), load3(row, L.S_GEN + 15),
+            order,
+        )  # fmt: skip
+        store3(row, L.S_UT + o3, Ut)
+    # û^(k) = K̃_ν⁻¹ Ũ^(k)   ((4.70)–(4.73) corrected: M K̃⁻¹, ERRATA.md)
+    solve_factored(law, S, L.S_UT + o3, L.S_U + o3, P, law[0][1] != 0.0)
+
+
+@njit(inline="always")
+def _sigma_order(x, xd, xdd, p, order):
+    if order == 0:
+        return sigma(x, p)
+    s0, s1, s2 = sigma_jet(x, xd, xdd, p)
+    return s1 if order == 1 else s2
+
+
+@njit(inline="always")
+def _diff3(S, i, j, col):
+    return (S[i, col] - S[j, col], S[i, col + 1] - S[j, col + 1], S[i, col + 2] - S[j, col + 2])
+
+
+@njit
+def law_consensus(law, P, S, order):
+    """Order-th derivative of û = u for all agents under the saturated consensus law."""
+    Kr_p, Kr_i, Kr_v = law[1], law[2], law[3]
+    Kn_p, Kn_i, Kn_v = law[4], law[5], law[6]
+    n = S.shape[0]
+    o3 = 3 * order
+    for i in range(n):
+        row = S[i]
+        u = saturated_pd(
+            P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
+            load3(row, L.S_RHO_E), load3(row, L.S_RHO_E + 3), load3(row, L.S_RHO_E + 6),
+            load3(row, L.S_NU_E), load3(row, L.S_NU_E + 3), load3(row, L.S_NU_E + 6),
+            order,
+        )  # fmt: skip
+        ux, uy, uz = u
+        for q in range(Kr_p[i], Kr_p[i + 1]):  # − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j)
+            j = Kr_i[q]
+            p = P[min(i, j), L.P_PSAT]
+            s = _sigma_order(
+                _diff3(S, i, j, L.S_RHO_E),
+                _diff3(S, i, j, L.S_RHO_E + 3),
+                _diff3(S, i, j, L.S_RHO_E + 6),
+                p,
+                order,
+            )
+            w = Kr_v[q]
+            ux -= w * s[0]
+            uy -= w * s[1]
+            uz -= w * s[2]
+        for q in range(Kn_p[i], Kn_p[i + 1]):  # − Σ_j k̃_ν,ij σ(ν_i − ν_j)
+            j = Kn_i[q]
+            p = P[min(i, j), L.P_PSAT]
+            s = _sigma_order(
+                _diff3(S, i, j, L.S_NU_E),
+                _diff3(S, i, j, L.S_NU_E + 3),
+                _diff3(S, i, j, L.S_NU_E + 6),
+                p,
+                order,
+            )
+            w = Kn_v[q]
+            ux -= w * s[0]
+            uy -= w * s[1]
+            uz -= w * s[2]
+        store3(row, L.S_UT + o3, (ux, uy, uz))
+        store3(row, L.S_U + o3, (ux, uy, uz))
+
+
+@njit
+def coupled_law(code, law, P, S, order):
+    """Dispatch: the order-th derivative of û for every agent under law ``code`` (1 or 2)."""
+    if code == LAW_THESIS:
+        law_thesis(law, P, S, order)
+    else:
+        law_consensus(law, P, S, order)

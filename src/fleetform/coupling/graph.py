@@ -1,0 +1,214 @@
+"""The coupling graph: agents by name, weighted undirected edges with a position gain k̃_ρ and a
+velocity gain k̃_ν, and the matrices of thesis Section 4.2.2.
+
+- L: the weighted graph Laplacian, [L]_ii = Σ_j k̃_ij, [L]_ij = −k̃_ij (one for ρ, one for ν).
+- K̃ = I − L: the generalized coordinates (4.62) are ρ̃ = (K̃_ρ ⊗ I₃) ρ_e, ν̃ = (K̃_ν ⊗ I₃) ν_e
+  (ERRATA.md, (4.62) vs (4.65): identical for scalar gains). Its eigenvalues are 1 − λ_k(L), so it is
+  singular iff some Laplacian eigenvalue equals 1 (ERRATA.md, Findings).
+- (4.63a) ρ̃̇ = −S(ω_f)ρ̃ + ν̃ holds only when K̃_ρ = K̃_ν (ERRATA.md); the analysis says so.
+
+Edges may be given as a list or as a networkx graph (:meth:`Coupling.from_graph`); both are
+validated with messages that name the edge, the agent and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ParameterError
+
+#: coupling laws: "none" (independent agents), "thesis" ((4.62), (4.66), (4.70)–(4.73) corrected),
+#: "consensus" (the saturated edge-potential law of ERRATA.md, Findings)
+LAWS = ("none", "thesis", "consensus")
+
+
+@dataclass(frozen=True)
+class Edge:
+    """An undirected coupling edge between agents ``a`` and ``b`` (names): position gain k̃_ρ ≥ 0
+    and velocity gain k̃_ν ≥ 0 (1/1, dimensionless in (4.62)); ``k_nu = None`` means k̃_ν = k̃_ρ."""
+
+    a: str
+    b: str
+    k_rho: float = 1.0
+    k_nu: float | None = None
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        return float(self.k_rho), float(self.k_rho if self.k_nu is None else self.k_nu)
+
+    def label(self) -> str:
+        return f"edge ({self.a!s}, {self.b!s})"
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """The coupling law and its graph. ``max_condition``: K̃ with a larger 2-norm condition number
+    is rejected as (nearly) singular before the run (thesis law)."""
+
+    law: str = "none"
+    edges: tuple[Edge, ...] = ()
+    max_condition: float = 1e6
+
+    @classmethod
+    def from_graph(cls, graph: nx.Graph, law: str = "thesis", k_rho: float | None = None,
+                   k_nu: float | None = None, **kw) -> Coupling:  # fmt: skip
+        """Edges of a networkx graph whose nodes are agent names. Each edge's gains come from its
+        attributes ``k_rho`` / ``k_nu`` (else ``weight``), else from the arguments, else 1.
+        A directed graph is accepted if it is symmetric (checked by :func:`validate`)."""
+        edges = []
+        for a, b, data in graph.edges(data=True):
+            kr = data.get("k_rho", data.get("weight", 1.0 if k_rho is None else k_rho))
+            kn = data.get("k_nu", data.get("weight", k_nu))
+            edges.append(Edge(str(a), str(b), kr, kn))
+        return cls(law=law, edges=tuple(edges), **kw)
+
+    @classmethod
+    def uniform(cls, names: Sequence[str], topology: str, k: float, law: str = "thesis",
+                k_nu: float | None = None, **kw) -> Coupling:  # fmt: skip
+        """All edges of a ``path``, ``ring``, ``complete`` or ``star`` (centre: first) graph over
+        ``names`` in order, with k̃_ρ = k (and k̃_ν = k_nu, default k)."""
+        n = len(names)
+        if topology == "path":
+            pairs = [(i, i + 1) for i in range(n - 1)]
+        elif topology == "ring":
+            pairs = [(i, (i + 1) % n) for i in range(n)] if n > 2 else [(0, 1)] * (n == 2)
+        elif topology == "complete":
+            pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        elif topology == "star":
+            pairs = [(0, j) for j in range(1, n)]
+        else:
+            raise ParameterError(
+                f"coupling.topology: unknown {topology!r}; known: path, ring, complete, star"
+            )
+        return cls(law=law, edges=tuple(Edge(names[i], names[j], k, k_nu) for i, j in pairs), **kw)
+
+    def graph(self, names: Sequence[str]) -> nx.Graph:
+        """The (validated) graph as networkx, nodes in agent order, edge attributes k_rho, k_nu."""
+        G = nx.Graph()
+        G.add_nodes_from(names)
+        for e, (kr, kn) in zip(self.edges, _validated_gains(self, names), strict=True):
+            G.add_edge(e.a, e.b, k_rho=kr, k_nu=kn)
+        return G
+
+
+def _num(value, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what}: must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{what}: must be finite, got {value!r}")
+    if v < 0.0:
+        raise ParameterError(f"{what}: must be ≥ 0 (coupling weights are non-negative), got {value!r}")
+    return v
+
+
+def _validated_gains(coupling: Coupling, names: Sequence[str]) -> list[tuple[float, float]]:
+    known = set(names)
+    seen: dict[frozenset, tuple[int, tuple[float, float]]] = {}
+    out = []
+    for k, e in enumerate(coupling.edges):
+        where = f"coupling.edges[{k}] {e.label()}"
+        for end in (e.a, e.b):
+            if end not in known:
+                raise ParameterError(
+                    f"{where}: unknown agent {end!r}; agents are {', '.join(map(str, names))}"
+                )
+        if e.a == e.b:
+            raise ParameterError(
+                f"{where}: self loop on agent {e.a!r} (an agent cannot be coupled to itself)"
+            )
+        gains = (
+            _num(e.k_rho, f"{where}: k_rho"),
+            _num(e.k_rho if e.k_nu is None else e.k_nu, f"{where}: k_nu"),
+        )
+        key = frozenset((e.a, e.b))
+        if key in seen:
+            j, g0 = seen[key]
+            if g0 != gains:
+                raise ParameterError(
+                    f"{where}: asymmetric weights: coupling.edges[{j}] gives (k_rho, k_nu) = {g0} for the same "
+                    f"pair, this one {gains}; the coupling must be symmetric (k̃_ij = k̃_ji)"
+                )
+            raise ParameterError(f"{where}: duplicate of coupling.edges[{j}]; list each pair once")
+        seen[key] = (k, gains)
+        out.append(gains)
+    return out
+
+
+def validate(coupling: Coupling, names: Sequence[str]) -> None:
+    """Raise ParameterError for an unknown law, unknown agents, self loops, negative or non-finite
+    weights, duplicate or asymmetric edges."""
+    if coupling.law not in LAWS:
+        raise ParameterError(f"coupling.law: unknown law {coupling.law!r}, expected one of {list(LAWS)}")
+    mc = coupling.max_condition
+    if not (isinstance(mc, int | float) and math.isfinite(mc) and mc > 1.0):
+        raise ParameterError(f"coupling.max_condition: must be a finite number > 1, got {mc!r}")
+    _validated_gains(coupling, names)
+
+
+def laplacians(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Weighted Laplacians (L_ρ, L_ν), sparse (n, n), agents in the order of ``names``."""
+    index = {nm: i for i, nm in enumerate(names)}
+    n = len(names)
+    gains = _validated_gains(coupling, names)
+    out = []
+    for c in range(2):
+        rows, cols, vals = [], [], []
+        for e, g in zip(coupling.edges, gains, strict=True):
+            i, j, w = index[e.a], index[e.b], g[c]
+            rows += [i, j, i, j]
+            cols += [j, i, i, j]
+            vals += [-w, -w, w, w]
+        out.append(sp.csr_matrix((vals, (rows, cols)), shape=(n, n)))
+    return out[0], out[1]
+
+
+def k_tilde(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """K̃_ρ = I − L_ρ and K̃_ν = I − L_ν (sparse CSR, sorted indices, explicit diagonal)."""
+    n = len(names)
+    eye = sp.identity(n, format="csr")
+    out = []
+    for Lap in laplacians(coupling, names):
+        K = (eye - Lap).tocsr()
+        K.sum_duplicates()
+        K.sort_indices()
+        out.append(K)
+    return out[0], out[1]
+
+
+def components(coupling: Coupling, names: Sequence[str]) -> list[list[str]]:
+    """Connected components (edges with k̃_ρ = k̃_ν = 0 do not connect), in agent order."""
+    G = nx.Graph()
+    G.add_nodes_from(names)
+    for e, (kr, kn) in zip(coupling.edges, _validated_gains(coupling, names), strict=True):
+        if kr > 0.0 or kn > 0.0:
+            G.add_edge(e.a, e.b)
+    order = {nm: i for i, nm in enumerate(names)}
+    comps = [sorted(c, key=order.__getitem__) for c in nx.connected_components(G)]
+    return sorted(comps, key=lambda c: order[c[0]])
+
+
+def spectrum(K: sp.spmatrix) -> np.ndarray:
+    """Eigenvalues of the symmetric K̃, ascending (dense; n up to a few thousand)."""
+    return np.linalg.eigvalsh(K.toarray())
+
+
+def condition_number(eigs: np.ndarray) -> float:
+    """2-norm condition number of a symmetric matrix from its eigenvalues (inf if singular)."""
+    a = np.abs(eigs)
+    lo = float(a.min()) if a.size else 1.0
+    return math.inf if lo == 0.0 else float(a.max() / lo)
+
+
+def edge_pairs(coupling: Coupling, names: Sequence[str]) -> Iterable[tuple[int, int, float, float]]:
+    """(i, j, k̃_ρ, k̃_ν) for every edge, as agent indices."""
+    index = {nm: i for i, nm in enumerate(names)}
+    for e, (kr, kn) in zip(coupling.edges, _validated_gains(coupling, names), strict=True):
+        yield index[e.a], index[e.b], kr, kn

@@ -1,0 +1,79 @@
+"""Packing a coupling into the arrays of the compiled loop, with K̃ factored once.
+
+The thesis law solves K̃_ν û = Ũ (three times per control evaluation: for Ũ, Ũ̇, Ũ̈, each with
+three components). K̃ is constant, symmetric and in general indefinite (both thesis studies have
+negative eigenvalues), so it is factored once with SuperLU (scipy.sparse.linalg.splu, partial
+pivoting, COLAMD ordering): P_r K̃ P_c = L U. The compiled law then does two sparse triangular
+solves per right-hand side, O(nnz(L) + nnz(U)) — for a ring or a grid O(n), never the O(n²) of a
+dense K̃⁻¹ (which is dense on a connected graph, ERRATA.md).
+
+The law tuple (all members always present, so the compiled loop has one signature and is cached):
+
+  0 par      float64[4]   [law code, printed mass-matrix flag (4.72), 0, 0]
+  1-3 Kr     CSR of K̃_ρ (thesis) or of the position edge weights k̃_ρ,ij (consensus)
+  4-6 Kn     CSR of K̃_ν (thesis) or of the velocity edge weights k̃_ν,ij (consensus)
+  7-10 L     strictly lower CSR of L and its diagonal
+  11-14 U    strictly upper CSR of U and its diagonal
+  15 perm_r, 16 perm_c   int64[n]
+  17 work    float64[n, 3]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from .graph import Coupling, k_tilde, laplacians
+
+LAW_CODES = {"none": 0, "thesis": 1, "consensus": 2}
+
+
+def _csr(M: sp.spmatrix):
+    M = sp.csr_matrix(M)
+    M.sort_indices()
+    return (M.indptr.astype(np.int64), M.indices.astype(np.int64), M.data.astype(np.float64))
+
+
+def _split(M: sp.spmatrix, lower: bool):
+    M = sp.csr_matrix(M)
+    d = M.diagonal().astype(np.float64)
+    off = sp.tril(M, k=-1) if lower else sp.triu(M, k=1)
+    return (*_csr(off), d)
+
+
+def factor(K: sp.spmatrix):
+    """SuperLU factors of K as the tuple (L strict CSR, L diag, U strict CSR, U diag, perm_r, perm_c)."""
+    lu = splu(sp.csc_matrix(K), permc_spec="COLAMD")
+    return (*_split(lu.L, True), *_split(lu.U, False), lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
+
+
+def _identity_factor(n: int):
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    idx = np.zeros(0, dtype=np.int64)
+    val = np.zeros(0)
+    one = np.ones(n)
+    perm = np.arange(n, dtype=np.int64)
+    return (ptr, idx, val, one, ptr.copy(), idx.copy(), val.copy(), one.copy(), perm, perm.copy())
+
+
+def pack_law(coupling: Coupling, names: Sequence[str], printed_mass_matrix: bool = False) -> tuple:
+    """The law tuple of the compiled loop for ``coupling`` over agents ``names`` (validated)."""
+    n = len(names)
+    code = LAW_CODES[coupling.law]
+    par = np.array([code, 1.0 if printed_mass_matrix else 0.0, 0.0, 0.0])
+    if code == LAW_CODES["consensus"]:
+        Lr, Ln = laplacians(coupling, names)
+        # adjacency weights k̃_ij = −[L]_ij off the diagonal
+        Kr = -sp.triu(Lr, 1) - sp.tril(Lr, -1)
+        Kn = -sp.triu(Ln, 1) - sp.tril(Ln, -1)
+        fac = _identity_factor(n)
+    elif code == LAW_CODES["thesis"]:
+        Kr, Kn = k_tilde(coupling, names)
+        fac = factor(Kn)
+    else:
+        Kr = Kn = sp.csr_matrix((n, n))
+        fac = _identity_factor(n)
+    return (par, *_csr(Kr), *_csr(Kn), *fac, np.zeros((n, 3)))
