@@ -21,7 +21,7 @@ import numpy as np
 
 from ..sim.model import Scenario
 from ..vehicles.params import ParameterError
-from .thesis import thesis_single
+from .thesis import thesis_line5, thesis_pair, thesis_single
 
 __all__ = ["SCENARIOS", "describe", "get", "names", "override"]
 
@@ -32,6 +32,38 @@ SCENARIOS: dict[str, tuple[Callable[[], Scenario], str]] = {
         "one quadrotor from (4.83) tracking the circular formation path (4.87), gains (4.84), 20 s",
     ),
 }
+
+
+def _fleet(name: str, builder: Callable[[], Scenario], text: str) -> None:
+    SCENARIOS[name] = (builder, text)
+
+
+for _law, _sfx in (("thesis", ""), ("consensus", "-consensus")):
+    for _k in (0, 1, 5):
+        if _k == 0 and _law == "consensus":
+            continue
+        _fleet(
+            f"thesis-4.3-pair-k{_k}{_sfx}",
+            lambda k=_k, law=_law: thesis_pair(k, law=law),
+            f"two quadrotors (4.83) on (4.87), gains (4.84), {_law} coupling k̃ = {_k} (Figs 4.3–4.5), 30 s",
+        )
+    if _law == "thesis":
+        _fleet(
+            "thesis-4.3-line5-uncoupled",
+            lambda: thesis_line5(None),
+            "five quadrotors on a diagonal line moving +x, uav5 blown off, no coupling (Fig 4.6a), 40 s",
+        )
+    for _g in ("path", "complete"):
+        _fleet(
+            f"thesis-4.3-line5-{_g}{_sfx}",
+            lambda g=_g, law=_law: thesis_line5(g, law=law),
+            f"five quadrotors on a diagonal line, uav5 blown off, {_law} coupling on the {_g} graph, k̃ = 1 (Fig 4.6b), 40 s",
+        )
+    _fleet(
+        f"thesis-4.3-line5-constant{_sfx}",
+        lambda law=_law: thesis_line5("path", law=law, constant=True),
+        f"five quadrotors on a diagonal line, uav5 blown off and pushed by 0.3 N, {_law} coupling on the path, k̃ = 1 (Fig 4.7), 40 s",
+    )
 
 
 def names() -> list[str]:
