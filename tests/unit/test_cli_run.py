@@ -223,7 +223,9 @@ def test_run_summary_and_default_out(tmp_path, monkeypatch, capsys):
     assert NAME in text and "‖ρ_e‖" in text and "without fault" in text and "result.nc" in text
 
 
-@pytest.mark.parametrize("e_max, samples", [(0.6, (1, 200)), (0.1, (0, 0))])  # part-way; at t = 0
+@pytest.mark.parametrize(
+    "e_max, samples", [(0.6, (1, 200)), (0.1, (1, 1))]
+)  # part-way; at t = 0 (the faulted sample is kept)
 def test_run_fault_writes_partial_result_and_exits_1(e_max, samples, tmp_path, capsys):
     out = tmp_path / "f"
     assert cli.main(["run", NAME, "--out", str(out), "--quiet", "--set", f"integration.e_max={e_max}"]) == 1

@@ -7,9 +7,10 @@ the velocity coupling errors (4.88b) are differences of ν_e.
 - pair coupling errors (4.88): ρ_ij,ε = ρ_{j,e} − ρ_{i,e} for every edge (i, j): (time, edge, 3);
 - agent coupling errors (4.89): ρ_i,ε = Σ_{j∈N_i} (ρ_{j,e} − ρ_{i,e}) (unweighted, as printed);
 - generalized coordinates (4.62): ρ̃ = (K̃_ρ ⊗ I₃)ρ_e, ν̃ = (K̃_ν ⊗ I₃)ν_e;
-- shape error: the agent's position relative to the fleet centroid, actual minus desired,
-  (ρ_i − ρ̄) − (ρ_{i,r} − ρ̄_r) = −R_f(ρ_{i,e} − ρ̄_e); its norm is independent of where the fleet
-  is (invariant to a common translation of all agents). ``shape_error_rms`` is the fleet's RMS.
+- shape error of agent i: its mean relative position to the others, actual minus desired,
+  mean_{j≠i} ((ρ_i − ρ_j) − (ρ_{i,r} − ρ_{j,r})) = d_i − mean_{j≠i} d_j with d = ρ − ρ_r (in I);
+  zero whenever the fleet has the reference shape wherever it is (a common translation cancels),
+  and its norm is the same in every frame. ``shape_error_rms`` is the fleet's RMS over agents.
 """
 
 from __future__ import annotations
@@ -52,13 +53,25 @@ def generalized_coordinates(rho_e: np.ndarray, nu_e: np.ndarray, coupling: Coupl
     return np.einsum("ij,tjc->tic", Kr.toarray(), rho_e), np.einsum("ij,tjc->tic", Kn.toarray(), nu_e)
 
 
-def shape_error(rho_e: np.ndarray) -> np.ndarray:
-    """Per-agent shape error vectors ρ_{i,e} − ρ̄_e (in F; the negative of actual − desired relative
-    position in F), (time, agent, 3). Zero iff the fleet holds its shape, wherever it is."""
-    return rho_e - rho_e.mean(axis=1, keepdims=True)
+def shape_error_vectors(rho: np.ndarray, rho_r: np.ndarray) -> np.ndarray:
+    """d_i − mean_{j≠i} d_j with d = ρ − ρ_r, (time, agent, 3) in the frame of the inputs; zero
+    for a single agent."""
+    rho = np.asarray(rho, dtype=float)
+    rho_r = np.asarray(rho_r, dtype=float)
+    n = rho.shape[1]
+    if n < 2:
+        return np.zeros(rho.shape)
+    d = rho - rho_r
+    others = (d.sum(axis=1, keepdims=True) - d) / (n - 1)
+    return d - others
 
 
-def shape_error_rms(rho_e: np.ndarray) -> np.ndarray:
-    """RMS over agents of ‖shape error‖ (m), (time,)."""
-    s = shape_error(rho_e)
-    return np.sqrt(np.mean(np.sum(s**2, axis=-1), axis=1))
+def shape_error(rho: np.ndarray, rho_r: np.ndarray) -> np.ndarray:
+    """Per-agent shape error ‖d_i − mean_{j≠i} d_j‖ (m), (time, agent). ρ_e may be passed for ρ and
+    0 for ρ_r (the norm is frame-invariant and ρ_e = −R_fᵀ d)."""
+    return np.linalg.norm(shape_error_vectors(rho, rho_r), axis=-1)
+
+
+def shape_error_rms(rho: np.ndarray, rho_r: np.ndarray) -> np.ndarray:
+    """RMS over agents of the shape error (m), (time,)."""
+    return np.sqrt(np.mean(shape_error(rho, rho_r) ** 2, axis=1))

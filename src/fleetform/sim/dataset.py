@@ -29,9 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..analysis.metrics import shape_error
 
 __all__ = [
     "COMPONENTS",
+    "COUPLED_VARIABLES",
     "VARIABLES",
     "load_netcdf",
     "save_netcdf",
@@ -79,21 +81,14 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "shape_err": (SCA, "m", "formation-shape error |mean_{j != i} ((rho_i - rho_j) - (rho_ir - rho_jr))|, independent of where the fleet is (frame-invariant norm); 0 for one agent"),
 }  # fmt: skip
 
-
-def shape_error(rho: np.ndarray, rho_r: np.ndarray) -> np.ndarray:
-    """Formation-shape error per time and agent, shape (time, agent).
-
-    For agent i: ‖ mean over j ≠ i of ((ρ_i − ρ_j) − (ρ_ir − ρ_jr)) ‖, which is zero whenever the
-    fleet has the reference shape, wherever the fleet is (a common translation of all agents
-    cancels). With d = ρ − ρ_r it is ‖d_i − mean_{j≠i} d_j‖. Zero for a single agent."""
-    rho = np.asarray(rho, dtype=float)
-    rho_r = np.asarray(rho_r, dtype=float)
-    n = rho.shape[1]
-    if n < 2:
-        return np.zeros(rho.shape[:2])
-    d = rho - rho_r
-    others = (d.sum(axis=1, keepdims=True) - d) / (n - 1)
-    return np.linalg.norm(d - others, axis=-1)
+#: variables written for coupled runs (law thesis or consensus) in addition to VARIABLES
+COUPLED_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "rho_tilde": (VEC, "m", "generalized coordinate rho~_i = sum_j [K~_rho]_ij rho_je, K~ = I - L, in F (4.62a)"),
+    "nu_tilde": (VEC, "m s-1", "generalized coordinate nu~_i = sum_j [K~_nu]_ij nu_je, in F (4.62b)"),
+    "rho_eps": (VEC, "m", "coupling error rho_i,eps = sum_{j in N_i} (rho_je - rho_ie), in F (4.89a)"),
+    "nu_eps": (VEC, "m s-1", "coupling error nu_i,eps = sum_{j in N_i} (nu_je - nu_ie), in F (4.89b)"),
+    "u_cmd": (VEC, "m s-2", "commanded input before the solve: U~_i (4.66) (thesis law) or u_i (consensus), in F"),
+}  # fmt: skip
 
 
 # --- scenario identity ---------------------------------------------------------------------------
@@ -143,7 +138,9 @@ def to_dataset(result):
     agents = getattr(sc, "agents", None)
     names = [a.name for a in agents] if agents else [f"agent{i}" for i in range(n)]
     data_vars = {}
-    for name, (dims, units, desc) in VARIABLES.items():
+    law = str(getattr(sc, "law", "none"))
+    variables = VARIABLES | (COUPLED_VARIABLES if law != "none" else {})
+    for name, (dims, units, desc) in variables.items():
         if name == "shape_err":
             values = shape_error(result.rho, result.rho_r)
         else:
@@ -168,7 +165,7 @@ def to_dataset(result):
         "fleetform_version": __version__,
         "seed": int(getattr(sc, "seed", 0)),
         "scenario_sha256": scenario_sha256(sc),
-        "law": str(getattr(sc, "law", "none")),
+        "law": law,
         "n_agents": int(n),
         "complete": int(result.fault is None),
         "fault": _json(result.fault) if result.fault is not None else "none",

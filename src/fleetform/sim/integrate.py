@@ -122,6 +122,21 @@ def _derivative_all(t, X, P, U, A, dist, dX):
 
 
 @njit
+def _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec):
+    """Append one sample to the record arrays (if there is room); returns the new count."""
+    if nrec < trec.shape[0] and (nrec == 0 or trec[nrec - 1] != t):
+        trec[nrec] = t
+        Xrec[nrec] = X
+        Urec[nrec] = U
+        Arec[nrec] = A
+        for i in range(X.shape[0]):
+            for c in range(S_cols.shape[0]):
+                Srec[nrec, i, c] = S[i, S_cols[c]]
+        nrec += 1
+    return nrec
+
+
+@njit
 def simulate(
     law_code, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
     S_cols, Xrec, Urec, Arec, Srec, trec,
@@ -151,17 +166,11 @@ def simulate(
         if continuous or step % hold == 0:
             code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)
             if code != 0:
+                # keep the faulted sample: the state and what the controller computed from it
+                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 return step, code, agent, t, nrec
         if step % record_every == 0 or step == nsteps:
-            if nrec < trec.shape[0]:
-                trec[nrec] = t
-                Xrec[nrec] = X
-                Urec[nrec] = U
-                Arec[nrec] = A
-                for i in range(n):
-                    for c in range(S_cols.shape[0]):
-                        Srec[nrec, i, c] = S[i, S_cols[c]]
-                nrec += 1
+            nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
             break
         # --- RK4 ---

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.metrics import agent_coupling_errors, generalized_coordinates, shape_error
 from ..geometry.rotations import angle_so3
 from ..vehicles import layout as L
 
@@ -20,6 +21,8 @@ REC_S = {
     "rho_e": (L.S_RHO_E, 3),
     "nu_e": (L.S_NU_E, 3),
     "u": (L.S_U, 3),
+    "u_cmd": (L.S_UT, 3),
+    "a": (L.S_A, 3),
 }
 REC_S_COLS = np.concatenate([np.arange(o, o + w) for o, w in REC_S.values()]).astype(np.int64)
 _OFF = {}
@@ -108,6 +111,46 @@ class SimResult:
     @property
     def u(self):
         return self._s("u")
+
+    @property
+    def u_cmd(self):
+        """The commanded input before the solve: Ũ (4.66) for the thesis law, u for consensus (F)."""
+        return self._s("u_cmd")
+
+    @property
+    def a(self):
+        """Acceleration error realised by the thrust the controller commands, R_fᵀ(ρ̈_r − ρ̈) with
+        ρ̈ = g e3 − R e3 f/m (the vehicle model without external forces), in F."""
+        return self._s("a")
+
+    # --- fleet metrics (4.88)–(4.89), (4.62), shape error ---
+    def _coupling(self):
+        return self.scenario.coupling, [a.name for a in self.scenario.agents]
+
+    @property
+    def rho_tilde(self):
+        """Generalized coordinates ρ̃ = (K̃_ρ ⊗ I₃) ρ_e (4.62), in F."""
+        return generalized_coordinates(self.rho_e, self.nu_e, *self._coupling())[0]
+
+    @property
+    def nu_tilde(self):
+        """Generalized coordinates ν̃ = (K̃_ν ⊗ I₃) ν_e (4.62), in F."""
+        return generalized_coordinates(self.rho_e, self.nu_e, *self._coupling())[1]
+
+    @property
+    def rho_eps(self):
+        """Coupling errors ρ_i,ε = Σ_{j∈N_i} (ρ_j,e − ρ_i,e) (4.89a), in F."""
+        return agent_coupling_errors(self.rho_e, *self._coupling())
+
+    @property
+    def nu_eps(self):
+        """Coupling errors ν_i,ε (4.89b), in F."""
+        return agent_coupling_errors(self.nu_e, *self._coupling())
+
+    @property
+    def shape_err(self):
+        """Per-agent formation-shape error (m), :func:`fleetform.analysis.metrics.shape_error`."""
+        return shape_error(self.rho, self.rho_r)
 
     @property
     def R_e(self):
