@@ -184,7 +184,7 @@ def coupling_analysis(scenario: Scenario) -> dict:
             k = int(np.argmin(np.abs(eig)))
             lap = 1.0 - eig[k]
             raise ParameterError(
-                f"coupling.edges: K̃_nu = I − L is {'singular' if cond == np.inf else 'ill-conditioned'} "
+                f"coupling.edges: K̃_nu = I − L is {'singular' if cond > 1e12 else 'ill-conditioned'} "
                 f"(condition number {cond:.3g} > coupling.max_condition = {c.max_condition:g}): eigenvalue "
                 f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (ERRATA.md Findings); change the gains "
                 f"(edges: {_edge_list(out['edges'])})"
@@ -232,7 +232,7 @@ def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -
             d = float(np.linalg.norm(rho_r[k, i] - rho_r[k, j]))
             a, b = scenario.agents[i].name, scenario.agents[j].name
             raise ParameterError(
-                f"agent '{a}': shape: its reference comes within {d:.4g} m of agent '{b}''s at t = {times[k]:.4g} s, "
+                f"agent '{a}': shape: its reference comes within {d:.4g} m of the reference of agent '{b}' at t = {times[k]:.4g} s, "
                 f"closer than formation.min_separation = {d_min:g} m"
             )
 
