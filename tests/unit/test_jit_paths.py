@@ -12,10 +12,16 @@ import numpy as np
 
 SCRIPT = """
 import json, numpy as np
-from fleetform.scenarios.thesis import thesis_single
+from fleetform.scenarios.thesis import thesis_line5, thesis_single
 from fleetform.sim.run import run
-r = run(thesis_single(duration=0.05, record_every=5, check_samples=11))
-print(json.dumps({"X": r.X.tolist(), "U": r.U.tolist(), "ok": r.ok}))
+out = {}
+for key, sc in [("single", thesis_single(duration=0.05, record_every=5, check_samples=11)),
+                ("thesis", thesis_line5("complete", duration=0.05, record_every=5, check_samples=11)),
+                ("consensus", thesis_line5("path", law="consensus", duration=0.05, record_every=5,
+                                           check_samples=11))]:
+    r = run(sc)
+    out[key] = {"X": r.X.tolist(), "U": r.U.tolist(), "ok": r.ok}
+print(json.dumps(out))
 """
 
 
@@ -30,6 +36,8 @@ def _run(disable_jit: bool):
 def test_compiled_and_python_paths_agree():
     a = _run(False)
     b = _run(True)
-    assert a["ok"] and b["ok"]
-    np.testing.assert_allclose(np.array(a["X"]), np.array(b["X"]), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.array(a["U"]), np.array(b["U"]), rtol=1e-12, atol=1e-12)
+    assert set(a) == {"single", "thesis", "consensus"}
+    for key in a:
+        assert a[key]["ok"] and b[key]["ok"]
+        np.testing.assert_allclose(np.array(a[key]["X"]), np.array(b[key]["X"]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.array(a[key]["U"]), np.array(b[key]["U"]), rtol=1e-12, atol=1e-12)
