@@ -17,7 +17,8 @@ u_i = −k_ρ,i σ(ρ_i) − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j) − K_ν,i σ(ν_i
 ρ_i = ρ_{i,e}, ν_i = ν_{i,e}: only neighbours' errors, no solve, û = u (stability: docs/coupling.md).
 
 Per-agent saturation orders are used for the agent's own terms; an edge uses the order of its lower
-index agent (the check requires equal orders on every edge, so the edge potential is symmetric).
+index agent, so the edge potential is symmetric. Each undirected edge is evaluated once and its
+term added to both ends with opposite signs (σ is odd).
 """
 
 from __future__ import annotations
@@ -115,14 +116,31 @@ def _diff3(S, i, j, col):
     return (S[i, col] - S[j, col], S[i, col + 1] - S[j, col + 1], S[i, col + 2] - S[j, col + 2])
 
 
+@njit(inline="always")
+def _edge_terms(ptr, idx, val, S, P, col, order, w):
+    """w[i] −= k̃_ij σ^(order)(x_i − x_j), w[j] += the same, once per undirected edge (σ is odd)."""
+    n = S.shape[0]
+    for i in range(n):
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if j <= i:
+                continue
+            s = _sigma_order(
+                _diff3(S, i, j, col), _diff3(S, i, j, col + 3), _diff3(S, i, j, col + 6), P[i, L.P_PSAT], order
+            )
+            k = val[q]
+            for c in range(3):
+                w[i, c] -= k * s[c]
+                w[j, c] += k * s[c]
+
+
 @njit
 def law_consensus(law, P, S, order):
     """Order-th derivative of û = u for all agents under the saturated consensus law."""
-    Kr_p, Kr_i, Kr_v = law[1], law[2], law[3]
-    Kn_p, Kn_i, Kn_v = law[4], law[5], law[6]
+    w = law[17]
     n = S.shape[0]
     o3 = 3 * order
-    for i in range(n):
+    for i in range(n):  # own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i)
         row = S[i]
         u = saturated_pd(
             P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
@@ -130,37 +148,14 @@ def law_consensus(law, P, S, order):
             load3(row, L.S_NU_E), load3(row, L.S_NU_E + 3), load3(row, L.S_NU_E + 6),
             order,
         )  # fmt: skip
-        ux, uy, uz = u
-        for q in range(Kr_p[i], Kr_p[i + 1]):  # − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j)
-            j = Kr_i[q]
-            p = P[min(i, j), L.P_PSAT]
-            s = _sigma_order(
-                _diff3(S, i, j, L.S_RHO_E),
-                _diff3(S, i, j, L.S_RHO_E + 3),
-                _diff3(S, i, j, L.S_RHO_E + 6),
-                p,
-                order,
-            )
-            w = Kr_v[q]
-            ux -= w * s[0]
-            uy -= w * s[1]
-            uz -= w * s[2]
-        for q in range(Kn_p[i], Kn_p[i + 1]):  # − Σ_j k̃_ν,ij σ(ν_i − ν_j)
-            j = Kn_i[q]
-            p = P[min(i, j), L.P_PSAT]
-            s = _sigma_order(
-                _diff3(S, i, j, L.S_NU_E),
-                _diff3(S, i, j, L.S_NU_E + 3),
-                _diff3(S, i, j, L.S_NU_E + 6),
-                p,
-                order,
-            )
-            w = Kn_v[q]
-            ux -= w * s[0]
-            uy -= w * s[1]
-            uz -= w * s[2]
-        store3(row, L.S_UT + o3, (ux, uy, uz))
-        store3(row, L.S_U + o3, (ux, uy, uz))
+        for c in range(3):
+            w[i, c] = u[c]
+    _edge_terms(law[1], law[2], law[3], S, P, L.S_RHO_E, order, w)  # − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j)
+    _edge_terms(law[4], law[5], law[6], S, P, L.S_NU_E, order, w)  # − Σ_j k̃_ν,ij σ(ν_i − ν_j)
+    for i in range(n):
+        for c in range(3):
+            S[i, L.S_UT + o3 + c] = w[i, c]
+            S[i, L.S_U + o3 + c] = w[i, c]
 
 
 @njit
