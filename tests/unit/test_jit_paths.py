@@ -41,3 +41,24 @@ def test_compiled_and_python_paths_agree():
         assert a[key]["ok"] and b[key]["ok"]
         np.testing.assert_allclose(np.array(a[key]["X"]), np.array(b[key]["X"]), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(np.array(a[key]["U"]), np.array(b[key]["U"]), rtol=1e-12, atol=1e-12)
+
+
+def test_chunked_run_with_progress_equals_one_call():
+    """run(progress=…) integrates in chunks between progress reports; the result is identical."""
+    import fleetform.sim.run as R
+    from fleetform.scenarios.thesis import thesis_line5
+
+    sc = thesis_line5("complete", law="consensus", duration=1.0, record_every=7, hold=2)
+    whole = R.run(sc)
+    calls = []
+    old = R.PROGRESS_CHUNK
+    R.PROGRESS_CHUNK = 5 * 64  # 64 steps per chunk for 5 agents
+    try:
+        parts = R.run(sc, progress=lambda done, total: calls.append((done, total)))
+    finally:
+        R.PROGRESS_CHUNK = old
+    assert calls[0] == (0, 1000) and calls[-1] == (1000, 1000) and len(calls) == 17
+    assert all(b[0] > a[0] for a, b in zip(calls, calls[1:], strict=False))
+    np.testing.assert_array_equal(parts.t, whole.t)
+    np.testing.assert_array_equal(parts.X, whole.X)
+    np.testing.assert_array_equal(parts.S, whole.S)

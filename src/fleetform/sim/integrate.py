@@ -139,15 +139,21 @@ def _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec):
 @njit
 def simulate(
     law_code, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
-    S_cols, Xrec, Urec, Arec, Srec, trec,
+    S_cols, Xrec, Urec, Arec, Srec, trec, first=0, last=-1, nrec=0,
 ):  # fmt: skip
-    """Integrate nsteps RK4 steps from state X (modified in place) at t0.
+    """Integrate RK4 steps ``first`` … ``last`` − 1 of a run of ``nsteps`` steps from t0, with the
+    state X at step ``first`` (modified in place); ``last = -1`` means nsteps. A run may be done
+    in chunks (for progress reports) whose boundaries are multiples of ``hold``; the results are
+    those of one call.
 
     hold: controller period in steps (ZOH); continuous: evaluate the controller at every RK4
-    stage instead. Every ``record_every`` steps (and at step 0) the state, the inputs, the
-    diagnostics and the scratch columns ``S_cols`` are written to the record arrays.
+    stage instead. Every ``record_every`` steps (and at steps 0 and nsteps) the state, the
+    inputs, the diagnostics and the scratch columns ``S_cols`` are written to the record arrays,
+    after the ``nrec`` records already there.
     Returns (steps_done, fault_code, fault_agent, fault_time, records_written).
     """
+    if last < 0:
+        last = nsteps
     n = X.shape[0]
     nx = X.shape[1]
     ws = make_workspace()
@@ -159,10 +165,11 @@ def simulate(
     k3 = np.empty((n, nx))
     k4 = np.empty((n, nx))
     Xs = np.empty((n, nx))
-    nrec = 0
-    t = t0
-    for step in range(nsteps + 1):
+    t = t0 + first * dt
+    for step in range(first, last + 1):
         t = t0 + step * dt
+        if step == last and last != nsteps:
+            break  # the next chunk starts here
         if continuous or step % hold == 0:
             code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)
             if code != 0:
@@ -211,7 +218,7 @@ def simulate(
                 bad = i
         if bad >= 0:
             return step + 1, L.FAULT_NAN, bad, t + dt, nrec
-    return nsteps, 0, -1, t, nrec
+    return last, 0, -1, t, nrec
 
 
 @njit

@@ -237,8 +237,15 @@ def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -
             )
 
 
-def run(scenario: Scenario, check_first: bool = True) -> SimResult:
-    """Validate and simulate a scenario; returns a SimResult (partial with a diagnosis on a fault)."""
+#: agent-steps per chunk when a run reports progress (about 0.1–0.2 s of work)
+PROGRESS_CHUNK = 200_000
+
+
+def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResult:
+    """Validate and simulate a scenario; returns a SimResult (partial with a diagnosis on a fault).
+
+    progress: None, or a callable ``progress(steps_done, steps_total)`` called between chunks of
+    the compiled loop (the result is the same as without it)."""
     analysis = check(scenario) if check_first else {}
     X0, P, form, shapes, dist = pack(scenario)
     cfg = scenario.integration
@@ -251,10 +258,24 @@ def run(scenario: Scenario, check_first: bool = True) -> SimResult:
     Srec = np.zeros((nrec, n, REC_S_COLS.size))
     trec = np.zeros(nrec)
     X = X0.copy()
-    steps, code, agent, t_fault, k = simulate(
-        LAW_CODES[scenario.law], X, P, form, shapes, law_tuple(scenario), dist, 0.0, cfg.dt, nsteps,
-        cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
-    )  # fmt: skip
+    law = law_tuple(scenario)
+    chunk = nsteps
+    if progress is not None:
+        chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
+        progress(0, nsteps)
+    first, k = 0, 0
+    while True:
+        last = min(nsteps, first + chunk)
+        steps, code, agent, t_fault, k = simulate(
+            LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps,
+            cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
+            first, last, k,
+        )  # fmt: skip
+        if progress is not None:
+            progress(steps, nsteps)
+        if code != 0 or last == nsteps:
+            break
+        first = last
     fault = None
     if code != 0:
         fault = {
