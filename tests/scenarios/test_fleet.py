@@ -407,3 +407,25 @@ def test_edge_list_and_networkx_graph_give_the_same_run():
     same = dataclasses.replace(sc, coupling=Coupling(law="consensus", edges=tuple(
         Edge(e.b, e.a, e.k_rho, e.k_nu) for e in reversed(sc.coupling.edges))))  # fmt: skip
     np.testing.assert_allclose(run(same).X, run(sc).X, rtol=0, atol=1e-12)
+
+
+def test_force_and_torque_windows_act_only_inside_their_window():
+    """External force (I) and torque (B) on one agent over [1, 1.5) s: the run equals the undisturbed
+    one before t_on, agent 3's attitude and position are knocked off inside the window (the others,
+    coupled, react), and everything converges again."""
+    from fleetform.sim.model import Disturbance
+
+    base = thesis_line5("complete", law="consensus", duration=25.0)
+    base = dataclasses.replace(base, agents=tuple(
+        dataclasses.replace(a, initial=dataclasses.replace(a.initial, rho=tuple(np.asarray(a.initial.rho) - (
+            np.asarray(LINE5_OFFSET) if a.name == "uav5" else 0.0)))) for a in base.agents))  # fmt: skip
+    calm = run(base)
+    assert norms(calm.rho_e).max() < ROUND_OFF  # everyone on the reference
+    push = Disturbance(force=(2.0, 0.0, 0.0), torque=(0.0, 0.5, 0.0), t_on=1.0, t_off=1.5)
+    agents = tuple(dataclasses.replace(a, disturbance=push) if a.name == "uav3" else a for a in base.agents)
+    res = run(dataclasses.replace(base, agents=agents))
+    before = res.t < 1.0  # (the last RK4 stage of the step ending at t_on already sees it)
+    np.testing.assert_array_equal(res.X[before], calm.X[before])
+    assert res.att_err[:, 2].max() > 0.05 and norms(res.rho_e[:, 2]).max() > 0.05
+    assert norms(res.rho_e[:, [0, 1, 3, 4]]).max() > 1e-3  # the coupled neighbours react
+    assert_converged(res)
