@@ -190,3 +190,50 @@ class SimResult:
             "att_err": self.att_err,
             "omega_e": np.linalg.norm(self.omega_e, axis=-1),
         }
+
+    # --- output (python-control style: the result plots and exports itself) ---
+    def plot(self, outdir) -> list:
+        """Write the figures of this run into ``outdir`` (PNG + PDF; atomic): error norms and paths,
+        and for a fleet the thesis's Figures 4.3–4.7 (error magnitudes with the generalized
+        coordinates, spatial paths, tracking vs coupling errors). Returns the paths."""
+        from pathlib import Path
+
+        from ..viz.fleet import fleet_figures
+        from ..viz.plots import plot_errors, plot_paths
+
+        out = Path(outdir)
+        out.mkdir(parents=True, exist_ok=True)
+        files = plot_errors(self, out / "errors") + plot_paths(self, out / "paths")
+        if self.X.shape[1] > 1:
+            files += fleet_figures(self, out, prefix="fleet")
+        return files
+
+    def to_dataset(self):
+        """The run as an xarray Dataset (time × agent × component), :func:`fleetform.sim.dataset.to_dataset`."""
+        from .dataset import to_dataset
+
+        return to_dataset(self)
+
+    def to_netcdf(self, path):
+        """Write the run to a netCDF file atomically (:func:`fleetform.sim.dataset.save_netcdf`)."""
+        from .dataset import save_netcdf
+
+        return save_netcdf(self, path)
+
+    def to_csv(self, path):
+        """Write the run as one long CSV table (:func:`fleetform.sim.export.to_csv`)."""
+        from .export import to_csv
+
+        return to_csv(self, path)
+
+    def to_mat(self, path):
+        """Write the run as a MATLAB .mat file (:func:`fleetform.sim.export.to_mat`)."""
+        from .export import to_mat
+
+        return to_mat(self, path)
+
+    def animate(self, path, **kw):
+        """Write a 3D animation (GIF, or MP4 with ffmpeg) (:func:`fleetform.viz.animate.animate`)."""
+        from ..viz.animate import animate
+
+        return animate(self, path, **kw)
