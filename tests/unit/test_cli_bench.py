@@ -25,10 +25,12 @@ def _cli(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess:
     )  # fmt: skip
 
 
-def _check_record(r: dict, n: int, steps: int | None = None) -> None:
+def _check_record(
+    r: dict, n: int, steps: int | None = None, law: str = "none", graph: str | None = None
+) -> None:
     assert r["n"] == n and isinstance(r["n"], int)
-    assert r["law"] == "none"
-    assert r["graph"] is None
+    assert r["law"] == law
+    assert r["graph"] == graph
     assert isinstance(r["dt"], float) and r["dt"] == pytest.approx(1e-3)
     assert isinstance(r["steps"], int) and r["steps"] >= 1
     if steps is not None:
@@ -50,6 +52,22 @@ def test_bench_records():
         _check_record(r, n, steps=50)
         assert r["repeats"] == 1
     json.dumps(records)  # serialisable as it is
+
+
+@pytest.mark.parametrize("law, graph", [("thesis", "ring"), ("consensus", "grid"), ("thesis", "path")])
+def test_bench_records_for_coupled_fleets(law, graph):
+    records = bench(ns=(1, 9), steps=20, repeats=1, law=law, graph=graph)
+    _check_record(records[0], 1, steps=20, law=law, graph=None)  # one agent: nothing to couple
+    _check_record(records[1], 9, steps=20, law=law, graph=graph)
+
+
+@pytest.mark.parametrize("graph, edges", [("ring", 16), ("grid", 24), ("path", 15), ("complete", 120)])
+def test_coupled_bench_scenarios_are_valid(graph, edges):
+    """The coupled workloads pass the checks (K̃ invertible, thrust condition holds)."""
+    sc = bench_scenario(16, 10, law="consensus", graph=graph)
+    assert len(sc.coupling.edges) == edges
+    check(sc)
+    check(bench_scenario(16, 10, law="thesis", graph=graph))
 
 
 def test_bench_scenario_is_valid_and_does_work():
