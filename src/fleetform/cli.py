@@ -10,11 +10,14 @@ stderr), 1 any other failure (``--traceback`` shows the traceback), including a 
 Commands: ``scenarios`` (the shipped scenarios, :mod:`fleetform.scenarios.registry`), ``check NAME``
 (validation and thrust margins), ``run NAME [--out DIR] [--quiet] [--set KEY=VALUE]…`` (result.nc and
 figures), ``demo [--out DIR]`` (every scenario and a report.md), ``bench`` and ``version``.
+``check`` and ``run`` also take the path of a scenario file (TOML, :mod:`fleetform.scenarios.files`,
+docs/scenario-files.md); ``scenarios --export DIR`` writes the shipped scenarios as such files.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import traceback
@@ -142,9 +145,30 @@ def _set_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _load_scenario(name: str, assignments: Sequence[str]):
-    from .scenarios import registry
+    """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
+    from .scenarios import files, registry
 
-    return registry.override(registry.get(name), assignments)
+    return registry.override(files.resolve(name), assignments)
+
+
+@contextlib.contextmanager
+def _naming_file(name: str):
+    """Bad input found by the checks of a scenario file is reported as ``FILE: …``."""
+    from .errors import ParameterError
+    from .scenarios.files import scenario_path
+
+    path = scenario_path(name)
+    try:
+        yield
+    except ParameterError as exc:
+        if path is None:
+            raise
+        raise ParameterError(f"{path}: {_one_line(exc)}") from None
+
+
+_SCENARIO_HELP = (
+    "a shipped scenario (see 'fleetform scenarios') or a scenario file (.toml, docs/scenario-files.md)"
+)
 
 
 def _fmt(x: float) -> str:
@@ -209,15 +233,46 @@ def _errors_text(result) -> str:
     return ("final errors (worst agent): " if many else "final errors: ") + ", ".join(parts)
 
 
-def _run_and_write(sc, out: Path):
+class _Progress:
+    """A tqdm bar over simulated steps, on stderr, shown only when stderr is a terminal."""
+
+    def __init__(self, label: str, quiet: bool):
+        self.label = label
+        self.quiet = quiet
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=self.label, unit="step", unit_scale=True, leave=False,
+                            disable=None, file=sys.stderr)  # fmt: skip
+        self.bar.update(done - self.bar.n)
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _run_and_write(sc, out: Path, quiet: bool = False):
     """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
 
-    A faulted run is written as well (the partial result up to the fault)."""
+    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
+    progress bar is shown on a terminal."""
     from .sim.dataset import save_netcdf
     from .sim.run import run
     from .viz.plots import plot_errors, plot_paths
 
-    result = run(sc)
+    bar = _Progress(sc.name, quiet)
+    try:
+        result = run(sc, progress=bar)
+    finally:
+        bar.close()
     out.mkdir(parents=True, exist_ok=True)
     files = [save_netcdf(result, out / "result.nc")]
     files += plot_errors(result, out / "errors")
@@ -262,11 +317,21 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 def _scenarios_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print {name: description} as one JSON document")
+    p.add_argument(
+        "--export", metavar="DIR", default=None,
+        help="write the shipped scenarios as scenario files DIR/NAME.toml (to copy and edit)",
+    )  # fmt: skip
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import registry
 
+    if args.export is not None:
+        from .scenarios.files import export
+
+        for path in export(args.export):
+            print(f"wrote {path}")
+        return EXIT_OK
     entries = {name: desc for name, (_, desc) in registry.SCENARIOS.items()}
     if args.json:
         print(json.dumps(entries, indent=2, ensure_ascii=False))
@@ -281,18 +346,20 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _check_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", metavar="NAME", help="a shipped scenario (see 'fleetform scenarios')")
+    p.add_argument("name", metavar="NAME", help=_SCENARIO_HELP)
     _set_argument(p)
     p.add_argument("--json", action="store_true", help="print the analysis as one JSON document")
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .sim.run import check
+    from .sim.run import THRUST_FORMULA, check
 
     sc = _load_scenario(args.name, args.set)
-    analysis = check(sc)  # ParameterError: invalid, exit 2
+    with _naming_file(args.name):
+        analysis = check(sc)  # ParameterError: invalid, exit 2
     if args.json:
-        print(json.dumps({"scenario": sc.name, "valid": True, **analysis}, indent=2))
+        doc = {"scenario": sc.name, "valid": True, **analysis}
+        print(json.dumps(doc, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
         return EXIT_OK
     cfg = sc.integration
     n = len(sc.agents)
@@ -302,30 +369,74 @@ def cmd_check(args: argparse.Namespace) -> int:
     )
     names = analysis["agents"]
     width = max(5, *(len(a) for a in names))
-    print(f"  {'agent':<{width}}  {'f_r_min (N)':>12}  {'m(k_rho+|K_nu|_2) (N)':>22}  {'margin (N)':>11}")
+    print(f"  {'agent':<{width}}  {'f_r_min (N)':>12}  {'thrust bound (N)':>17}  {'margin (N)':>11}")
     for a, fmin, need in zip(names, analysis["f_r_min"], analysis["thrust_bound"], strict=True):
-        print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>22.6g}  {fmin - need:>11.6g}")
+        print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>17.6g}  {fmin - need:>11.6g}")
     print(
-        "  f_r_min: least reference thrust over the run; f > 0 is guaranteed where "
-        "m(k_rho + |K_nu|_2) <= f_r_min ((4.19), ERRATA.md)"
+        f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[sc.law]}; f > 0 is "
+        "guaranteed where bound <= f_r_min ((4.19), ERRATA.md)"
     )
+    for line in _coupling_lines(analysis):
+        print(f"  {line}")
     return EXIT_OK
+
+
+def _values_text(values: Sequence[float], most: int = 8) -> str:
+    v = [float(x) for x in values]
+    if len(v) <= most:
+        return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+    return f"[{min(v):.6g} … {max(v):.6g}] ({len(v)} values)"
+
+
+def _coupling_lines(analysis: dict, most: int = 8) -> list[str]:
+    """The coupling part of the analysis of ``check``: law, edges, components, K̃ spectra."""
+    edges = analysis.get("edges", [])
+    shown = ", ".join(f"{a}-{b} (k_rho {kr:g}, k_nu {kn:g})" for a, b, kr, kn in edges[:most])
+    more = f", … {len(edges) - most} more" if len(edges) > most else ""
+    comps = analysis.get("components", [])
+    lines = [
+        f"law {analysis.get('law')}; {len(edges)} edge{'s' if len(edges) != 1 else ''}"
+        + (f": {shown}{more}" if edges else ""),
+        f"{len(comps)} component{'s' if len(comps) != 1 else ''}: "
+        + "; ".join("{" + ", ".join(c[:most]) + (", …" if len(c) > most else "") + "}" for c in comps[:most])
+        + (f"; … {len(comps) - most} more" if len(comps) > most else ""),
+    ]
+    for key in ("rho", "nu"):
+        if f"K_tilde_{key}_spectrum" in analysis:
+            lines.append(
+                f"K_tilde_{key} = I - L_{key}: eigenvalues {_values_text(analysis[f'K_tilde_{key}_spectrum'], most)}, "
+                f"condition number {analysis[f'K_tilde_{key}_condition']:.6g}"
+            )
+    if "equal_position_velocity_gains" in analysis:
+        same = analysis["equal_position_velocity_gains"]
+        lines.append(
+            "K_tilde_rho = K_tilde_nu: (4.63a) holds"
+            if same
+            else "K_tilde_rho != K_tilde_nu: (4.63a) does not hold (ERRATA.md)"
+        )
+    return lines
 
 
 # --- run ----------------------------------------------------------------------------------------
 
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", metavar="NAME", help="a shipped scenario (see 'fleetform scenarios')")
-    p.add_argument("--out", metavar="DIR", default=None, help="output directory (default: out/NAME)")
+    p.add_argument("name", metavar="NAME", help=_SCENARIO_HELP)
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="output directory (default: out/NAME, for a file out/STEM)"
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     _set_argument(p)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .scenarios.files import scenario_path
+
     sc = _load_scenario(args.name, args.set)
-    out = Path(args.out) if args.out else Path("out") / args.name
-    result, files = _run_and_write(sc, out)
+    path = scenario_path(args.name)
+    out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
+    with _naming_file(args.name):  # validation fails before anything is written
+        result, files = _run_and_write(sc, out, args.quiet)
     if not args.quiet:
         print(_summary(sc, result, files))
     if result.fault is not None:
@@ -493,7 +604,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         entry = entries[name]
         if "error" not in entry:
             try:
-                entry["result"], entry["files"] = _run_and_write(entry["scenario"], out / name)
+                entry["result"], entry["files"] = _run_and_write(entry["scenario"], out / name, args.quiet)
             except Exception as exc:  # keep going: one broken scenario should not hide the others
                 if args.traceback:
                     traceback.print_exc()
@@ -525,22 +636,24 @@ COMMANDS: tuple[Command, ...] = (
         "list the shipped scenarios",
         _scenarios_arguments,
         cmd_scenarios,
-        description="List the shipped scenarios by name, each with a one-line description.",
+        description="List the shipped scenarios by name, each with a one-line description; with --export DIR, "
+        "write them as scenario files DIR/NAME.toml.",
     ),
     Command(
         "check",
-        "validate a shipped scenario and print its analysis",
+        "validate a scenario (shipped or a file) and print its analysis",
         _check_arguments,
         cmd_check,
-        description="Validate a shipped scenario without running it: fields, reference feasibility and the "
-        "thrust margin m(k_rho + |K_nu|_2) <= f_r_min ((4.19), ERRATA.md). Exit 0 valid, 2 invalid.",
+        description="Validate a shipped scenario or a scenario file without running it: fields, reference "
+        "feasibility, the coupling (graph, components, K_tilde spectra) and the thrust margin bound <= f_r_min "
+        "((4.19), ERRATA.md). Exit 0 valid, 2 invalid.",
     ),
     Command(
         "run",
-        "run a shipped scenario and write its data and figures",
+        "run a scenario (shipped or a file) and write its data and figures",
         _run_arguments,
         cmd_run,
-        description="Run a shipped scenario; write DIR/result.nc (netCDF, time x agent x component), "
+        description="Run a shipped scenario or a scenario file; write DIR/result.nc (netCDF, time x agent x component), "
         "DIR/errors.png/.pdf and DIR/paths.png/.pdf, and print a summary. A run that faults still writes "
         "its partial result and exits 1.",
     ),

@@ -27,10 +27,19 @@ NAMES = [a.name for a in LINE.agents]
 @pytest.mark.parametrize(
     "coupling, pattern",
     [
-        (Coupling("thesis", (Edge("uav1", "uav1"),)), r"edges\[0\] edge \(uav1, uav1\): self loop on agent 'uav1'"),
-        (Coupling("thesis", (Edge("uav1", "uav9"),)), r"edges\[0\] edge \(uav1, uav9\): unknown agent 'uav9'"),
+        (
+            Coupling("thesis", (Edge("uav1", "uav1"),)),
+            r"edges\[0\] edge \(uav1, uav1\): self loop on agent 'uav1'",
+        ),
+        (
+            Coupling("thesis", (Edge("uav1", "uav9"),)),
+            r"edges\[0\] edge \(uav1, uav9\): unknown agent 'uav9'",
+        ),
         (Coupling("thesis", (Edge("uav1", "uav2", -0.5),)), r"edge \(uav1, uav2\): k_rho: must be ≥ 0.*-0.5"),
-        (Coupling("thesis", (Edge("uav1", "uav2", 1.0, float("nan")),)), r"edge \(uav1, uav2\): k_nu: must be finite.*nan"),
+        (
+            Coupling("thesis", (Edge("uav1", "uav2", 1.0, float("nan")),)),
+            r"edge \(uav1, uav2\): k_nu: must be finite.*nan",
+        ),
         (Coupling("thesis", (Edge("uav1", "uav2", "x"),)), r"k_rho: must be a number, got 'x'"),
         (
             Coupling("thesis", (Edge("uav1", "uav2", 1.0), Edge("uav2", "uav1", 2.0))),
@@ -41,8 +50,14 @@ NAMES = [a.name for a in LINE.agents]
             r"edges\[1\] edge \(uav2, uav1\): duplicate of coupling.edges\[0\]",
         ),
         (Coupling("telepathy", ()), r"coupling.law: unknown law 'telepathy'"),
-        (Coupling("thesis", (Edge("uav1", "uav2", 0.5),)), r"K̃_nu = I − L is singular .*Laplacian eigenvalue 1"),
-        (Coupling("thesis", (Edge("uav1", "uav2", 0.5 + 1e-9),)), r"ill-conditioned \(condition number .*uav1, uav2"),
+        (
+            Coupling("thesis", (Edge("uav1", "uav2", 0.5),)),
+            r"K̃_nu = I − L is singular .*Laplacian eigenvalue 1",
+        ),
+        (
+            Coupling("thesis", (Edge("uav1", "uav2", 0.5 + 1e-9),)),
+            r"ill-conditioned \(condition number .*uav1, uav2",
+        ),
         (Coupling("thesis", (Edge("uav1", "uav2"),), max_condition=float("nan")), r"coupling.max_condition"),
     ],
 )
@@ -79,7 +94,9 @@ def test_thrust_condition_names_the_agent_and_the_amount(coupling, agent, formul
     """ERRATA.md Findings: m_i Σ_j |[K̃⁻¹]_ij|(k_ρ,j + ‖K_ν,j‖) ≤ f_r^min (thesis) and the explicit
     bound of the consensus law; an error naming the agent and by how much, unless overridden."""
     sc = with_coupling(LINE, coupling)
-    with pytest.raises(ParameterError, match=rf"agent '{agent}': gains: .*{formula}.* exceeds f_r\^min = 9.81 N by [0-9.]+ N"):
+    with pytest.raises(
+        ParameterError, match=rf"agent '{agent}': gains: .*{formula}.* exceeds f_r\^min = 9.81 N by [0-9.]+ N"
+    ):
         check(sc)
     ok = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, allow_thrust_margin=True))
     analysis = check(ok)
@@ -90,7 +107,10 @@ def test_references_closer_than_the_safety_distance_are_rejected():
     agents = list(PAIR.agents)
     agents[1] = dataclasses.replace(agents[1], shape=sig.constant((0.0, -0.25, 0.0)))  # 5 cm from uav1's
     sc = dataclasses.replace(PAIR, agents=tuple(agents))
-    with pytest.raises(ParameterError, match=r"agent 'uav1': shape: its reference comes within 0.05 m of the reference of agent 'uav2'"):
+    with pytest.raises(
+        ParameterError,
+        match=r"agent 'uav1': shape: its reference comes within 0.05 m of the reference of agent 'uav2'",
+    ):
         check(sc)
     relaxed = dataclasses.replace(sc, formation=dataclasses.replace(sc.formation, min_separation=0.01))
     check(relaxed)
@@ -99,9 +119,16 @@ def test_references_closer_than_the_safety_distance_are_rejected():
 def test_crossing_time_varying_shapes_are_caught_at_the_crossing():
     """Two shapes that swap sides smoothly (segments) cross at t = 1.5 s: rejected, naming the time."""
     agents = list(PAIR.agents)
-    agents[0] = dataclasses.replace(agents[0], shape=sig.segment((0.0, -0.3, 0.0), (0.0, 0.3, 0.0), 1.0, 2.0, k=5))
-    agents[1] = dataclasses.replace(agents[1], shape=sig.segment((0.0, 0.3, 0.0), (0.0, -0.3, 0.0), 1.0, 2.0, k=5))
-    with pytest.raises(ParameterError, match=r"within 0.0[0-9]+ m of the reference of agent 'uav2' at t = 1\.[45][0-9]* s, closer than"):
+    agents[0] = dataclasses.replace(
+        agents[0], shape=sig.segment((0.0, -0.3, 0.0), (0.0, 0.3, 0.0), 1.0, 2.0, k=5)
+    )
+    agents[1] = dataclasses.replace(
+        agents[1], shape=sig.segment((0.0, 0.3, 0.0), (0.0, -0.3, 0.0), 1.0, 2.0, k=5)
+    )
+    with pytest.raises(
+        ParameterError,
+        match=r"within 0.0[0-9]+ m of the reference of agent 'uav2' at t = 1\.[45][0-9]* s, closer than",
+    ):
         check(dataclasses.replace(PAIR, agents=tuple(agents)))
 
 

@@ -83,7 +83,9 @@ def test_spectrum_is_one_minus_laplacian_eigenvalues_and_singular_cases():
     eig = spectrum(k_tilde(c, NAMES5)[0])
     lap = np.linalg.eigvalsh(laplacians(c, NAMES5)[0].toarray())
     np.testing.assert_allclose(np.sort(eig), np.sort(1.0 - lap), atol=1e-14)
-    np.testing.assert_allclose(np.sort(lap), [2 - 2 * math.cos(k * math.pi / 5) for k in range(5)], atol=1e-14)
+    np.testing.assert_allclose(
+        np.sort(lap), [2 - 2 * math.cos(k * math.pi / 5) for k in range(5)], atol=1e-14
+    )
 
 
 def test_topologies_and_components():
@@ -150,4 +152,6 @@ def test_pack_consensus_holds_the_edge_weights():
     law = pack_law(c, names)
     assert law[0][0] == LAW_CODES["consensus"]
     A = sp.csr_matrix((law[3], law[2], law[1]), shape=(8, 8)).toarray()
-    np.testing.assert_allclose(A, np.diag(np.diag(dense_laplacian(8, pr))) - dense_laplacian(8, pr), atol=1e-15)
+    np.testing.assert_allclose(
+        A, np.diag(np.diag(dense_laplacian(8, pr))) - dense_laplacian(8, pr), atol=1e-15
+    )

@@ -126,7 +126,11 @@ def _edge_terms(ptr, idx, val, S, P, col, order, w):
             if j <= i:
                 continue
             s = _sigma_order(
-                _diff3(S, i, j, col), _diff3(S, i, j, col + 3), _diff3(S, i, j, col + 6), P[i, L.P_PSAT], order
+                _diff3(S, i, j, col),
+                _diff3(S, i, j, col + 3),
+                _diff3(S, i, j, col + 6),
+                P[i, L.P_PSAT],
+                order,
             )
             k = val[q]
             for c in range(3):

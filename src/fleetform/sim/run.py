@@ -142,7 +142,8 @@ def check(scenario: Scenario) -> dict:
             )
     check_separation(scenario, times, rho_r)
     analysis.update(coupling_analysis(scenario))
-    analysis["thrust_bound"] = need = thrust_bounds(scenario, analysis)
+    need = thrust_bounds(scenario, analysis)
+    analysis["thrust_bound"] = need.tolist()
     analysis["thrust_margin"] = (fmin - need).tolist()
     for i, a in enumerate(scenario.agents):
         if need[i] > fmin[i] and not scenario.integration.allow_thrust_margin:

@@ -1,0 +1,776 @@
+"""The schema of scenario files (TOML): pydantic v2 models, one per table, with every field's
+type, unit, default and meaning, and the reference page generated from them
+(:func:`render_docs`, written to ``docs/scenario-files.md``).
+
+The models check what one field can check on its own: its type (strict: ``"1.0"`` is not a
+number, ``1.0`` is not an integer, ``true`` is neither), finiteness and range, vector lengths and
+unknown keys (``extra = "forbid"``). What needs several fields or the physics is checked where it
+already lives, after the objects are built: :mod:`fleetform.scenarios.files` (names, edges,
+signals, the dataclasses' own validation) and :func:`fleetform.sim.run.check` (K̃ singular,
+thrust margins, separation).
+
+Fields left out of a file take the library's defaults (the dataclasses of
+:mod:`fleetform.sim.model`, :mod:`fleetform.vehicles.params`, :mod:`fleetform.coupling.graph`);
+this module reads the documented defaults from those classes, so the page cannot drift from them.
+A field of an agent's ``params``/``gains`` left out falls back to ``[defaults.params]`` /
+``[defaults.gains]`` first.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import typing
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+from pydantic_core import PydanticCustomError, PydanticUndefined, core_schema
+
+from ..coupling.graph import Coupling
+from ..reference import signals as sig
+from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
+from ..vehicles.params import QuadrotorGains, QuadrotorParams
+
+__all__ = [
+    "GRAPHS",
+    "NAME_PATTERN",
+    "SIGNAL_KINDS",
+    "AgentModel",
+    "Check",
+    "CouplingModel",
+    "DefaultsModel",
+    "DisturbanceModel",
+    "EdgeModel",
+    "FormationModel",
+    "GainsModel",
+    "InitialModel",
+    "IntegrationModel",
+    "ParamsModel",
+    "ScenarioModel",
+    "all_fields",
+    "render_docs",
+]
+
+#: agent names: letters, digits, ``_`` and ``-`` (they appear in ``--set agents.NAME.…`` keys)
+NAME_PATTERN = re.compile(r"^[^\W][\w\-]*$")
+#: the compact graph form of [coupling] (:meth:`fleetform.coupling.graph.Coupling.uniform`)
+GRAPHS = ("path", "ring", "complete", "star")
+
+
+# --- leaf types ---------------------------------------------------------------------------------
+
+
+def _fail(message: str):
+    raise PydanticCustomError("fleetform", message)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _numbers(v, what: str) -> list:
+    if not isinstance(v, list) or not all(_is_number(x) for x in v):
+        _fail(f"must be {what}")
+    if not all(math.isfinite(x) for x in v):
+        _fail("must be finite numbers")
+    return v
+
+
+@dataclass(frozen=True)
+class Check:
+    """A leaf type of the schema: a pydantic validator with the text that the reference shows.
+
+    kind: ``number`` (int or float, kept as written), ``integer``, ``vector`` (``length`` numbers),
+    ``values`` (a number or a non-empty array of numbers), ``matrix`` (a number ×I, three numbers
+    (diagonal) or three rows of three), ``rows`` (three rows of three), ``name``, ``t_off`` (a
+    number or "inf"), ``signal`` (see the page), ``poly`` / ``table_rows`` (the terms form).
+    """
+
+    kind: str
+    gt: float | None = None
+    ge: float | None = None
+    length: int | None = None
+    lo: int | None = None
+    hi: int | None = None
+
+    def __get_pydantic_core_schema__(self, source_type, handler):
+        return core_schema.no_info_plain_validator_function(self)
+
+    # the text of the reference page
+    def type_text(self) -> str:
+        return {
+            "number": "number",
+            "integer": "integer",
+            "vector": f"array of {self.length} numbers",
+            "values": "number or array of numbers",
+            "matrix": "number, 3 numbers or 3×3",
+            "rows": "3×3 (three rows)",
+            "name": "string",
+            "t_off": 'number or "inf"',
+            "signal": "signal",
+            "poly": "array of arrays of 1–10 numbers",
+            "table_rows": f"array of arrays of {self.length} numbers",
+        }[self.kind]
+
+    def rule_text(self) -> str:
+        rules = []
+        if self.gt is not None:
+            rules.append(f"> {self.gt:g}")
+        if self.ge is not None:
+            rules.append(f"≥ {self.ge:g}")
+        if self.lo is not None:
+            rules.append(f"{self.lo}..{self.hi}")
+        if self.kind == "name":
+            rules.append("letters, digits, _ and -")
+        if self.kind in ("number", "vector", "values", "matrix", "rows", "poly", "table_rows"):
+            rules.append("finite")
+        return ", ".join(rules)
+
+    def __call__(self, v):
+        k = self.kind
+        if k == "number":
+            if not _is_number(v):
+                _fail("must be a number")
+            if not math.isfinite(v):
+                _fail("must be finite")
+            self._range(v)
+            return v
+        if k == "integer":
+            if not isinstance(v, int) or isinstance(v, bool):
+                _fail("must be an integer")
+            if self.lo is not None and not self.lo <= v <= self.hi:
+                _fail(f"must be an integer in {self.lo}..{self.hi}")
+            self._range(v)
+            return v
+        if k == "vector":
+            _numbers(v, f"an array of {self.length} numbers")
+            if len(v) != self.length:
+                _fail(f"must be {self.length} numbers")
+            if self.ge is not None and not all(x >= self.ge for x in v):
+                _fail(f"must all be ≥ {self.ge:g}")
+            return list(v)
+        if k == "values":
+            if _is_number(v):
+                v = [v]
+            _numbers(v, "a number or a non-empty array of numbers")
+            if not v:
+                _fail("must be a number or a non-empty array of numbers")
+            return list(v)
+        if k == "matrix":
+            if _is_number(v):
+                if not math.isfinite(v):
+                    _fail("must be finite")
+                return v
+            if isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v):
+                return _numbers(v, "")
+            return self._rows(v, "a number (×I), 3 numbers (diagonal) or 3 rows of 3 numbers")
+        if k == "rows":
+            return self._rows(v, "3 rows of 3 numbers")
+        if k == "name":
+            if not isinstance(v, str):
+                _fail("must be a string")
+            if not NAME_PATTERN.match(v):
+                _fail("must be a non-empty name of letters, digits, _ and - (it is used in --set keys)")
+            return v
+        if k == "t_off":
+            if v == "inf" or (isinstance(v, float) and v == math.inf):
+                return math.inf
+            if not _is_number(v) or not math.isfinite(v):
+                _fail('must be a finite number or "inf"')
+            return v
+        if k == "signal":
+            if _is_number(v) or isinstance(v, dict):
+                return v
+            if (
+                isinstance(v, list)
+                and v
+                and (all(_is_number(x) for x in v) or all(isinstance(x, dict) for x in v))
+            ):
+                return v
+            _fail(
+                "must be a signal: a number, an array of numbers (a constant), a table with a 'kind' or an array of such tables (their sum)"
+            )
+        if k == "poly":
+            if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
+                _fail("must be an array with one array of coefficients c0, c1, … per component")
+            for r in v:
+                _numbers(r, "arrays of numbers")
+                if not 1 <= len(r) <= sig.NPOLY:
+                    _fail(f"each component needs 1..{sig.NPOLY} coefficients c0..c9")
+            return v
+        if k == "table_rows":
+            if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
+                _fail(f"must be an array with one array of {self.length} numbers per component")
+            for r in v:
+                _numbers(r, "arrays of numbers")
+                if len(r) != self.length:
+                    _fail(f"must be an array with one array of {self.length} numbers per component")
+            return v
+        raise AssertionError(k)
+
+    def _range(self, v) -> None:
+        if self.gt is not None and not v > self.gt:
+            _fail(f"must be > {self.gt:g}")
+        if self.ge is not None and not v >= self.ge:
+            _fail(f"must be ≥ {self.ge:g}")
+
+    @staticmethod
+    def _rows(v, what: str):
+        if not (isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) and len(r) == 3 for r in v)):
+            _fail(f"must be {what}")
+        for r in v:
+            _numbers(r, what)
+        return v
+
+
+Number = Annotated[Any, Check("number")]
+Positive = Annotated[Any, Check("number", gt=0)]
+NonNegative = Annotated[Any, Check("number", ge=0)]
+Vec3 = Annotated[Any, Check("vector", length=3)]
+Matrix = Annotated[Any, Check("matrix")]
+SignalSpec = Annotated[Any, Check("signal")]
+Values = Annotated[Any, Check("values")]
+
+
+# --- documentation of fields ----------------------------------------------------------------------
+
+
+def _doc_default(cls, name: str):
+    """The default of dataclass field ``cls.name`` (the value a file that leaves it out gets)."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return f.default_factory()
+
+
+def F(meaning: str, unit: str = "", default=PydanticUndefined, *, lib=None, show: str | None = None, **kw):
+    """A documented field. ``lib = (Dataclass, field)``: left out, the field takes that dataclass's
+    default (documented from it); ``default``: an explicit pydantic default; neither: required."""
+    extra = {"unit": unit, "lib": lib, "show": show}
+    if lib is not None:
+        default = None
+    return Field(default=default, description=meaning, json_schema_extra=extra, **kw)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+    def given(self) -> dict:
+        """The fields written in the file (not those left to defaults), in schema order."""
+        return {k: getattr(self, k) for k in type(self).model_fields if k in self.model_fields_set}
+
+
+# --- tables ---------------------------------------------------------------------------------------
+
+
+class IntegrationModel(_Model):
+    """`[integration]`: fixed-step RK4 (:class:`fleetform.sim.model.Integration`)."""
+
+    dt: Positive = F("RK4 step", "s", lib=(Integration, "dt"))
+    duration: Positive = F("simulated time; must be ≥ dt", "s", lib=(Integration, "duration"))
+    control: Literal["zoh", "continuous"] = F(
+        '"zoh": the controller runs every `hold` steps and is held; "continuous": evaluated at every RK4 stage',
+        lib=(Integration, "control"),
+    )
+    hold: Annotated[Any, Check("integer", ge=1)] = F(
+        "steps the zoh controller output is held", "steps", lib=(Integration, "hold")
+    )
+    record_every: Annotated[Any, Check("integer", ge=1)] = F(
+        "store every k-th step in the result", "steps", lib=(Integration, "record_every")
+    )
+    e_max: Positive = F(
+        "position error declared divergence (the run stops with a diagnosis)", "m", lib=(Integration, "e_max")
+    )
+    check_samples: Annotated[Any, Check("integer", ge=1)] = F(
+        "times on [0, duration] at which `check` scans the reference (thrust, tilt, separation)",
+        lib=(Integration, "check_samples"),
+    )
+    allow_thrust_margin: bool = F(
+        "run even if the sufficient thrust condition (4.19) fails (ERRATA.md)",
+        lib=(Integration, "allow_thrust_margin"),
+    )
+
+
+class FormationModel(_Model):
+    """`[formation]`: the virtual structure (4.40)–(4.41), ρ_f(t) and R_f(t) = exp(ψ(t) S(axis))."""
+
+    rho_f: SignalSpec = F("formation path ρ_f(t) in I (NED), 3 components, C⁴", "m", lib=(Formation, "rho_f"))
+    psi: SignalSpec = F(
+        "rotation angle ψ(t) of R_f about `axis`, 1 component, C⁴", "rad", lib=(Formation, "psi")
+    )
+    axis: Vec3 = F("rotation axis of R_f (normalised; non-zero)", lib=(Formation, "axis"))
+    min_separation: NonNegative = F(
+        "two agents' references closer than this at a checked time are rejected (0: off)",
+        "m",
+        lib=(Formation, "min_separation"),
+    )
+
+
+class EdgeModel(_Model):
+    """An element of `[[coupling.edges]]`: an undirected edge with gains k̃_ρ, k̃_ν (4.62)."""
+
+    a: Annotated[Any, Check("name")] = F("one end (an agent's name)")
+    b: Annotated[Any, Check("name")] = F("the other end (an agent's name)")
+    k_rho: NonNegative = F("position coupling gain k̃_ρ", "1")
+    k_nu: NonNegative = F("velocity coupling gain k̃_ν", "1", default=None, show="k_rho")
+
+
+class CouplingModel(_Model):
+    """`[coupling]`: the law and its graph: `edges` listed, or `graph` + `k` (all edges of a path,
+    ring, complete or star graph over the agents in file order; the star's centre is the first)."""
+
+    law: Literal["none", "thesis", "consensus"] = F(
+        '"none": independent agents; "thesis": (4.62)–(4.73) corrected; "consensus": the edge-potential law '
+        "(ERRATA.md Findings)",
+        lib=(Coupling, "law"),
+    )
+    max_condition: Annotated[Any, Check("number", gt=1)] = F(
+        "K̃ with a larger 2-norm condition number is rejected as (nearly) singular (thesis law)",
+        lib=(Coupling, "max_condition"),
+    )
+    edges: list[EdgeModel] = F("the edges, each pair once", default=None, show="[] (no edges)")
+    graph: Literal["path", "ring", "complete", "star"] = F(
+        "instead of `edges`: every edge of this graph over the agents in file order", default=None, show="—"
+    )
+    k: NonNegative = F("with `graph`: k̃_ρ of every edge", "1", default=None, show="— (required with graph)")
+    k_nu: NonNegative = F("with `graph`: k̃_ν of every edge", "1", default=None, show="k")
+
+
+class ParamsModel(_Model):
+    """`[agents.params]` and `[defaults.params]`: the quadrotor (thesis (4.1))."""
+
+    mass: Positive = F("mass m", "kg", lib=(QuadrotorParams, "mass"))
+    inertia: Matrix = F(
+        "inertia J in the body frame, symmetric positive definite (a number means J = number·I, "
+        "3 numbers a diagonal)",
+        "kg m²",
+        lib=(QuadrotorParams, "inertia"),
+    )
+    g: Positive = F("gravity (along +e3, NED)", "m/s²", lib=(QuadrotorParams, "g"))
+    f_min: NonNegative = F(
+        "thrust at or below which a run stops with a diagnosis", "N", lib=(QuadrotorParams, "f_min")
+    )
+
+
+class GainsModel(_Model):
+    """`[agents.gains]` and `[defaults.gains]`: the cascaded controller (4.11), (4.32) corrected."""
+
+    k_rho: Positive = F("position gain k_ρ", "1/s²", lib=(QuadrotorGains, "k_rho"))
+    K_nu: Matrix = F(
+        "velocity gain K_ν ≻ 0 (number ×I, diagonal or 3×3)", "1/s", lib=(QuadrotorGains, "K_nu")
+    )
+    kappa: Positive = F(
+        "attitude gain κ, the scalar K_R (ERRATA.md: “K_R = 0.5 I” means κ = 0.5)",
+        "N m",
+        lib=(QuadrotorGains, "kappa"),
+    )
+    k_s: Annotated[Any, Check("vector", length=3)] = F(
+        "weights of ψ(R_e) (2.65): three distinct positive numbers", "1", lib=(QuadrotorGains, "k_s")
+    )
+    K_omega: Matrix = F("angular velocity gain K_ω ≻ 0", "N m s", lib=(QuadrotorGains, "K_omega"))
+    p: Annotated[Any, Check("number", ge=1)] = F(
+        "order of the saturation σ_p (2.55)", lib=(QuadrotorGains, "p")
+    )
+
+
+class DefaultsModel(_Model):
+    """`[defaults]`: params and gains every agent gets unless its own table sets the field."""
+
+    params: ParamsModel = F("defaults of every agent's `params`", default=None, show="library defaults")
+    gains: GainsModel = F("defaults of every agent's `gains`", default=None, show="library defaults")
+
+
+class InitialModel(_Model):
+    """`[agents.initial]`: the initial state (4.83)."""
+
+    rho: Vec3 = F("position ρ in I (NED)", "m", lib=(InitialState, "rho"))
+    nu: Vec3 = F("velocity ν in the body frame", "m/s", lib=(InitialState, "nu"))
+    rpy: Vec3 = F(
+        "roll, pitch, yaw: R = R_z(yaw) R_y(pitch) R_x(roll) ((2.2) corrected); not with `R`",
+        "rad",
+        lib=(InitialState, "rpy"),
+    )
+    R: Annotated[Any, Check("rows")] = F(
+        "attitude as a rotation matrix (body → I), instead of `rpy`", default=None, show="— (from rpy)"
+    )
+    omega: Vec3 = F("angular velocity ω in the body frame", "rad/s", lib=(InitialState, "omega"))
+
+
+class DisturbanceModel(_Model):
+    """`[agents.disturbance]`: an external force and torque, active on t_on ≤ t < t_off."""
+
+    force: Vec3 = F("force F in I (NED)", "N", lib=(Disturbance, "force"))
+    torque: Vec3 = F("torque τ in the body frame", "N m", lib=(Disturbance, "torque"))
+    t_on: Number = F("start", "s", lib=(Disturbance, "t_on"))
+    t_off: Annotated[Any, Check("t_off")] = F('end, > t_on; "inf": constant', "s", default=None, show='"inf"')
+
+
+class AgentModel(_Model):
+    """`[[agents]]`: one quadrotor; the agents' order is the order of K̃'s rows."""
+
+    name: Annotated[Any, Check("name")] = F("unique name (letters, digits, _ and -)")
+    params: ParamsModel = F(
+        "physical parameters", default=None, show="[defaults.params], else library defaults"
+    )
+    gains: GainsModel = F("controller gains", default=None, show="[defaults.gains], else library defaults")
+    shape: SignalSpec = F(
+        "shape vector p_i(t) in F (4.40b), 3 components, C⁴", "m", default=None, show="[0.0, 0.0, 0.0]"
+    )
+    initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
+    disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
+
+
+class ScenarioModel(_Model):
+    """The top level of a scenario file."""
+
+    name: str = F("scenario name", default=None, show="the file's stem")
+    description: str = F("one line for listings and results", lib=(Scenario, "description"))
+    seed: Annotated[Any, Check("integer", ge=0)] = F(
+        "seed of the random generator (for scenarios that draw random values)", lib=(Scenario, "seed")
+    )
+    integration: IntegrationModel = F("integration settings", default=None, show="library defaults")
+    formation: FormationModel = F("the formation reference", default=None, show="library defaults")
+    coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
+    defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
+    agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+
+
+# --- signals ------------------------------------------------------------------------------------
+
+
+class _SignalModel(_Model):
+    description: str = F("label of the signal (results and messages)", default=None, show="from the kind")
+
+
+class ConstantSignal(_SignalModel):
+    """`kind = "constant"`: p (a bare number or array means the same)."""
+
+    kind: Literal["constant"] = F("")
+    value: Values = F("the constant p", "m or rad")
+
+
+class LineSignal(_SignalModel):
+    """`kind = "line"`: p0 + v t."""
+
+    kind: Literal["line"] = F("")
+    p0: Values = F("value at t = 0", "m or rad")
+    v: Values = F("rate, as many components as p0", "m/s or rad/s")
+
+
+class PolynomialSignal(_SignalModel):
+    """`kind = "polynomial"`: Σ_i coeffs[i] t^i, degree ≤ 9."""
+
+    kind: Literal["polynomial"] = F("")
+    coeffs: Annotated[Any, Check("poly")] = F(
+        "rows c0, c1, …: row i is the vector coefficient of t^i (all rows of equal length)", "m/sⁱ"
+    )
+
+
+class SinusoidSignal(_SignalModel):
+    """`kind = "sinusoid"`: offset + amplitude sin(omega t + phase), per component."""
+
+    kind: Literal["sinusoid"] = F("")
+    amplitude: Values = F("amplitude a", "m or rad")
+    omega: Values = F("angular frequency w", "rad/s")
+    phase: Values = F("phase φ", "rad", default=0.0, show="0")
+    offset: Values = F("offset", "m or rad", default=0.0, show="0")
+
+
+class HelixSignal(_SignalModel):
+    """`kind = "helix"`: x = cx + r cos(ωt + phase), y = cy + r sin(ωt + phase),
+    z = cz + climb t + z_amplitude sin(ωt + z_phase)."""
+
+    kind: Literal["helix"] = F("")
+    center: Vec3 = F("centre", "m")
+    radius: Number = F("radius r", "m")
+    omega: Number = F("angular rate ω", "rad/s")
+    phase: Number = F("phase", "rad", default=0.0, show="0")
+    climb: Number = F("vertical rate", "m/s", default=0.0, show="0")
+    z_amplitude: Number = F("vertical oscillation amplitude", "m", default=0.0, show="0")
+    z_phase: Number = F("vertical oscillation phase", "rad", default=0.0, show="0")
+
+
+class CircleSignal(_SignalModel):
+    """`kind = "circle"`: a horizontal circle (helix without climb or vertical oscillation)."""
+
+    kind: Literal["circle"] = F("")
+    center: Vec3 = F("centre", "m")
+    radius: Number = F("radius r", "m")
+    omega: Number = F("angular rate ω", "rad/s")
+    phase: Number = F("phase", "rad", default=0.0, show="0")
+
+
+class Thesis487aSignal(_SignalModel):
+    """`kind = "thesis_487a"`: the formation path (4.87a), ρ_f(t) = [cos t, sin t, sin t]."""
+
+    kind: Literal["thesis_487a"] = F("")
+
+
+class SegmentSignal(_SignalModel):
+    """`kind = "segment"`: a rest-to-rest move of class C^k from p0 to p1 over [t0, t1]."""
+
+    kind: Literal["segment"] = F("")
+    p0: Values = F("value before t0", "m or rad")
+    p1: Values = F("value after t1, as many components as p0", "m or rad")
+    t0: Number = F("start", "s")
+    t1: Number = F("end, > t0", "s")
+    k: Annotated[Any, Check("integer", lo=1, hi=sig.MAX_SEG_K)] = F(
+        "smoothness class (C^k); the reference needs k ≥ 4", default=5, show="5"
+    )
+
+
+class TermsSignal(_SignalModel):
+    """`kind = "terms"`: the exact parameter table of :mod:`fleetform.reference.signals`, one row per
+    component: Σ c_i t^i + a sin(w t + φ) + δ s_k((t − t0)/(t1 − t0)). What `save` writes when no
+    friendlier form reproduces a signal bit for bit."""
+
+    kind: Literal["terms"] = F("")
+    poly: Annotated[Any, Check("poly")] = F(
+        "per component: c0, c1, … (up to c9)", "m/sⁱ", default=None, show="0"
+    )
+    sin: Annotated[Any, Check("table_rows", length=3)] = F(
+        "per component: a, w, φ", "m, rad/s, rad", default=None, show="0"
+    )
+    segment: Annotated[Any, Check("table_rows", length=4)] = F(
+        "per component: t0, t1, δ, k (δ = 0: no segment)", "s, s, m, 1", default=None, show="0"
+    )
+
+
+#: kind → model of the signal table
+SIGNAL_KINDS: dict[str, type[_SignalModel]] = {
+    "constant": ConstantSignal,
+    "line": LineSignal,
+    "polynomial": PolynomialSignal,
+    "sinusoid": SinusoidSignal,
+    "helix": HelixSignal,
+    "circle": CircleSignal,
+    "thesis_487a": Thesis487aSignal,
+    "segment": SegmentSignal,
+    "terms": TermsSignal,
+}
+
+#: the tables of the file: (TOML header, model)
+TABLES: tuple[tuple[str, type[_Model]], ...] = (
+    ("top level", ScenarioModel),
+    ("[integration]", IntegrationModel),
+    ("[formation]", FormationModel),
+    ("[coupling]", CouplingModel),
+    ("[[coupling.edges]] (or edges = [{ … }, …])", EdgeModel),
+    ("[defaults]", DefaultsModel),
+    ("[[agents]]", AgentModel),
+    ("[agents.params], [defaults.params]", ParamsModel),
+    ("[agents.gains], [defaults.gains]", GainsModel),
+    ("[agents.initial]", InitialModel),
+    ("[agents.disturbance]", DisturbanceModel),
+)
+
+
+def all_fields() -> dict[str, list[str]]:
+    """Every model (tables and signal kinds) → its field names: what the page must list."""
+    out = {m.__name__: list(m.model_fields) for _, m in TABLES}
+    out.update({m.__name__: list(m.model_fields) for m in SIGNAL_KINDS.values()})
+    return out
+
+
+# --- the reference page -------------------------------------------------------------------------
+
+
+def _check_of(info) -> Check | None:
+    for m in info.metadata:
+        if isinstance(m, Check):
+            return m
+    return None
+
+
+def _type_text(info) -> tuple[str, str]:
+    chk = _check_of(info)
+    if chk is not None:
+        return chk.type_text(), chk.rule_text()
+    ann = info.annotation
+    if typing.get_origin(ann) is Literal:
+        return "string", " \\| ".join(f'"{x}"' for x in typing.get_args(ann))
+    if ann is str:
+        return "string", ""
+    if ann is bool:
+        return "boolean", ""
+    if typing.get_origin(ann) is list:
+        (item,) = typing.get_args(ann)
+        extra = f"at least {info.metadata[0].min_length}" if info.metadata else ""
+        return f"array of tables ({item.__name__.removesuffix('Model')})", extra
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return f"table ({ann.__name__.removesuffix('Model')})", ""
+    return str(ann), ""
+
+
+def _default_text(info) -> str:
+    from .files import value_text  # the TOML form of a value, as `save` writes it
+
+    extra = info.json_schema_extra or {}
+    if extra.get("show") is not None:
+        return extra["show"]
+    if extra.get("lib") is not None:
+        cls, name = extra["lib"]
+        return value_text(_doc_default(cls, name))
+    if info.default is PydanticUndefined:
+        return "required"
+    return value_text(info.default)
+
+
+def _table_md(model: type[_Model], skip_kind: bool = False) -> list[str]:
+    lines = ["| key | type | rule | unit | default | meaning |", "|---|---|---|---|---|---|"]
+    for name, info in model.model_fields.items():
+        if skip_kind and name == "kind":
+            continue
+        typ, rule = _type_text(info)
+        unit = (info.json_schema_extra or {}).get("unit", "")
+        meaning = (info.description or "").replace("|", "\\|")
+        lines.append(f"| `{name}` | {typ} | {rule} | {unit} | {_default_text(info)} | {meaning} |")
+    return lines
+
+
+def _doc(model) -> str:
+    text = " ".join((model.__doc__ or "").split())
+    return re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text)  # Sphinx roles as code
+
+
+EXAMPLE = """\
+# Three quadrotors on a triangle, flying a line in +x that climbs 1 m, coupled on a ring.
+name = "triangle-climb"
+description = "three quadrotors on a triangle, climbing line, thesis coupling on the ring"
+seed = 0
+
+[integration]
+dt = 0.001              # s
+duration = 12.0         # s
+control = "zoh"
+record_every = 10
+
+[formation]
+# a sum of signals: a line moving in +x at 1 m altitude (NED: z = -1) plus a C^5 climb of 1 m
+rho_f = [
+    { kind = "line", p0 = [0.0, 0.0, -1.0], v = [0.5, 0.0, 0.0] },
+    { kind = "segment", p0 = [0.0, 0.0, 0.0], p1 = [0.0, 0.0, -1.0], t0 = 2.0, t1 = 6.0, k = 5 },
+]
+psi = 0.0               # rad: R_f = I
+axis = [0.0, 0.0, 1.0]
+min_separation = 0.2    # m
+
+[coupling]
+law = "thesis"
+graph = "ring"          # uav1-uav2, uav2-uav3, uav3-uav1
+k = 1.0
+
+[defaults.params]
+mass = 1.0              # kg
+inertia = [0.02, 0.02, 0.04]   # kg m², diagonal
+g = 9.81
+
+[defaults.gains]
+k_rho = 1.0
+K_nu = 1.0              # = I
+kappa = 0.5
+k_s = [0.9, 1.0, 1.1]
+K_omega = 0.1
+
+[[agents]]
+name = "uav1"
+shape = [0.5, 0.0, 0.0]          # a constant: p_1 = (0.5, 0, 0) m in F
+initial = { rho = [0.5, 0.0, -1.0], nu = [0.5, 0.0, 0.0] }
+
+[[agents]]
+name = "uav2"
+shape = [-0.25, 0.433, 0.0]
+initial = { rho = [-0.25, 0.433, -1.0], nu = [0.5, 0.0, 0.0] }
+
+[[agents]]
+name = "uav3"
+shape = [-0.25, -0.433, 0.0]
+params = { mass = 1.2 }          # overrides [defaults.params] for this agent only
+
+[agents.initial]
+rho = [-0.5, -1.0, 0.0]
+rpy = [0.0, 0.0, 0.3]
+
+[agents.disturbance]
+force = [0.0, 0.2, 0.0]          # N, in I
+t_on = 3.0
+t_off = 5.0
+"""
+
+
+def render_docs() -> str:
+    """The reference page ``docs/scenario-files.md``, generated from the models above."""
+    lines = [
+        "# Scenario files",
+        "",
+        "<!-- generated by fleetform.scenarios.schema.render_docs(); do not edit by hand: run "
+        "`python -m fleetform.scenarios.schema > docs/scenario-files.md` -->",
+        "",
+        "A scenario file is a TOML document that describes a complete quadrotor simulation: the agents "
+        "with their parameters, gains, shapes, initial states and disturbances, the formation reference, "
+        "the coupling graph and the integration settings. Every command that takes a scenario name also "
+        "takes a file:",
+        "",
+        "```sh",
+        "fleetform scenarios --export my-scenarios/   # the shipped scenarios as files, to copy",
+        "fleetform check my-scenarios/thesis-4.3-pair-k1.toml",
+        "fleetform run my.toml --out out/my --set integration.duration=5",
+        "```",
+        "",
+        "In Python: `fleetform.scenarios.files.load(path)`, `loads(text)`, `dumps(scenario)` and "
+        "`save(scenario, path)` (atomic). Loading and saving are lossless both ways: file → objects → file "
+        "reproduces the objects, objects → file → objects gives equal objects with bit-identical arrays "
+        "(floats are written as `repr`, integers stay integers).",
+        "",
+        "## Rules",
+        "",
+        "- Units are SI, frames NED (z down: an altitude of 1 m is z = −1); see docs/conventions.md.",
+        "- Unknown keys are errors (with the closest known key suggested); so are values of the wrong "
+        'type (`"1.0"` is not a number, `1.0` not an integer), NaN and infinities (except `t_off = '
+        '"inf"`), and values out of range. Every error is one line naming the file, the field as a dotted '
+        "path (agents by name: `agents[uav2].params.mass`) and the value; nothing runs.",
+        "- Fields left out take the defaults below (for an agent's `params`/`gains`: `[defaults.params]`/"
+        "`[defaults.gains]` first, then the library's defaults).",
+        "- Matrices (`inertia`, `K_nu`, `K_omega`) are a number (that times I), three numbers (a diagonal) "
+        "or three rows of three numbers. Vectors are arrays of three numbers.",
+        "- After loading, `fleetform check` does the checks that need the whole scenario: duration ≥ dt, "
+        "signals C⁴, K̃ not singular, the thrust condition (4.19) and the separation of the references.",
+        "",
+        "## Signals",
+        "",
+        "`formation.rho_f`, `formation.psi` and each agent's `shape` are signals of time: a number or an "
+        "array of numbers (a constant), a table with a `kind`, or an array of such tables meaning their sum "
+        "(polynomials add; at most one sinusoid and one segment per component). Every table may carry a "
+        "`description` (a label; default: made from the kind). Vectors of a kind are arrays with one value "
+        "per component (a number for a one-component signal such as ψ).",
+        "",
+    ]
+    for kind, model in SIGNAL_KINDS.items():
+        lines += [f'### kind = "{kind}"', "", _doc(model), ""]
+        fields = [n for n in model.model_fields if n != "kind"]
+        if fields == ["description"]:
+            lines += ["No other keys.", ""]
+            continue
+        lines += _table_md(model, skip_kind=True) + [""]
+    lines += ["## Tables", ""]
+    for header, model in TABLES:
+        lines += [f"### {header}", "", _doc(model), ""] + _table_md(model) + [""]
+    lines += [
+        "## Example",
+        "",
+        "```toml",
+        EXAMPLE.rstrip(),
+        "```",
+        "",
+        "The shipped scenarios (`fleetform scenarios --export DIR`) are further examples; they are written "
+        "by `save`, which writes a signal in the friendliest form that reproduces it exactly and the "
+        '`kind = "terms"` table otherwise.',
+        "",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(render_docs(), end="")
