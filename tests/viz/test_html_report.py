@@ -430,8 +430,11 @@ def test_opens_from_a_file_url_and_draws_a_faulted_run(browser, faulted, tmp_pat
         n = pg.js("fleetformReport.nframes")
         assert n == faulted.t.size
         pg.js(f"fleetformReport.setFrame({n - 1})")  # the last frame holds NaNs (null in the data)
-        pg.page.click("#play")
-        pg.page.wait_for_function("fleetformReport.frame() < fleetformReport.nframes - 1", timeout=TIMEOUT_MS)
+        # Play at the last frame restarts from the first, synchronously in the click handler (read it
+        # in the same task: a short faulted run may replay to its end within a few animation frames)
+        restarted = pg.js("(() => { document.getElementById('play').click(); const f = fleetformReport.frame(); "
+                          "fleetformReport.pause(); return f; })()")  # fmt: skip
+        assert restarted < n - 1
         assert "fault" in pg.page.inner_text("#fault-banner")
         pg.js("fleetformReport.pause(); fleetformReport.setFrame(0)")
         img = pg.shot("#view")
