@@ -266,7 +266,7 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
     progress bar is shown on a terminal."""
     from .sim.dataset import save_netcdf
     from .sim.run import run
-    from .viz.plots import plot_errors, plot_paths
+    from .viz.html import write_html_report
 
     bar = _Progress(sc.name, quiet)
     try:
@@ -275,8 +275,8 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
         bar.close()
     out.mkdir(parents=True, exist_ok=True)
     files = [save_netcdf(result, out / "result.nc")]
-    files += plot_errors(result, out / "errors")
-    files += plot_paths(result, out / "paths")
+    files += result.plot(out)
+    files.append(write_html_report(result, out / "report.html"))
     return result, files
 
 
@@ -443,6 +443,110 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"error: {sc.name}: run faulted: {_fault_text(result.fault)}; partial result in {out}",
               file=sys.stderr)  # fmt: skip
         return EXIT_FAILURE
+    return EXIT_OK
+
+
+# --- plot, report, export: from a saved result ---------------------------------------------------
+
+_RESULT_HELP = "a result file written by 'fleetform run' (result.nc), or the directory holding it"
+
+
+def _result_path(source: str) -> Path:
+    from .errors import ParameterError
+
+    path = Path(source)
+    if path.is_dir():
+        path = path / "result.nc"
+    if not path.is_file():
+        raise ParameterError(
+            f"result: no such file {str(path)!r} (expected a result.nc written by 'fleetform run')"
+        )
+    return path
+
+
+def _load_result(source: str):
+    from .errors import ParameterError
+    from .sim.dataset import load_result
+
+    path = _result_path(source)
+    try:
+        return path, load_result(path)
+    except ParameterError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise ParameterError(f"result: cannot read {str(path)!r}: {_one_line(exc)}") from None
+
+
+def _plot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", metavar="RESULT", help=_RESULT_HELP)
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="where to write the figures (default: beside RESULT)"
+    )
+    p.add_argument(
+        "--animate", metavar="FILE", default=None,
+        help="also write a 3D animation of the run: FILE.gif, or FILE.mp4 where ffmpeg is available",
+    )  # fmt: skip
+    p.add_argument(
+        "--fps", type=float, default=20.0, help="animation frames per second (default: %(default)s)"
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    path, result = _load_result(args.result)
+    out = Path(args.out) if args.out else path.parent
+    if args.animate:
+        from .viz.animate import _check
+
+        _check(Path(args.animate), args.fps, 300)  # a bad suffix or a missing ffmpeg fails before any work
+    files = result.plot(out)
+    if args.animate:
+        files.append(result.animate(args.animate, fps=args.fps))
+    if not args.quiet:
+        print(f"wrote {len(files)} files: " + ", ".join(str(f) for f in files))
+    return EXIT_OK
+
+
+def _report_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", metavar="RESULT", help=_RESULT_HELP)
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        default=None,
+        help="the HTML file to write (default: report.html beside RESULT)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .viz.html import write_html_report
+
+    path, result = _load_result(args.result)
+    target = Path(args.out) if args.out else path.parent / "report.html"
+    written = write_html_report(result, target)
+    if not args.quiet:
+        print(f"wrote {written} (self-contained, works offline)")
+    return EXIT_OK
+
+
+def _export_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", metavar="RESULT", help=_RESULT_HELP)
+    p.add_argument(
+        "--csv", metavar="FILE", default=None, help="write one long CSV table (time, agent, variable, …)"
+    )
+    p.add_argument("--mat", metavar="FILE", default=None, help="write a MATLAB .mat file")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .errors import ParameterError
+
+    if not (args.csv or args.mat):
+        raise ParameterError("export: give --csv FILE and/or --mat FILE")
+    path, result = _load_result(args.result)
+    files = ([result.to_csv(args.csv)] if args.csv else []) + ([result.to_mat(args.mat)] if args.mat else [])
+    if not args.quiet:
+        print("wrote " + ", ".join(str(f) for f in files))
     return EXIT_OK
 
 
@@ -654,8 +758,32 @@ COMMANDS: tuple[Command, ...] = (
         _run_arguments,
         cmd_run,
         description="Run a shipped scenario or a scenario file; write DIR/result.nc (netCDF, time x agent x component), "
-        "DIR/errors.png/.pdf and DIR/paths.png/.pdf, and print a summary. A run that faults still writes "
-        "its partial result and exits 1.",
+        "the figures (PNG and PDF; for a fleet also Figures 4.3-4.7) and DIR/report.html (interactive, offline), "
+        "and print a summary. A run that faults still writes its partial result and exits 1.",
+    ),
+    Command(
+        "plot",
+        "write the figures (and an animation) of a saved result",
+        _plot_arguments,
+        cmd_plot,
+        description="Write the figures of a saved result (PNG and PDF): error norms and paths, and for a fleet "
+        "the thesis's Figures 4.3-4.7; with --animate FILE.gif (or .mp4 with ffmpeg) a 3D animation.",
+    ),
+    Command(
+        "report",
+        "write the interactive HTML report of a saved result",
+        _report_arguments,
+        cmd_report,
+        description="Write one self-contained HTML file (works offline) with a 3D view of the fleet "
+        "(play/pause, time slider), error plots and the scenario's analysis.",
+    ),
+    Command(
+        "export",
+        "export a saved result to CSV and/or MATLAB .mat",
+        _export_arguments,
+        cmd_export,
+        description="Export a saved result: --csv FILE (one long table: time, agent, variable, component, value, "
+        "units) and/or --mat FILE (MATLAB: every variable as time x agent x component).",
     ),
     Command(
         "demo",

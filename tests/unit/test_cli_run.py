@@ -26,7 +26,7 @@ from fleetform.vehicles.params import ParameterError
 
 NAME = "thesis-4.3-single"
 SHORT = ["--set", "integration.duration=2.0"]
-FILES = {"result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf"}
+FILES = {"result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf", "report.html"}
 VECTORS = ["rho", "nu", "omega", "tau", "rho_r", "omega_r", "rho_e", "nu_e", "u", "omega_e", "omega_d", "f_d"]
 SCALARS = ["f", "f_r", "att_err", "V_att", "shape_err"]
 MATRICES = ["R", "R_r"]
@@ -298,8 +298,12 @@ def test_demo(short_registry, tmp_path, capsys):
     assert cli.main(["demo", "--out", str(out)]) == 1  # "faulty" faults
     cap = capsys.readouterr()
     assert "faulty" in cap.err and "faulted" in cap.err
+    fleet = {
+        f"fleet-{k}.{e}" for k in ("error-magnitudes", "paths", "tracking-coupling") for e in ("png", "pdf")
+    }
     for name in short_registry:
-        assert {p.name for p in (out / name).iterdir()} == FILES, name
+        want = FILES | (fleet if name != NAME else set())  # Figures 4.3–4.7 for fleets
+        assert {p.name for p in (out / name).iterdir()} == want, name
     report = (out / "report.md").read_text(encoding="utf-8")
     for name, (_, desc) in short_registry.items():
         assert f"## {name}" in report and desc in report

@@ -58,7 +58,7 @@ def test_csv_round_trip_equals_the_result(result, tmp_path):
     assert {u for *_, u in cols[("nu", "x")]} == {"m s-1"}
     assert {u for *_, u in cols[("f", "scalar")]} == {"N"}
     # every value of every dataset variable, nothing more
-    ds = to_dataset(r)
+    ds = export.dataset_of(to_dataset(r))  # the exported variables (the packed raw_* arrays stay in netCDF)
     assert sorted({v for v, _ in cols}) == sorted(ds.data_vars)
     for name in ds.data_vars:
         n_rows = sum(len(rows) for (v, _), rows in cols.items() if v == name)
@@ -105,7 +105,7 @@ def test_mat_round_trip(result, tmp_path):
     r = result
     out = export.to_mat(r, tmp_path / "run.mat")
     m = scipy.io.loadmat(out)
-    ds = to_dataset(r)
+    ds = export.dataset_of(to_dataset(r))  # the exported variables (the packed raw_* arrays stay in netCDF)
     for name in ds.data_vars:
         np.testing.assert_array_equal(m[name], ds[name].values, err_msg=name)
         assert m[name].dtype == np.float64

@@ -36,6 +36,7 @@ __all__ = [
     "COUPLED_VARIABLES",
     "VARIABLES",
     "load_netcdf",
+    "load_result",
     "save_netcdf",
     "scenario_repr",
     "scenario_sha256",
@@ -157,6 +158,19 @@ def to_dataset(result):
         "row": ("row", list(COMPONENTS), {"description": "matrix row (axis of the target frame)"}),
         "col": ("col", list(COMPONENTS), {"description": "matrix column (axis of the source frame)"}),
     }  # fmt: skip
+    raw = {  # the packed arrays, so that load_result rebuilds the SimResult bit for bit
+        "raw_X": (("time", "agent", "x_col"), result.X, "packed state X (layout: fleetform.vehicles.layout)"),
+        "raw_U": (("time", "agent", "u_col"), result.U, "packed input U = (f, tau)"),
+        "raw_A": (("time", "agent", "a_col"), result.A, "packed diagnostics A"),
+        "raw_S": (("time", "agent", "s_col"), result.S, "recorded controller scratch columns (fleetform.sim.result.REC_S)"),
+        "raw_P": (("agent", "p_col"), result.P, "packed parameters P"),
+    }  # fmt: skip
+    for name, (dims, values, desc) in raw.items():
+        data_vars[name] = (
+            dims,
+            np.ascontiguousarray(values, dtype=np.float64),
+            {"units": "mixed", "description": desc},
+        )
     integ = getattr(sc, "integration", None)
     attrs = {
         "title": f"fleetform simulation: {getattr(sc, 'name', 'custom')}",
@@ -171,6 +185,7 @@ def to_dataset(result):
         "fault": _json(result.fault) if result.fault is not None else "none",
         "analysis": _json(result.analysis or {}),
         "frames": FRAMES,
+        "scenario_toml": _scenario_toml(sc),
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     if integ is not None:
@@ -179,6 +194,48 @@ def to_dataset(result):
             hold=int(integ.hold), record_every=int(integ.record_every), integrator="RK4 (fixed step)",
         )  # fmt: skip
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def _scenario_toml(sc) -> str:
+    """The scenario as a scenario file (lossless), or "" where it cannot be written as one."""
+    try:
+        from ..scenarios.files import dumps
+
+        return dumps(sc)
+    except Exception:  # e.g. printed (negative-control) forms, or not a quadrotor scenario
+        return ""
+
+
+def load_result(path):
+    """The :class:`~fleetform.sim.result.SimResult` saved in ``path`` by :func:`save_netcdf`, rebuilt
+    losslessly: the packed arrays bit for bit, the scenario from its stored scenario file, the
+    fault and the analysis. Raises ParameterError for a file without them."""
+    from ..errors import ParameterError
+    from .result import SimResult
+
+    ds = load_netcdf(path)
+    missing = [k for k in ("raw_X", "raw_U", "raw_A", "raw_S", "raw_P") if k not in ds]
+    if missing:
+        raise ParameterError(f"{path}: not a fleetform result file (missing {', '.join(missing)})")
+    text = str(ds.attrs.get("scenario_toml", ""))
+    if text:
+        from ..scenarios.files import loads
+
+        scenario = loads(text, source=f"{path} (stored scenario)")
+    else:
+        raise ParameterError(f"{path}: the scenario was not stored (it cannot be written as a scenario file)")
+    fault = ds.attrs.get("fault", "none")
+    return SimResult(
+        scenario=scenario,
+        t=ds["time"].values.copy(),
+        X=ds["raw_X"].values.copy(),
+        U=ds["raw_U"].values.copy(),
+        A=ds["raw_A"].values.copy(),
+        S=ds["raw_S"].values.copy(),
+        P=ds["raw_P"].values.copy(),
+        fault=None if fault == "none" else json.loads(fault),
+        analysis=json.loads(ds.attrs.get("analysis", "{}")),
+    )
 
 
 def _atomic_target(path: Path, suffix: str) -> str:

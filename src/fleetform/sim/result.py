@@ -220,6 +220,13 @@ class SimResult:
 
         return save_netcdf(self, path)
 
+    @classmethod
+    def from_netcdf(cls, path) -> SimResult:
+        """Load a result written by :meth:`to_netcdf` back, losslessly (:func:`fleetform.sim.dataset.load_result`)."""
+        from .dataset import load_result
+
+        return load_result(path)
+
     def to_csv(self, path):
         """Write the run as one long CSV table (:func:`fleetform.sim.export.to_csv`)."""
         from .export import to_csv
