@@ -311,7 +311,10 @@ def test_demo(short_registry, tmp_path, capsys):
         assert f"]({name}/result.nc)" in report
     assert "FAULT" in report and "position error beyond the divergence limit" in report
     assert "| uav3 |" in report
-    assert {p.name for p in out.iterdir()} == {*short_registry, "report.md"}
+    assert {p.name for p in out.iterdir()} == {*short_registry, "report.md", "report.html"}
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert page.count("data:image/png;base64,") >= 2 * len(short_registry) and "src=\"fleet-3/" not in page
+    assert "<table>" in page and "fleet-3/report.html" in page
 
 
 def test_demo_ok_and_bad_set(monkeypatch, tmp_path, capsys):
