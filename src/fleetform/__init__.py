@@ -1,3 +1,22 @@
-"""fleetform: formation tracking with mutually coupled quadrotors on SE(3) and unicycles on SE(2)."""
+"""fleetform: formation tracking with mutually coupled quadrotors on SE(3) and unicycles on SE(2).
+
+The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform.scenarios()``,
+``fleetform.load(name_or_file, overrides)``, ``fleetform.check(scenario)``,
+``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``.
+"""
 
 __version__ = "0.1.0"
+
+_API = ("check", "load", "load_result", "run", "save", "scenarios")
+
+
+def __getattr__(name: str):
+    if name in _API:  # imported on first use: the compiled simulator loads only when needed
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'fleetform' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_API])

@@ -617,9 +617,17 @@ def _report_section(name: str, desc: str, entry: dict) -> list[str]:
         for stem, what in (
             ("fleet-error-magnitudes", "Generalized coordinates and tracking errors (cf. thesis Fig. 4.3)"),
             ("fleet-paths", "Formation, references and vehicles (cf. thesis Figs 4.4, 4.6, 4.7)"),
-            ("fleet-tracking-coupling", "Tracking vs coupling errors and the shape error (cf. thesis Fig. 4.5)"),
+            (
+                "fleet-tracking-coupling",
+                "Tracking vs coupling errors and the shape error (cf. thesis Fig. 4.5)",
+            ),
         ):
-            lines += [f"![{what}]({d}/{stem}.png)", "", f"{what} ([PNG]({d}/{stem}.png), [PDF]({d}/{stem}.pdf))", ""]
+            lines += [
+                f"![{what}]({d}/{stem}.png)",
+                "",
+                f"{what} ([PNG]({d}/{stem}.png), [PDF]({d}/{stem}.pdf))",
+                "",
+            ]
     lines += [f"Interactive 3D view: [{name}/report.html]({d}/report.html)", ""]
     return lines
 
