@@ -11,8 +11,6 @@ Along a curve x(t): ṡ = 2xᵀẋ, s̈ = 2(ẋᵀẋ + xᵀẍ),
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy import special
 
@@ -23,10 +21,6 @@ from .vec import dot
 @njit(inline="always")
 def _phi_derivs(s, p):
     """φ(s), φ'(s), φ''(s) for φ(s) = (1 + s^p)^(−1/(2p)); s ≥ 0."""
-    if p == 1.0:  # the thesis's σ(x) = x/√(1 + xᵀx): one square root instead of five powers
-        phi = 1.0 / math.sqrt(1.0 + s)
-        phi3 = phi * phi * phi
-        return phi, -0.5 * phi3, 0.75 * phi3 * phi * phi
     sp = s**p
     base = 1.0 + sp
     phi = base ** (-0.5 / p)
@@ -49,7 +43,7 @@ def _phi_derivs(s, p):
 def sigma(x, p):
     """σ_p(x) of (2.55) for a 3-tuple x."""
     s = dot(x, x)
-    phi = 1.0 / math.sqrt(1.0 + s) if p == 1.0 else (1.0 + s**p) ** (-0.5 / p)
+    phi = (1.0 + s**p) ** (-0.5 / p)
     return (phi * x[0], phi * x[1], phi * x[2])
 
 
