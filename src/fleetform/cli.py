@@ -295,21 +295,9 @@ def _summary(sc, result, files: list[Path]) -> str:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    import os
-    import tempfile
+    from ._atomic import write_text
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, text)
 
 
 # --- scenarios ----------------------------------------------------------------------------------

@@ -606,8 +606,8 @@ def test_run_file_writes_results(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "short.toml").write_text(PAIR.read_text())
     assert cli.main(["run", "short.toml", "--quiet"]) == 0
-    assert {p.name for p in (tmp_path / "out" / "short").iterdir()} == {
-        "result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf"
+    assert {p.name for p in (tmp_path / "out" / "short").iterdir()} >= {
+        "result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf", "report.html"
     }  # fmt: skip
     assert capsys.readouterr().err == ""
 

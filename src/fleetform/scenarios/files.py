@@ -27,7 +27,6 @@ import difflib
 import math
 import os
 import re
-import tempfile
 import tomllib
 import typing
 from collections.abc import Sequence
@@ -38,6 +37,7 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, ValidationError
 
+from .._atomic import write_text
 from ..coupling.graph import Coupling, Edge
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
@@ -716,21 +716,7 @@ def dumps(scenario: Scenario) -> str:
 def save(scenario: Scenario, path: str | os.PathLike) -> Path:
     """Write ``dumps(scenario)`` to ``path`` atomically (temporary file in the same folder, then
     ``os.replace``); returns the path."""
-    path = Path(path)
-    text = dumps(scenario)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(path, dumps(scenario))
 
 
 # --- a small TOML writer: inline arrays, one row per line for long ones -------------------------

@@ -22,13 +22,12 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
+from .._atomic import atomic_path
 from ..analysis.metrics import shape_error
 
 __all__ = [
@@ -238,16 +237,6 @@ def load_result(path):
     )
 
 
-def _atomic_target(path: Path, suffix: str) -> str:
-    """A new temporary file beside ``path``, with the mode a plain ``open(path, "w")`` would give."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    return tmp
-
-
 def save_netcdf(result, path) -> Path:
     """Write the result's dataset to ``path`` (netCDF4/HDF5 via h5netcdf) atomically: a temporary
     file in the same directory, then :func:`os.replace`, so readers never see a partial file.
@@ -259,13 +248,8 @@ def save_netcdf(result, path) -> Path:
         name: {"zlib": True, "complevel": 4, "shuffle": True, "_FillValue": None} for name in ds.data_vars
     }
     encoding["time"] = {"_FillValue": None}
-    tmp = _atomic_target(path, ".tmp")
-    try:
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -45,13 +45,13 @@ complete file. Both create the parent directory and return the path.
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from .._atomic import atomic_path
 
 __all__ = ["CSV_COLUMNS", "SCALAR_COMPONENT", "dataset_of", "mat_dict", "to_csv", "to_mat"]
 
@@ -81,29 +81,12 @@ def dataset_of(result_or_dataset):
     return ds.drop_dims([d for d in ("x_col", "u_col", "a_col", "s_col", "p_col") if d in ds.dims])
 
 
-def _file_mode() -> int:
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def _atomic_write(path, write: Callable[[object], None], binary: bool) -> Path:
-    """Call ``write(fh)`` on a temporary file beside ``path``, fsync it, then replace ``path``."""
+    """Call ``write(fh)`` on a temporary file beside ``path``, then replace ``path`` (atomic)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(
-            fd, "wb" if binary else "w", **({} if binary else {"newline": "", "encoding": "utf-8"})
-        ) as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, open(tmp, *(("wb",) if binary else ("w",)),
+                                        **({} if binary else {"newline": "", "encoding": "utf-8"})) as fh:  # fmt: skip
+        write(fh)
     return path
 
 

@@ -24,8 +24,6 @@ error or interruption leaves ``path`` as it was.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +31,10 @@ from matplotlib import animation
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .._atomic import atomic_path
 from ..errors import ParameterError
 from .fleet import _equal_box, coupled_pairs, snapshot_indices
-from .plots import _colors, _enu, _file_mode, _formation_centre, _names
+from .plots import _colors, _enu, _formation_centre, _names
 
 __all__ = ["SUFFIXES", "animate", "frame_indices"]
 
@@ -206,20 +205,10 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
                 f_axes.set_data_3d(*_seg(o, o + 1.5 * arm * Rf[k].T))
         fig.suptitle(f"{title}: t = {t[k]:.2f} s", fontsize=11)
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix) as tmp:  # the writer picks its format from the suffix
         writer = _writer(suffix, float(fps))
-        with writer.saving(fig, tmp, dpi):
+        with writer.saving(fig, str(tmp), dpi):
             for k in frames:
                 draw(int(k))
                 writer.grab_frame()
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path

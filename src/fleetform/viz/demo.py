@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import base64
 import html
-import os
 import re
-import tempfile
 from pathlib import Path
+
+from .._atomic import write_text
 
 CSS = """
 body { font: 15px/1.5 system-ui, sans-serif; max-width: 1100px; margin: 24px auto; padding: 0 20px; color: #1d2330; }
@@ -46,14 +46,4 @@ def write_demo_html(markdown_text: str, out_dir, path) -> Path:
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>fleetform demo</title><style>{CSS}</style></head><body>\n{body}\n</body></html>\n"
     )
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(page)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(path, page)

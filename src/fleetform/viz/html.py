@@ -56,12 +56,12 @@ import dataclasses
 import html
 import json
 import math
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .._atomic import write_text
 
 __all__ = ["report_from_netcdf", "write_html_report"]
 
@@ -902,18 +902,7 @@ def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> s
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(path, text)
 
 
 def write_html_report(result, path, title: str | None = None, max_frames: int = 600) -> Path:

@@ -13,13 +13,13 @@ are appended to it as text (so a stem such as ``out/thesis-4.3-single`` keeps it
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from .._atomic import atomic_path
 
 __all__ = ["FORMATS", "plot_errors", "plot_paths"]
 
@@ -54,13 +54,6 @@ def _title(result, what: str) -> str:
     return title
 
 
-def _file_mode() -> int:
-    """0o666 less the umask: what a plain ``open(path, "w")`` would give (mkstemp gives 0o600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def _save(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
     """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths."""
     stem = Path(path_stem)
@@ -68,15 +61,8 @@ def _save(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
     out = []
     for fmt in FORMATS:
         target = Path(f"{stem}.{fmt}")
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        os.close(fd)
-        try:
+        with atomic_path(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi)
-            os.chmod(tmp, _file_mode())
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         out.append(target)
     return out
 
