@@ -77,4 +77,21 @@ def scenario(agents, duration=5.0, formation=None, **integration) -> Scenario:
     )
 
 
-__all__ = ["random_agents", "random_spd", "scenario", "thesis_gains"]
+def omega_d_defects(res, dt: float):
+    """Largest deviations of the recorded ω_d and ω̇_d from 4th-order central finite differences of
+    the recorded f_d and ω_d along a run recorded at every step (dt): (ω_d defect, ω̇_d defect)."""
+    from fleetform.geometry.so3 import minimal_tilt_rate
+    from fleetform.vehicles import layout as L
+
+    def ddt(y):
+        return (-y[4:] + 8 * y[3:-1] - 8 * y[1:-3] + y[:-4]) / (12 * dt)
+
+    fd, om_d = res.f_d, res.omega_d
+    omdd = res.A[:, :, L.A_OMDD : L.A_OMDD + 3]
+    fd_dot = ddt(fd)
+    om_fd = np.array([[minimal_tilt_rate(tuple(fd[k + 2, i]), tuple(fd_dot[k, i])) for i in range(fd.shape[1])]
+                      for k in range(fd_dot.shape[0])])  # fmt: skip
+    return float(np.abs(om_fd - om_d[2:-2]).max()), float(np.abs(ddt(om_d) - omdd[2:-2]).max())
+
+
+__all__ = ["omega_d_defects", "random_agents", "random_spd", "scenario", "thesis_gains"]

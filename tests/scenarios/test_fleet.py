@@ -13,6 +13,7 @@ from functools import cache
 import numpy as np
 import pytest
 
+from conftest import omega_d_defects
 from fleetform.analysis.metrics import shape_error_rms
 from fleetform.coupling.graph import Coupling, Edge, edge_pairs, k_tilde
 from fleetform.geometry.saturation import sigma_potential
@@ -347,25 +348,16 @@ def test_equal_masses_printed_solve_is_harmless():
 def test_omega_d_exact_along_coupled_runs(law):
     """ω_d and its derivative match 4th-order finite differences of the recorded f_d and ω_d along a
     coupled closed loop with unequal masses: the network-wide sweeps give exact rates."""
-    from fleetform.geometry.so3 import minimal_tilt_rate
-
     sc = thesis_pair(5.0, law=law)  # starts with ω ≠ 0 and strongly coupled
     agents = tuple(dataclasses.replace(a, params=dataclasses.replace(a.params, mass=m))
                    for a, m in zip(sc.agents, (0.8, 1.3), strict=True))  # fmt: skip
     dt = 1e-3
     res = run(continuous(dataclasses.replace(sc, agents=agents), 1.0))
-
-    def ddt(y):
-        return (-y[4:] + 8 * y[3:-1] - 8 * y[1:-3] + y[:-4]) / (12 * dt)
-
-    fd, om_d = res.f_d, res.omega_d
+    d_om, d_omd = omega_d_defects(res, dt)
     omdd = res.A[:, :, L.A_OMDD : L.A_OMDD + 3]
-    fd_dot = ddt(fd)
-    om_fd = np.array([[minimal_tilt_rate(tuple(fd[k + 2, i]), tuple(fd_dot[k, i])) for i in range(fd.shape[1])]
-                      for k in range(fd_dot.shape[0])])  # fmt: skip
-    assert np.abs(om_d).max() > 0.02 and np.abs(omdd).max() > 0.02
-    assert np.abs(om_fd - om_d[2:-2]).max() < 1e-6 * np.abs(om_d).max()
-    assert np.abs(ddt(om_d) - omdd[2:-2]).max() < 1e-6 * np.abs(omdd).max()
+    assert np.abs(res.omega_d).max() > 0.02 and np.abs(omdd).max() > 0.02
+    assert d_om < 1e-6 * np.abs(res.omega_d).max()
+    assert d_omd < 1e-6 * np.abs(omdd).max()
 
 
 # ---------------------------------------------------------------- run-time faults in a coupled fleet

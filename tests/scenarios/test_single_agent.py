@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import random_agents, scenario
+from conftest import omega_d_defects, random_agents, scenario
 from fleetform.geometry.rotations import rot_z
 from fleetform.geometry.saturation import sigma_potential
-from fleetform.geometry.so3 import minimal_tilt_rate
 from fleetform.reference import signals as sig
 from fleetform.scenarios.thesis import thesis_single
 from fleetform.sim.model import Agent, Formation, InitialState
@@ -189,17 +188,10 @@ def test_omega_d_and_its_derivative_are_exact_along_the_closed_loop():
     agents = random_agents(rng, 3, inertia=(0.5, 1.5))
     dt = 1e-3
     res = run(scenario(agents, duration=1.0, dt=dt, control="continuous", record_every=1))
-
-    def ddt(y):
-        return (-y[4:] + 8 * y[3:-1] - 8 * y[1:-3] + y[:-4]) / (12 * dt)
-
-    fd, om_d = res.f_d, res.omega_d
+    d_om, d_omd = omega_d_defects(res, dt)
     omdd = res.A[:, :, L.A_OMDD : L.A_OMDD + 3]
-    fd_dot = ddt(fd)
-    om_fd = np.array([[minimal_tilt_rate(tuple(fd[k + 2, i]), tuple(fd_dot[k, i])) for i in range(fd.shape[1])]
-                      for k in range(fd_dot.shape[0])])  # fmt: skip
-    assert np.abs(om_fd - om_d[2:-2]).max() / (1.0 + np.abs(om_d).max()) < 1e-7
-    assert np.abs(ddt(om_d) - omdd[2:-2]).max() / (1.0 + np.abs(omdd).max()) < 1e-7
+    assert d_om / (1.0 + np.abs(res.omega_d).max()) < 1e-7
+    assert d_omd / (1.0 + np.abs(omdd).max()) < 1e-7
 
 
 # ---------------------------------------------------------------- negative controls (ERRATA.md, C)

@@ -40,11 +40,19 @@ def make_workspace():
 
 
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
+def frame_at(form, ws, t):
+    """Evaluate the formation frame jets at time t into the workspace ``ws``; returns the jets the
+    sweeps read: (ρ_f jet, R_f jet, ω_f jet, the per-agent p_i jet buffer)."""
     rho_f_par, psi_par, axis = form
     rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
     formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    return rho_f_jet, Rf_jet, wf_jet, p_jet
+
+
+@njit
+def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = X.shape[0]
     for i in range(n):
         code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
@@ -67,9 +75,7 @@ def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
     agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
     order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
-    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = X.shape[0]
     for i in range(n):
         code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
@@ -224,9 +230,7 @@ def simulate(
 @njit
 def _reference_inputs(t, P, form, shapes, ws, S, U):
     """U = (f_r, τ_r) of every agent at time t (the flatness feed-forward, (4.42), (4.50))."""
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
-    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = P.shape[0]
     X = np.zeros((n, L.NX))
     for i in range(n):

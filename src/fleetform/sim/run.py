@@ -13,11 +13,10 @@ from ..coupling.graph import components, condition_number, edge_pairs, k_tilde, 
 from ..coupling.graph import validate as validate_coupling
 from ..coupling.pack import LAW_CODES, pack_law
 from ..geometry.so3 import minimal_tilt
-from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
-from .integrate import control, make_workspace, open_loop_reference, simulate
+from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
 
@@ -28,8 +27,6 @@ def reference_scan(times, P, form, shapes, ws):
 
     Returns (fmin (n,), tfmin (n,), r3min (n,), tr3min (n,), rho_r (times, n, 3))."""
     n = P.shape[0]
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
     X = np.zeros((n, L.NX))
     S = np.zeros((n, L.NS))
     fmin = np.full(n, np.inf)
@@ -39,7 +36,7 @@ def reference_scan(times, P, form, shapes, ws):
     rho_r = np.zeros((times.shape[0], n, 3))
     for k in range(times.shape[0]):
         t = times[k]
-        formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+        rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
         for i in range(n):
             sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
             for c in range(3):
@@ -307,14 +304,12 @@ def reference_state(scenario: Scenario, t: float = 0.0) -> np.ndarray:
 
 def _reference_rows(scenario: Scenario, t: float) -> np.ndarray:
     _, P, form, shapes, _ = pack(scenario)
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws = make_workspace()
-    formation_frame_jets(*form, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, make_workspace(), float(t))
     n = P.shape[0]
     S = np.zeros((n, L.NS))
     X = np.zeros((n, L.NX))
     for i in range(n):
         sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-    del ws
     return S
 
 
