@@ -25,7 +25,6 @@ from fleetform.scenarios import registry
 from fleetform.sim.dataset import save_netcdf
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState
 from fleetform.sim.run import reference_state, run
-from fleetform.viz import html as report_html
 from fleetform.viz.html import report_from_netcdf, write_html_report
 
 CHROMIUM = "/usr/bin/chromium"
