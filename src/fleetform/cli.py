@@ -176,15 +176,34 @@ def _fmt(x: float) -> str:
 
 
 def _final(result) -> dict[str, np.ndarray]:
-    """Per agent, the last recorded ‖ρ_e‖, ‖ν_e‖, ∠R_e, ‖ω_e‖ and shape error."""
-    from .sim.dataset import shape_error
-
-    n = result.X.shape[1]
+    """Per agent, the last recorded ‖ρ_e‖, ‖ν_e‖, ∠R_e (|φ_e| for a unicycle), ‖ω_e‖ and shape
+    error, under the keys of ERROR_LABELS and ``shape_err``."""
+    n = len(result.scenario.agents)
     if result.t.shape[0] == 0:
         return {k: np.full(n, np.nan) for k in (*ERROR_LABELS, "shape_err")}
-    out = {k: np.asarray(v[-1], dtype=float) for k, v in result.error_norms().items()}
-    out["shape_err"] = shape_error(result.rho[-1:], result.rho_r[-1:])[0]
+    norms = result.error_norms()
+    if "phi_e" in norms:  # a unicycle: the heading error stands where the attitude error does
+        norms["att_err"] = norms.pop("phi_e")
+    out = {k: np.asarray(v[-1], dtype=float) for k, v in norms.items() if k in ERROR_LABELS}
+    out["shape_err"] = np.asarray(result.shape_err[-1], dtype=float)
     return out
+
+
+def _is_unicycle(sc) -> bool:
+    from .unicycle.model import UnicycleScenario
+
+    return isinstance(sc, UnicycleScenario)
+
+
+def _check_any(sc) -> dict:
+    """The checks of the scenario's vehicle kind (quadrotor or unicycle); returns the analysis."""
+    if _is_unicycle(sc):
+        from .unicycle.run import check as check_unicycle
+
+        return check_unicycle(sc)
+    from .sim.run import check
+
+    return check(sc)
 
 
 #: error name → (label, units) in summaries
@@ -194,6 +213,19 @@ ERROR_LABELS = {
     "att_err": ("∠R_e", "rad"),
     "omega_e": ("‖ω_e‖", "rad/s"),
 }
+
+
+#: the same for unicycles (heading error φ_e on SO(2), scalar ω_e; ERROR_LABELS keys)
+UNICYCLE_LABELS = {
+    "rho_e": ("‖ρ_e‖", "m"),
+    "nu_e": ("‖ν_e‖", "m/s"),
+    "att_err": ("|φ_e|", "rad"),
+    "omega_e": ("|ω_e|", "rad/s"),
+}
+
+
+def _labels(result) -> dict[str, tuple[str, str]]:
+    return UNICYCLE_LABELS if _is_unicycle(result.scenario) else ERROR_LABELS
 
 
 def _agent_names(result) -> list[str]:
@@ -208,6 +240,11 @@ def _fault_text(fault: dict) -> str:
 def _setup_text(sc, result) -> str:
     cfg = sc.integration
     n = len(sc.agents)
+    if _is_unicycle(sc):
+        return (
+            f"{n} unicycle{'s' if n != 1 else ''}, law {sc.coupling.law}, {sc.controller.realisation}, "
+            f"{cfg.duration:g} s (RK4, dt = {cfg.dt:g} s, continuous), {result.t.shape[0]} samples"
+        )
     return (
         f"{n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s (RK4, dt = {cfg.dt:g} s, "
         f"{cfg.control}{f' hold {cfg.hold}' if cfg.control == 'zoh' and cfg.hold > 1 else ''}), "
@@ -220,7 +257,7 @@ def _errors_text(result) -> str:
     names = _agent_names(result)
     many = len(names) > 1
     parts = []
-    for key, (label, unit) in ERROR_LABELS.items():
+    for key, (label, unit) in _labels(result).items():
         v = final[key]
         if many and np.isfinite(v).any():
             i = int(np.nanargmax(v))
@@ -268,6 +305,13 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
     from .sim.run import run
     from .viz.html import write_html_report
 
+    if _is_unicycle(sc):
+        from .unicycle.plots import plot_unicycle
+        from .unicycle.run import run as run_unicycle
+
+        result = run_unicycle(sc)
+        out.mkdir(parents=True, exist_ok=True)
+        return result, [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
     bar = _Progress(sc.name, quiet)
     try:
         result = run(sc, progress=bar)
@@ -340,15 +384,17 @@ def _check_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .sim.run import THRUST_FORMULA, check
+    from .sim.run import THRUST_FORMULA
 
     sc = _load_scenario(args.name, args.set)
     with _naming_file(args.name):
-        analysis = check(sc)  # ParameterError: invalid, exit 2
+        analysis = _check_any(sc)  # ParameterError: invalid, exit 2
     if args.json:
         doc = {"scenario": sc.name, "valid": True, **analysis}
         print(json.dumps(doc, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
         return EXIT_OK
+    if _is_unicycle(sc):
+        return _print_unicycle_check(sc, analysis)
     cfg = sc.integration
     n = len(sc.agents)
     print(
@@ -363,6 +409,30 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(
         f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[sc.law]}; f > 0 is "
         "guaranteed where bound <= f_r_min ((4.19), ERRATA.md)"
+    )
+    for line in _coupling_lines(analysis):
+        print(f"  {line}")
+    return EXIT_OK
+
+
+def _print_unicycle_check(sc, analysis: dict) -> int:
+    cfg = sc.integration
+    n = len(sc.agents)
+    print(
+        f"{sc.name}: valid; {n} unicycle{'s' if n != 1 else ''}, law {sc.coupling.law}, realisation "
+        f"{analysis['realisation']}, {cfg.duration:g} s, dt = {cfg.dt:g} s"
+    )
+    names = analysis["agents"]
+    width = max(5, *(len(a) for a in names))
+    print(f"  {'agent':<{width}}  {'v_r min (m/s)':>13}  {'v_r max (m/s)':>13}  {'force bound (N)':>15}  "
+          f"{'wheel limit (N)':>15}")  # fmt: skip
+    for i, a in enumerate(names):
+        print(
+            f"  {a:<{width}}  {analysis['v_r_min'][i]:>13.6g}  {analysis['v_r_max'][i]:>13.6g}  "
+            f"{analysis['force_bound'][i]:>15.6g}  {analysis['wheel_force_limit'][i]:>15.6g}"
+        )
+    print(
+        "  v_r: reference speed over the run (must stay > 0, (3.13)); force bound: the largest force the law can ask"
     )
     for line in _coupling_lines(analysis):
         print(f"  {line}")
@@ -452,12 +522,22 @@ def _result_path(source: str) -> Path:
     return path
 
 
-def _load_result(source: str):
+def _load_result(source: str, unicycle_ok: bool = False):
+    """(path, SimResult) of a saved quadrotor result; with ``unicycle_ok`` a unicycle result comes
+    back as its xarray Dataset (what export needs)."""
     from .errors import ParameterError
-    from .sim.dataset import load_result
+    from .sim.dataset import load_netcdf, load_result
 
     path = _result_path(source)
     try:
+        ds = load_netcdf(path)
+        if ds.attrs.get("vehicle") == "unicycle":
+            if unicycle_ok:
+                return path, ds
+            raise ParameterError(
+                f"result: {str(path)!r} is a unicycle run; 'fleetform run' writes its figures (errors, paths, wheels), "
+                "and plot/report of saved unicycle runs are not supported yet"
+            )
         return path, load_result(path)
     except ParameterError:
         raise
@@ -531,8 +611,12 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     if not (args.csv or args.mat):
         raise ParameterError("export: give --csv FILE and/or --mat FILE")
-    path, result = _load_result(args.result)
-    files = ([result.to_csv(args.csv)] if args.csv else []) + ([result.to_mat(args.mat)] if args.mat else [])
+    from .sim.export import to_csv, to_mat
+
+    path, result = _load_result(args.result, unicycle_ok=True)
+    files = ([to_csv(result, args.csv)] if args.csv else []) + (
+        [to_mat(result, args.mat)] if args.mat else []
+    )
     if not args.quiet:
         print("wrote " + ", ".join(str(f) for f in files))
     return EXIT_OK
@@ -576,7 +660,7 @@ def _report_section(name: str, desc: str, entry: dict) -> list[str]:
     )
     final = _final(result)
     names = _agent_names(result)
-    head = " | ".join(f"{label} ({unit})" for label, unit in ERROR_LABELS.values())
+    head = " | ".join(f"{label} ({unit})" for label, unit in _labels(result).values())
     lines += ["", f"| agent | {head} | shape error (m) |", "|---|" + "---|" * (len(ERROR_LABELS) + 1)]
     rows = range(len(names))
     if len(names) > 12:  # the worst agents by final position error
@@ -601,7 +685,15 @@ def _report_section(name: str, desc: str, entry: dict) -> list[str]:
         f"Spatial paths ([PNG]({d}/paths.png), [PDF]({d}/paths.pdf))",
         "",
     ]
-    if result.X.shape[1] > 1:
+    if _is_unicycle(sc):
+        what = "Wheel forces of the differential drive (3.10)–(3.11) against their limits"
+        lines += [
+            f"![{what}]({d}/wheels.png)",
+            "",
+            f"{what} ([PNG]({d}/wheels.png), [PDF]({d}/wheels.pdf))",
+            "",
+        ]
+    elif len(sc.agents) > 1:
         for stem, what in (
             ("fleet-error-magnitudes", "Generalized coordinates and tracking errors (cf. thesis Fig. 4.3)"),
             ("fleet-paths", "Formation, references and vehicles (cf. thesis Figs 4.4, 4.6, 4.7)"),
@@ -616,7 +708,8 @@ def _report_section(name: str, desc: str, entry: dict) -> list[str]:
                 f"{what} ([PNG]({d}/{stem}.png), [PDF]({d}/{stem}.pdf))",
                 "",
             ]
-    lines += [f"Interactive 3D view: [{name}/report.html]({d}/report.html)", ""]
+    if not _is_unicycle(sc):
+        lines += [f"Interactive 3D view: [{name}/report.html]({d}/report.html)", ""]
     return lines
 
 
@@ -633,7 +726,10 @@ def _report(entries: dict[str, dict], descs: dict[str, str]) -> str:
         "‖ω_e‖ the angular velocity error (4.29b).",
         "",
         "| scenario | agents | status | "
-        + " | ".join(f"{lb} ({u})" for lb, u in ERROR_LABELS.values())
+        + " | ".join(
+            f"{lb} ({u})" if lb == UNICYCLE_LABELS[k][0] else f"{lb} or {UNICYCLE_LABELS[k][0]} ({u})"
+            for k, (lb, u) in ERROR_LABELS.items()
+        )
         + " |",
         "|---|---|---|" + "---|" * len(ERROR_LABELS),
     ]
@@ -651,7 +747,9 @@ def _report(entries: dict[str, dict], descs: dict[str, str]) -> str:
         worst = " | ".join(
             _fmt(np.nanmax(final[k]) if np.isfinite(final[k]).any() else np.nan) for k in ERROR_LABELS
         )
-        lines.append(f"| [{name}](#{_md_anchor(name)}) | {result.X.shape[1]} | {status} | {worst} |")
+        lines.append(
+            f"| [{name}](#{_md_anchor(name)}) | {len(result.scenario.agents)} | {status} | {worst} |"
+        )
     if len(entries) == 0:
         lines.append("| (no shipped scenarios) | | | | | | |")
     lines.append("")
@@ -667,7 +765,6 @@ def _prepare_demo(names: list[str], assignments: Sequence[str]) -> dict[str, dic
     ParameterError: bad input, exit 2, nothing written. A shipped scenario that is broken by
     itself is recorded as an error and the others still run."""
     from .scenarios import registry
-    from .sim.run import check
     from .vehicles.params import ParameterError
 
     plan: dict[str, dict] = {}
@@ -679,7 +776,7 @@ def _prepare_demo(names: list[str], assignments: Sequence[str]) -> dict[str, dic
             continue
         sc = registry.override(base, assignments)  # ParameterError: a bad key or value, exit 2
         try:
-            check(sc)
+            _check_any(sc)
         except ParameterError as exc:
             if assignments and _valid(base):
                 raise ParameterError(f"scenario '{name}' with --set: {_one_line(exc)}") from None
@@ -690,11 +787,10 @@ def _prepare_demo(names: list[str], assignments: Sequence[str]) -> dict[str, dic
 
 
 def _valid(sc) -> bool:
-    from .sim.run import check
     from .vehicles.params import ParameterError
 
     try:
-        check(sc)
+        _check_any(sc)
     except ParameterError:
         return False
     return True

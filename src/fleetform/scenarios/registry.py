@@ -22,6 +22,7 @@ import numpy as np
 from ..sim.model import Scenario
 from ..vehicles.params import ParameterError
 from .thesis import thesis_line5, thesis_pair, thesis_single
+from .unicycle import thesis_34
 
 __all__ = ["SCENARIOS", "describe", "get", "names", "override"]
 
@@ -66,6 +67,17 @@ for _law, _sfx in (("thesis", ""), ("consensus", "-consensus")):
     )
 
 
+# Section 3.4 (unicycles): the builders return a fleetform.unicycle.model.UnicycleScenario
+SCENARIOS["thesis-3.4-unicycles"] = (
+    lambda: thesis_34(coupled=True),
+    "two unicycles from (3.88) on the circle (3.86), shape (3.87), gains (3.89), consensus coupling k̃ = 5 (Fig 3.2), 15 s",
+)
+SCENARIOS["thesis-3.4-unicycles-uncoupled"] = (
+    lambda: thesis_34(coupled=False),
+    "two unicycles from (3.88) on the circle (3.86), shape (3.87), gains (3.89), no coupling (Fig 3.2), 15 s",
+)
+
+
 def names() -> list[str]:
     """Names of the shipped scenarios, in registry order."""
     return list(SCENARIOS)
@@ -85,11 +97,15 @@ def describe(name: str) -> str:
 
 
 def get(name: str) -> Scenario:
-    """Build the shipped scenario ``name``; ParameterError naming the known ones if it is unknown."""
+    """Build the shipped scenario ``name`` (a quadrotor :class:`Scenario` or a
+    :class:`~fleetform.unicycle.model.UnicycleScenario`); ParameterError naming the known ones if
+    it is unknown."""
+    from ..unicycle.model import UnicycleScenario
+
     builder, _ = _entry(name)
     scenario = builder()
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario {name!r}: builder returned {type(scenario).__name__}, not a Scenario")
+    if not isinstance(scenario, Scenario | UnicycleScenario):
+        raise TypeError(f"scenario {name!r}: builder returned {type(scenario).__name__}, not a scenario")
     return scenario
 
 
