@@ -113,8 +113,21 @@ class Integration:
             raise ParameterError(f"integration.duration: must be ≥ dt = {self.dt}, got {self.duration!r}")
 
 
+class FleetScenario:
+    """What every scenario kind (quadrotor, unicycle) offers: the law and the agents' names."""
+
+    @property
+    def law(self) -> str:
+        """The coupling law's name (``coupling.law``)."""
+        return self.coupling.law
+
+    @property
+    def names(self) -> list[str]:
+        return [a.name for a in self.agents]
+
+
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(FleetScenario):
     """A complete simulation: agents, formation, coupling (law and graph; law ``none`` for
     independent agents), integration settings and a seed (for scenarios that draw random initial
     states)."""
@@ -126,12 +139,3 @@ class Scenario:
     name: str = "custom"
     description: str = ""
     seed: int = 0
-
-    @property
-    def law(self) -> str:
-        """The coupling law's name (``coupling.law``)."""
-        return self.coupling.law
-
-    @property
-    def names(self) -> list[str]:
-        return [a.name for a in self.agents]

@@ -21,6 +21,7 @@ import numpy as np
 from ..coupling.graph import Coupling
 from ..errors import ParameterError
 from ..reference import signals as sig
+from ..sim.model import FleetScenario
 from ..vehicles.params import _finite, _where, positive_scalar
 
 __all__ = [
@@ -276,7 +277,7 @@ class UnicycleIntegration:
 
 
 @dataclass(frozen=True)
-class UnicycleScenario:
+class UnicycleScenario(FleetScenario):
     """A complete unicycle simulation: robots, the planar formation, the coupling (law and graph,
     :class:`fleetform.coupling.graph.Coupling`; law ``none`` for independent robots), the
     realisation of the virtual input and the integration settings."""
@@ -289,15 +290,6 @@ class UnicycleScenario:
     name: str = "custom-unicycle"
     description: str = ""
     seed: int = 0
-
-    @property
-    def law(self) -> str:
-        """The coupling law's name (``coupling.law``)."""
-        return self.coupling.law
-
-    @property
-    def names(self) -> list[str]:
-        return [a.name for a in self.agents]
 
     @property
     def n(self) -> int:
