@@ -25,3 +25,21 @@ def test_example_runs(script, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Traceback" not in proc.stderr
     assert any(out.iterdir())
+
+
+def test_api_handles_unicycles_too(tmp_path):
+    """The top-level API checks, runs and reloads unicycle scenarios like quadrotor ones."""
+    import numpy as np
+
+    import fleetform as ff
+    from fleetform.unicycle.result import UnicycleResult
+
+    sc = ff.load("thesis-3.4-unicycles", ["integration.duration=1"])
+    assert ff.is_unicycle(sc) and not ff.is_unicycle(ff.load("thesis-4.3-single"))
+    assert ff.check(sc)["realisation"] == "backstepping"
+    res = ff.run(sc)
+    assert isinstance(res, UnicycleResult) and res.ok
+    res.to_netcdf(tmp_path / "u.nc")
+    back = ff.load_result(tmp_path / "u.nc")
+    assert isinstance(back, UnicycleResult)
+    np.testing.assert_array_equal(back.rho, res.rho)

@@ -7,7 +7,7 @@ The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform
 
 __version__ = "0.1.0"
 
-_API = ("check", "load", "load_result", "run", "save", "scenarios")
+_API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios")
 
 
 def __getattr__(name: str):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["check", "load", "load_result", "run", "save", "scenarios"]
+__all__ = ["check", "is_unicycle", "load", "load_result", "run", "save", "scenarios"]
 
 
 def scenarios() -> dict[str, str]:
@@ -38,9 +38,21 @@ def save(scenario, path):
     return _save(scenario, path)
 
 
+def is_unicycle(scenario) -> bool:
+    """True for a :class:`~fleetform.unicycle.model.UnicycleScenario` (else a quadrotor scenario)."""
+    from .unicycle.model import UnicycleScenario
+
+    return isinstance(scenario, UnicycleScenario)
+
+
 def check(scenario) -> dict:
-    """Validate without running; returns the analysis (agents, thrust margins, graph, K̃ spectra).
-    Raises :class:`fleetform.errors.ParameterError` naming the field, the agent and the value."""
+    """Validate without running; returns the analysis (agents, thrust or wheel-force margins, graph,
+    K̃ spectra), for quadrotor and unicycle scenarios alike. Raises
+    :class:`fleetform.errors.ParameterError` naming the field, the agent and the value."""
+    if is_unicycle(scenario):
+        from .unicycle.run import check as _check_unicycle
+
+        return _check_unicycle(scenario)
     from .sim.run import check as _check
 
     return _check(scenario)
@@ -57,11 +69,21 @@ def run(scenario, overrides: Sequence[str] = (), progress=None):
         from .scenarios import registry
 
         scenario = registry.override(scenario, list(overrides))
+    if is_unicycle(scenario):
+        from .unicycle.run import run as _run_unicycle
+
+        return _run_unicycle(scenario)
     return _run(scenario, progress=progress)
 
 
 def load_result(path):
-    """A result saved by ``fleetform run`` or :meth:`SimResult.to_netcdf`, loaded back losslessly."""
+    """A result saved by ``fleetform run`` (or ``to_netcdf``), loaded back losslessly: a
+    :class:`~fleetform.sim.result.SimResult` or a :class:`~fleetform.unicycle.result.UnicycleResult`."""
+    from .sim.dataset import load_netcdf
     from .sim.dataset import load_result as _load
 
+    if load_netcdf(path).attrs.get("vehicle") == "unicycle":
+        from .unicycle.result import load_unicycle_result
+
+        return load_unicycle_result(path)
     return _load(path)

@@ -190,18 +190,14 @@ def _final(result) -> dict[str, np.ndarray]:
 
 
 def _is_unicycle(sc) -> bool:
-    from .unicycle.model import UnicycleScenario
+    from .api import is_unicycle
 
-    return isinstance(sc, UnicycleScenario)
+    return is_unicycle(sc)
 
 
 def _check_any(sc) -> dict:
     """The checks of the scenario's vehicle kind (quadrotor or unicycle); returns the analysis."""
-    if _is_unicycle(sc):
-        from .unicycle.run import check as check_unicycle
-
-        return check_unicycle(sc)
-    from .sim.run import check
+    from .api import check
 
     return check(sc)
 
@@ -219,8 +215,8 @@ ERROR_LABELS = {
 UNICYCLE_LABELS = {
     "rho_e": ("‖ρ_e‖", "m"),
     "nu_e": ("‖ν_e‖", "m/s"),
-    "att_err": ("|φ_e|", "rad"),
-    "omega_e": ("|ω_e|", "rad/s"),
+    "att_err": ("‖φ_e‖", "rad"),
+    "omega_e": ("‖ω_e‖", "rad/s"),
 }
 
 
@@ -311,7 +307,8 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
 
         result = run_unicycle(sc)
         out.mkdir(parents=True, exist_ok=True)
-        return result, [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
+        files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
+        return result, [*files, write_html_report(result, out / "report.html")]
     bar = _Progress(sc.name, quiet)
     try:
         result = run(sc, progress=bar)
@@ -426,10 +423,12 @@ def _print_unicycle_check(sc, analysis: dict) -> int:
     width = max(5, *(len(a) for a in names))
     print(f"  {'agent':<{width}}  {'v_r min (m/s)':>13}  {'v_r max (m/s)':>13}  {'force bound (N)':>15}  "
           f"{'wheel limit (N)':>15}")  # fmt: skip
+    bounds = analysis["force_bound"]  # None for offaxle: no a-priori bound
     for i, a in enumerate(names):
+        bound = f"{bounds[i]:>15.6g}" if bounds is not None else f"{'-':>15}"
         print(
             f"  {a:<{width}}  {analysis['v_r_min'][i]:>13.6g}  {analysis['v_r_max'][i]:>13.6g}  "
-            f"{analysis['force_bound'][i]:>15.6g}  {analysis['wheel_force_limit'][i]:>15.6g}"
+            f"{bound}  {analysis['wheel_force_limit'][i]:>15.6g}"
         )
     print(
         "  v_r: reference speed over the run (must stay > 0, (3.13)); force bound: the largest force the law can ask"
@@ -522,9 +521,10 @@ def _result_path(source: str) -> Path:
     return path
 
 
-def _load_result(source: str, unicycle_ok: bool = False):
-    """(path, SimResult) of a saved quadrotor result; with ``unicycle_ok`` a unicycle result comes
-    back as its xarray Dataset (what export needs)."""
+def _load_result(source: str, dataset_ok: bool = False):
+    """(path, result) of a saved run: a SimResult, or a UnicycleResult for a unicycle file. With
+    ``dataset_ok`` a unicycle file of an older fleetform (without the packed trace it is rebuilt
+    from) comes back as its xarray Dataset (all that export needs)."""
     from .errors import ParameterError
     from .sim.dataset import load_netcdf, load_result
 
@@ -532,12 +532,11 @@ def _load_result(source: str, unicycle_ok: bool = False):
     try:
         ds = load_netcdf(path)
         if ds.attrs.get("vehicle") == "unicycle":
-            if unicycle_ok:
+            from .unicycle.result import unicycle_result_from_dataset
+
+            if dataset_ok and "raw_X" not in ds:
                 return path, ds
-            raise ParameterError(
-                f"result: {str(path)!r} is a unicycle run; 'fleetform run' writes its figures (errors, paths, wheels), "
-                "and plot/report of saved unicycle runs are not supported yet"
-            )
+            return path, unicycle_result_from_dataset(ds, f"result: {str(path)!r}")
         return path, load_result(path)
     except ParameterError:
         raise
@@ -552,7 +551,7 @@ def _plot_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--animate", metavar="FILE", default=None,
-        help="also write a 3D animation of the run: FILE.gif, or FILE.mp4 where ffmpeg is available",
+        help="also write an animation of the run (3D; unicycles in the plane): FILE.gif, or FILE.mp4 where ffmpeg is available",
     )  # fmt: skip
     p.add_argument(
         "--fps", type=float, default=20.0, help="animation frames per second (default: %(default)s)"
@@ -613,7 +612,9 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise ParameterError("export: give --csv FILE and/or --mat FILE")
     from .sim.export import to_csv, to_mat
 
-    path, result = _load_result(args.result, unicycle_ok=True)
+    path, result = _load_result(args.result, dataset_ok=True)
+    if _is_unicycle(getattr(result, "scenario", None)):
+        result = result.to_dataset()
     files = ([to_csv(result, args.csv)] if args.csv else []) + (
         [to_mat(result, args.mat)] if args.mat else []
     )
@@ -708,8 +709,8 @@ def _report_section(name: str, desc: str, entry: dict) -> list[str]:
                 f"{what} ([PNG]({d}/{stem}.png), [PDF]({d}/{stem}.pdf))",
                 "",
             ]
-    if not _is_unicycle(sc):
-        lines += [f"Interactive 3D view: [{name}/report.html]({d}/report.html)", ""]
+    view = "Interactive view of the robots in the plane" if _is_unicycle(sc) else "Interactive 3D view"
+    lines += [f"{view}: [{name}/report.html]({d}/report.html)", ""]
     return lines
 
 
@@ -871,7 +872,8 @@ COMMANDS: tuple[Command, ...] = (
         _plot_arguments,
         cmd_plot,
         description="Write the figures of a saved result (PNG and PDF): error norms and paths, and for a fleet "
-        "the thesis's Figures 4.3-4.7; with --animate FILE.gif (or .mp4 with ffmpeg) a 3D animation.",
+        "the thesis's Figures 4.3-4.7 (for unicycles errors, paths and wheel forces); with --animate FILE.gif "
+        "(or .mp4 with ffmpeg) an animation (3D, or in the plane for unicycles).",
     ),
     Command(
         "report",
@@ -879,7 +881,7 @@ COMMANDS: tuple[Command, ...] = (
         _report_arguments,
         cmd_report,
         description="Write one self-contained HTML file (works offline) with a 3D view of the fleet "
-        "(play/pause, time slider), error plots and the scenario's analysis.",
+        "(unicycles: in their plane; play/pause, time slider), error plots and the scenario's analysis.",
     ),
     Command(
         "export",

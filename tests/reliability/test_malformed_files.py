@@ -1,8 +1,9 @@
-"""Malformed scenario files: each file of tests/data/malformed/ breaks one thing of the valid
-tests/data/scenarios/pair.toml and says on its first line what the one-line error must contain
-(``# expect: FIELD | VALUE | …``, written by hand). Both ``fleetform check FILE`` and
-``fleetform run FILE --out DIR`` must exit 2 with exactly that one stderr line, no traceback,
-nothing on stdout and no files in DIR."""
+"""Malformed scenario files: each file of tests/data/malformed/ breaks one thing of a valid file,
+tests/data/scenarios/pair.toml (quadrotors) or, for the files named ``unicycle_*.toml``,
+tests/data/scenarios/unicycles.toml (``vehicle = "unicycle"``), and says on its first line what
+the one-line error must contain (``# expect: FIELD | VALUE | …``, written by hand). Both
+``fleetform check FILE`` and ``fleetform run FILE --out DIR`` must exit 2 with exactly that one
+stderr line, no traceback, nothing on stdout and no files in DIR."""
 
 from __future__ import annotations
 
@@ -19,6 +20,8 @@ from fleetform.scenarios import files
 DATA = Path(__file__).resolve().parents[1] / "data"
 MALFORMED = sorted((DATA / "malformed").glob("*.toml"))
 VALID = DATA / "scenarios" / "pair.toml"
+VALID_UNICYCLES = DATA / "scenarios" / "unicycles.toml"
+UNICYCLE_MALFORMED = [p for p in MALFORMED if p.stem.startswith("unicycle_")]
 
 
 def _expected(path: Path) -> list[str]:
@@ -37,14 +40,33 @@ def _one_error_line(err: str, path: Path) -> str:
 
 def test_there_are_enough_malformed_files():
     assert len(MALFORMED) >= 20
+    assert len(UNICYCLE_MALFORMED) >= 8
     for path in MALFORMED:
         assert len(_expected(path)) >= 2, path.name  # the field and the value (or position)
 
 
-def test_the_base_file_is_valid(capsys):
-    """Each malformed file differs from this valid one by its defect, so the defect is what fails."""
-    assert cli.main(["check", str(VALID)]) == 0
-    assert "pair: valid" in capsys.readouterr().out
+def _base(path: Path) -> Path:
+    return VALID_UNICYCLES if path in UNICYCLE_MALFORMED else VALID
+
+
+@pytest.mark.parametrize("valid, name", [(VALID, "pair"), (VALID_UNICYCLES, "unicycles")])
+def test_the_base_file_is_valid(valid, name, capsys):
+    """Each malformed file differs from its valid one by its defect, so the defect is what fails."""
+    assert cli.main(["check", str(valid)]) == 0
+    assert f"{name}: valid" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("path", MALFORMED, ids=[p.stem for p in MALFORMED])
+def test_the_defect_is_the_only_difference(path):
+    """Past its two comment lines, a malformed file is its base with the defect: a few lines
+    changed or added (or lines removed), so what fails is the defect and not a stray difference."""
+    import difflib
+
+    base = _base(path).read_text(encoding="utf-8").splitlines()[1:]
+    body = path.read_text(encoding="utf-8").splitlines()[2:]
+    changed = [ln for ln in difflib.ndiff(base, body) if ln[:1] in "+-"]
+    assert changed, "identical to its base"
+    assert sum(ln.startswith("+") and ln[2:].strip() != "" for ln in changed) <= 5, "\n".join(changed)
 
 
 @pytest.mark.parametrize("path", MALFORMED, ids=[p.stem for p in MALFORMED])
@@ -72,11 +94,9 @@ def test_run_rejects_and_writes_nothing(path, tmp_path, capsys):
 
 @pytest.mark.parametrize("path", MALFORMED, ids=[p.stem for p in MALFORMED])
 def test_library_raises_parameter_error(path):
-    """load() or check() raises ParameterError (never another exception) for every file."""
-    from fleetform.sim.run import check
-
+    """load() or the check of its vehicle kind raises ParameterError (never another exception)."""
     with pytest.raises(ParameterError):
-        check(files.load(path))
+        cli._check_any(files.load(path))
 
 
 def test_entry_point_subprocess(tmp_path):

@@ -50,7 +50,7 @@ def test_shipped_scenario_runs_and_writes_everything(name, tmp_path, capsys):
     assert capsys.readouterr().err == ""
     files = {p.name for p in out.iterdir()}
     if unicycle:
-        want = BASE | {"wheels.png", "wheels.pdf"}
+        want = BASE | {"wheels.png", "wheels.pdf", "report.html"}
     else:
         want = BASE | {"report.html"} | (FLEET if len(sc.agents) > 1 else set())
     assert files == want

@@ -314,7 +314,9 @@ def test_demo(short_registry, tmp_path, capsys):
     assert {p.name for p in out.iterdir()} == {*short_registry, "report.md", "report.html"}
     page = (out / "report.html").read_text(encoding="utf-8")
     assert page.count("data:image/png;base64,") >= 2 * len(short_registry) and 'src="fleet-3/' not in page
-    assert "<table>" in page and "fleet-3/report.html" in page
+    assert (
+        page.count("<table>") == len(short_registry) + 1 and "fleet-3/report.html" in page
+    )  # summary + each
 
 
 def test_demo_ok_and_bad_set(monkeypatch, tmp_path, capsys):

@@ -1,4 +1,5 @@
-"""A saved result loads back losslessly, and the plot, report and export commands work from it."""
+"""A saved result loads back losslessly, and the plot, report and export commands work from it,
+for quadrotor and for unicycle runs."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from fleetform.scenarios.files import difference
 from fleetform.sim.dataset import load_result, save_netcdf
 from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
+from fleetform.unicycle.result import load_unicycle_result
 
 
 @pytest.fixture(scope="module")
@@ -104,3 +106,100 @@ def test_animation_with_unknown_suffix_fails_before_work(saved, tmp_path, capsys
         cli.main(["plot", str(out), "--out", str(tmp_path / "f"), "--animate", str(tmp_path / "a.avi")]) == 2
     )
     assert not (tmp_path / "f").exists()
+
+
+# --- saved unicycle runs ------------------------------------------------------------------------
+
+UNICYCLE_FIGURES = {f"{s}.{e}" for s in ("errors", "paths", "wheels") for e in ("png", "pdf")}
+
+
+@pytest.fixture(scope="module")
+def saved_unicycles(tmp_path_factory):
+    """``fleetform run thesis-3.4-unicycles`` (1 s): result.nc, the figures and report.html."""
+    out = tmp_path_factory.mktemp("urun") / "thesis-3.4-unicycles"
+    argv = ["run", "thesis-3.4-unicycles", "--out", str(out), "-q", "--set", "integration.duration=1"]
+    assert cli.main(argv) == 0
+    assert {p.name for p in out.iterdir()} == {"result.nc", "report.html"} | UNICYCLE_FIGURES
+    return out
+
+
+def _frames(path) -> int:
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as im:
+        return sum(1 for _ in ImageSequence.Iterator(im))
+
+
+def test_plot_a_saved_unicycle_run(saved_unicycles, tmp_path, capsys):
+    argv = [
+        "plot",
+        str(saved_unicycles),
+        "--out",
+        str(tmp_path / "figs"),
+        "--animate",
+        str(tmp_path / "a.gif"),
+    ]
+    assert cli.main(argv) == 0
+    assert "wrote 7 files" in capsys.readouterr().out
+    assert {p.name for p in (tmp_path / "figs").iterdir()} == UNICYCLE_FIGURES
+    assert all((tmp_path / "figs" / n).stat().st_size > 1000 for n in UNICYCLE_FIGURES)
+    res = load_unicycle_result(saved_unicycles / "result.nc")
+    assert _frames(tmp_path / "a.gif") == min(300, res.t.size) > 1
+
+
+def test_report_of_a_saved_unicycle_run_equals_the_one_of_the_run(saved_unicycles, tmp_path, capsys):
+    """The reloaded result is the run: its report is the same file byte for byte."""
+    assert cli.main(["report", str(saved_unicycles / "result.nc"), "--out", str(tmp_path / "r.html")]) == 0
+    assert "self-contained" in capsys.readouterr().out
+    text = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert '"vehicle":"unicycle"' in text and "thesis-3.4-unicycles" in text and 'id="table-wheels"' in text
+    assert (tmp_path / "r.html").read_bytes() == (saved_unicycles / "report.html").read_bytes()
+
+
+def test_export_a_saved_unicycle_run(saved_unicycles, tmp_path):
+    argv = [
+        "export",
+        str(saved_unicycles),
+        "--mat",
+        str(tmp_path / "r.mat"),
+        "--csv",
+        str(tmp_path / "r.csv"),
+        "-q",
+    ]
+    assert cli.main(argv) == 0
+    res = load_unicycle_result(saved_unicycles / "result.nc")
+    m = scipy.io.loadmat(tmp_path / "r.mat")
+    np.testing.assert_array_equal(m["rho_e"], res.rho_e)
+    np.testing.assert_array_equal(m["F_L"], res.F_L)
+    assert "raw_X" not in m and not any(k.startswith("raw_") for k in m)
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "r.csv")
+    assert list(df.columns) == ["time", "agent", "variable", "component", "value", "units"]
+    phi_e = df[(df.variable == "phi_e") & (df.agent == "r2")]
+    np.testing.assert_array_equal(phi_e["value"].to_numpy(), res.phi_e[:, 1])  # exact round trip
+    assert set(phi_e.component) == {"scalar"} and set(phi_e.units) == {"rad"}
+
+
+def test_a_unicycle_file_without_its_trace(saved_unicycles, tmp_path, capsys):
+    """A unicycle file of an older fleetform (no packed trace): export still works from its data;
+    plot and report say why they cannot."""
+    from fleetform.sim.dataset import load_netcdf
+
+    ds = load_netcdf(saved_unicycles / "result.nc")
+    old = ds.drop_vars([k for k in ds.data_vars if str(k).startswith("raw_")])
+    old.to_netcdf(tmp_path / "old.nc", engine="h5netcdf")
+    assert cli.main(["export", str(tmp_path / "old.nc"), "--mat", str(tmp_path / "o.mat"), "-q"]) == 0
+    np.testing.assert_array_equal(scipy.io.loadmat(tmp_path / "o.mat")["rho"], ds["rho"].values)
+    for cmd in ("plot", "report"):
+        assert cli.main([cmd, str(tmp_path / "old.nc"), "-q"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "without its packed trace" in err[0], err
+
+
+def test_demo_report_links_the_unicycle_report(saved_unicycles):
+    res = load_unicycle_result(saved_unicycles / "result.nc")
+    name = res.scenario.name
+    text = "\n".join(cli._report_section(name, "desc", {"scenario": res.scenario, "result": res}))
+    assert f"Interactive view of the robots in the plane: [{name}/report.html]({name}/report.html)" in text
+    assert f"]({name}/wheels.png)" in text and "Interactive 3D view" not in text

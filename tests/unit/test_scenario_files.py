@@ -1,7 +1,8 @@
 """Scenario files (TOML): the shipped files against the registry's builders, lossless round trips
 both ways (shipped and random scenarios), the friendly forms against the constructors they stand
 for, the defaults table and graph forms, the comparison used for "equal", the command line with
-files, and the reference page generated from the schema."""
+files, and the reference page generated from the schema. Quadrotor files first, then unicycle
+files (``vehicle = "unicycle"``)."""
 
 from __future__ import annotations
 
@@ -25,11 +26,17 @@ from fleetform.scenarios import files, registry, schema
 from fleetform.sim.dataset import scenario_sha256
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from fleetform.sim.run import check
+from fleetform.unicycle import model as U
+from fleetform.unicycle.run import check as check_unicycle
 from fleetform.vehicles.params import QuadrotorGains, QuadrotorParams
 
 ROOT = Path(__file__).resolve().parents[2]
 PAIR = ROOT / "tests" / "data" / "scenarios" / "pair.toml"
 QUADROTOR = [n for n, (b, _) in registry.SCENARIOS.items() if isinstance(b(), Scenario)]
+UNICYCLE = [n for n, (b, _) in registry.SCENARIOS.items() if isinstance(b(), U.UnicycleScenario)]
+#: every registry scenario of a kind that has a file form
+SHIPPED = QUADROTOR + UNICYCLE
+UNICYCLES = ROOT / "tests" / "data" / "scenarios" / "unicycles.toml"
 
 
 def _same(a, b):
@@ -74,41 +81,43 @@ def test_difference_sees_what_matters():
 # --- shipped files --------------------------------------------------------------------------------
 
 
-def test_every_quadrotor_scenario_has_a_shipped_file():
+def test_every_scenario_has_a_shipped_file():
     assert QUADROTOR, "the registry has quadrotor scenarios"
+    assert {"thesis-3.4-unicycles", "thesis-3.4-unicycles-uncoupled"} <= set(UNICYCLE)
     shipped = files.shipped()
-    assert sorted(shipped) == sorted(QUADROTOR)
+    assert sorted(shipped) == sorted(SHIPPED)
     on_disk = {p.stem for p in files.SHIPPED_DIR.glob("*.toml")}
-    assert on_disk == set(QUADROTOR), (
+    assert on_disk == set(SHIPPED), (
         "stale or missing files: run 'fleetform scenarios --export src/fleetform/scenarios/files'"
     )
 
 
-@pytest.mark.parametrize("name", QUADROTOR)
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_file_equals_the_builder(name):
     builder, _ = registry.SCENARIOS[name]
     loaded = files.load(files.SHIPPED_DIR / f"{name}.toml")
     built = builder()
+    assert type(loaded) is type(built)
     d = files.difference(loaded, built)
     assert d is None, f"{d}; regenerate with 'fleetform scenarios --export src/fleetform/scenarios/files'"
     assert scenario_sha256(loaded) == scenario_sha256(built)
     _round_trip(built)
-    analysis = check(loaded)
+    analysis = cli._check_any(loaded)
     assert analysis["agents"] == built.names and analysis["law"] == built.law
 
 
 def test_export_ignores_other_scenario_types(monkeypatch, tmp_path, capsys):
-    class Unicycles:  # a future scenario type that has no quadrotor file form
-        name = "unicycle-demo"
+    class Boats:  # a scenario type that has no file form
+        name = "boat-demo"
 
     entries = dict(registry.SCENARIOS)
-    entries["unicycle-demo"] = (Unicycles, "not a quadrotor scenario")
+    entries["boat-demo"] = (Boats, "neither a quadrotor nor a unicycle scenario")
     monkeypatch.setattr(registry, "SCENARIOS", entries)
     assert cli.main(["scenarios", "--export", str(tmp_path / "x")]) == 0
     written = sorted(p.name for p in (tmp_path / "x").iterdir())
-    assert written == sorted(f"{n}.toml" for n in QUADROTOR)  # no unicycle file, no temporary files
-    assert capsys.readouterr().out.count("wrote ") == len(QUADROTOR)
-    for name in QUADROTOR:
+    assert written == sorted(f"{n}.toml" for n in SHIPPED)  # no boat file, no temporary files
+    assert capsys.readouterr().out.count("wrote ") == len(SHIPPED)
+    for name in SHIPPED:
         assert (tmp_path / "x" / f"{name}.toml").read_text() == (
             files.SHIPPED_DIR / f"{name}.toml"
         ).read_text()
@@ -674,3 +683,418 @@ def test_the_documented_example_is_valid():
     np.testing.assert_array_equal(sc.agents[0].params.inertia, np.diag([0.02, 0.02, 0.04]))
     np.testing.assert_allclose(sc.formation.rho_f(10.0), [5.0, 0.0, -2.0])  # line + finished climb
     _round_trip(sc)
+
+
+# === unicycle files (vehicle = "unicycle") =========================================================
+
+
+def _unicycle(**kw) -> U.UnicycleScenario:
+    return U.UnicycleScenario(**kw)
+
+
+def test_vehicle_key_selects_the_schema():
+    quad = files.loads('[[agents]]\nname = "a"\n')
+    _same(files.loads('vehicle = "quadrotor"\n[[agents]]\nname = "a"\n'), quad)  # the default, explicit
+    uni = files.loads('vehicle = "unicycle"\n[[agents]]\nname = "a"\n', default_name="minimal")
+    expected = _unicycle(
+        agents=(U.UnicycleAgent("a", params=U.UnicycleParams(agent="a"), gains=U.UnicycleGains(agent="a")),),
+        name="minimal",
+    )
+    _same(uni, expected)  # every left-out field takes the library default
+    assert "vehicle" not in files.dumps(quad)  # quadrotor files leave it to its default
+    assert files.dumps(uni).splitlines()[1] == 'vehicle = "unicycle"'
+    for value, match in (
+        ('"unicycel"', r"^<string>: vehicle: must be one of 'quadrotor' or 'unicycle'; did you mean 'unicycle'\?, got \"unicycel\"$"),
+        ("1", r"^<string>: vehicle: must be one of 'quadrotor' or 'unicycle', got 1$"),
+        ('"boat"', r"^<string>: vehicle: must be one of 'quadrotor' or 'unicycle', got \"boat\"$"),
+    ):  # fmt: skip
+        with pytest.raises(ParameterError, match=match):
+            files.loads(f'vehicle = {value}\n[[agents]]\nname = "a"\n')
+    # the schemas differ: a quadrotor key in a unicycle file is unknown, and the other way round
+    with pytest.raises(ParameterError, match=r"agents\[a\]\.params\.g: unknown key"):
+        files.loads('vehicle = "unicycle"\n[[agents]]\nname = "a"\nparams = { g = 9.81 }\n')
+    with pytest.raises(ParameterError, match=r"^<string>: controller: unknown key"):
+        files.loads('controller = { realisation = "offaxle" }\n[[agents]]\nname = "a"\n')
+
+
+def test_unicycle_forms_equal_their_constructors():
+    sc = files.loads("""
+    vehicle = "unicycle"
+    name = "forms"
+    seed = 3
+    [integration]
+    dt = 0.004
+    duration = 2
+    on_wheel_saturation = "stop"
+    [formation]
+    rho_f = { kind = "line", p0 = [1.0, 2.0], v = [0.5, 0.0] }
+    psi = 0.25
+    v_min = 0.01
+    [controller]
+    realisation = "offaxle"
+    offaxle_distance = 0.3
+    [defaults.params]
+    mass = 2.0
+    wheel_base = 0.25
+    [defaults.gains]
+    k_rho = 3.0
+    K_nu = [1.0, 2.0]
+    [[agents]]
+    name = "a"
+    shape = [0.0, 1.0]
+    initial = { rho_e = [0.5, -0.5], nu_e = [0.1, 0.0], phi_e = 0.2 }
+    [[agents]]
+    name = "b"
+    shape = { kind = "sinusoid", amplitude = [0.1, 0.0], omega = 2.0 }
+    params = { mass = 3.0, wheel_force_max = 50 }
+    gains = { K_nu = [[2.0, 0.5], [0.5, 2.0]], p = "linear" }
+    initial = { rho = [1, 2], phi = 0.5, v = 0.75 }
+    [[agents]]
+    name = "c"
+    initial = { phi_e = 0.1 }
+    """)
+    assert isinstance(sc, U.UnicycleScenario)
+    params = dict(mass=2.0, wheel_base=0.25)
+    expected = _unicycle(
+        agents=(
+            U.UnicycleAgent(
+                "a", params=U.UnicycleParams(**params, agent="a"),
+                gains=U.UnicycleGains(k_rho=3.0, K_nu=np.diag([1.0, 2.0]), agent="a"),
+                shape=sig.constant((0.0, 1.0)), initial=U.InitialErrors(rho_e=(0.5, -0.5), nu_e=(0.1, 0.0), phi_e=0.2),
+            ),
+            U.UnicycleAgent(
+                "b", params=U.UnicycleParams(mass=3.0, wheel_base=0.25, wheel_force_max=50.0, agent="b"),
+                gains=U.UnicycleGains(k_rho=3.0, K_nu=np.array([[2.0, 0.5], [0.5, 2.0]]), p=None, agent="b"),
+                shape=sig.sinusoid([0.1, 0.0], 2.0, 0.0), initial=U.InitialState(rho=(1, 2), phi=0.5, v=0.75),
+            ),
+            U.UnicycleAgent(
+                "c", params=U.UnicycleParams(**params, agent="c"),
+                gains=U.UnicycleGains(k_rho=3.0, K_nu=np.diag([1.0, 2.0]), agent="c"),
+                initial=U.InitialState(phi_e=0.1),  # neither form's own keys: the state form
+            ),
+        ),
+        formation=U.PlanarFormation(rho_f=sig.line((1.0, 2.0), (0.5, 0.0)), psi=sig.scalar_constant(0.25), v_min=0.01),
+        controller=U.UnicycleController("offaxle", 0.3),
+        integration=U.UnicycleIntegration(dt=0.004, duration=2, on_wheel_saturation="stop"),
+        name="forms", seed=3,
+    )  # fmt: skip
+    _same(sc, expected)
+    assert isinstance(sc.integration.duration, int) and isinstance(sc.agents[1].initial.rho[0], int)
+    assert sc.agents[1].gains.p is None and sc.agents[1].gains.input_bound() == math.inf
+    text = files.dumps(sc)
+    table = tomllib.loads(text)
+    assert table["agents"][1]["gains"]["p"] == "linear" and table["agents"][0]["gains"]["K_nu"] == [1.0, 2.0]
+    assert table["agents"][0]["initial"] == {
+        "rho_e": [0.5, -0.5],
+        "nu_e": [0.1, 0.0],
+        "omega_e": 0.0,
+        "phi_e": 0.2,
+    }
+    assert set(table["agents"][1]["initial"]) == {"rho", "phi", "v", "omega", "phi_e"}
+    _round_trip(sc)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('[[agents]]\nname = "a"\ngains = { p = 0.5 }\n', r"agents\[a\]\.gains\.p: must be ≥ 1, got 0\.5$"),
+        ('[[agents]]\nname = "a"\ngains = { p = "lin" }\n', r'agents\[a\]\.gains\.p: must be a number ≥ 1 or "linear", got "lin"$'),
+        ('[[agents]]\nname = "a"\ngains = { K_nu = [1, 2, 3] }\n',
+         r"agents\[a\]\.gains\.K_nu: must be a number \(×I\), 2 numbers \(diagonal\) or 2 rows of 2 numbers, got \[1, 2, 3\]$"),
+        ('[[agents]]\nname = "a"\ngains = { K_nu = [[1, 0.5], [0, 1]] }\n',
+         r"^<string>: agents\[a\]\.gains\.K_nu: must be symmetric, got \[\[1\.0, 0\.5\], \[0\.0, 1\.0\]\]$"),
+        ('[defaults.gains]\nK_nu = [1.0, -2.0]\n[[agents]]\nname = "a"\n',
+         r"^<string>: defaults\.gains\.K_nu: must be positive definite, got eigenvalues \[-2\.0, 1\.0\]$"),
+        ('[[agents]]\nname = "a"\nparams = { wheel_radius = -0.1 }\n', r"agents\[a\]\.params\.wheel_radius: must be > 0, got -0\.1$"),
+        ('[[agents]]\nname = "a"\ninitial = { phi = "0" }\n', r'agents\[a\]\.initial\.phi: must be a number, got "0"$'),
+        ('[[agents]]\nname = "a"\ninitial = { v = 1.0, nu_e = [0.0, 0.0] }\n',
+         r"agents\[a\]\.initial: give the state \(rho, phi, v, omega\) or the errors .* not both, got \{ v = 1\.0, nu_e = \[0\.0, 0\.0\] \}$"),
+        ('[[agents]]\nname = "a"\ninitial = { rho_err = [0.0, 0.0] }\n', r"agents\[a\]\.initial\.rho_err: unknown key; did you mean 'rho_e'\?"),
+        ('[[agents]]\nname = "a"\n[agents.disturbance]\nforce = [0.0, 0.1, 0.0]\n', r"agents\[a\]\.disturbance: unknown key"),
+        ('[[agents]]\nname = "a"\nshape = { kind = "circle", center = [0, 0, 0], radius = 1, omega = 1 }\n',
+         r"agents\[a\]\.shape: must have 2 components, got 3"),
+        ('[formation]\npsi = [0.0, 1.0]\n[[agents]]\nname = "a"\n', r"formation\.psi: must have 1 component, got 2"),
+        ('[formation]\nv_min = 0\n[[agents]]\nname = "a"\n', r"formation\.v_min: must be > 0, got 0$"),
+        ('[integration]\ncheck_samples = 1\n[[agents]]\nname = "a"\n', r"integration\.check_samples: must be ≥ 2, got 1$"),
+        ('[integration]\non_wheel_saturation = "warn"\n[[agents]]\nname = "a"\n',
+         r"integration\.on_wheel_saturation: must be one of 'clip' or 'stop', got \"warn\"$"),
+        ('[integration]\ndt = 0.01\nduration = 0.001\n[[agents]]\nname = "a"\n', r"integration\.duration: must be ≥ dt = 0\.01, got 0\.001$"),
+        ('[integration]\nhold = 2\n[[agents]]\nname = "a"\n', r"integration\.hold: unknown key"),  # quadrotor-only
+        ('[controller]\noffaxle_distance = 0\n[[agents]]\nname = "a"\n', r"controller\.offaxle_distance: must be > 0, got 0$"),
+        ('[coupling]\nlaw = "thesis"\nedges = [{ a = "a", b = "z", k_rho = 1.0 }]\n[[agents]]\nname = "a"\n',
+         r"coupling\.edges\[0\].*unknown agent 'z'"),
+        ('[[agents]]\nname = "a"\n[[agents]]\nname = "a"\n', r'agents\[1\]\.name: duplicate agent name .*, got "a"$'),
+        ('name = "x"\n', r"^<string>: agents: required key is missing$"),
+    ],
+)  # fmt: skip
+def test_unicycle_errors_name_path_and_value(text, match):
+    with pytest.raises(ParameterError, match=match) as info:
+        files.loads('vehicle = "unicycle"\n' + text)
+    assert "\n" not in str(info.value)
+
+
+def test_dumps_refuses_an_initial_of_another_type():
+    sc = files.loads('vehicle = "unicycle"\n[[agents]]\nname = "a"\n')
+    odd = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], initial=InitialState()),))
+    with pytest.raises(
+        ParameterError, match=r"agents\[a\]\.initial: must be an InitialState or InitialErrors"
+    ):
+        files.dumps(odd)
+    with pytest.raises(TypeError, match="UnicycleScenario"):
+        files.dumps(object())
+
+
+@pytest.mark.parametrize("name", UNICYCLE)
+def test_shipped_unicycle_files_round_trip_both_ways(name):
+    """file -> objects -> file gives the shipped text itself, objects -> file -> objects the
+    builder's scenario; the check's analysis of the loaded one is the builder's."""
+    path = files.SHIPPED_DIR / f"{name}.toml"
+    text = path.read_text(encoding="utf-8")
+    loaded = files.load(path)
+    assert isinstance(loaded, U.UnicycleScenario) and text.splitlines()[1] == 'vehicle = "unicycle"'
+    assert files.dumps(loaded) == text
+    built = registry.get(name)
+    _same(_round_trip(built), built)
+    assert check_unicycle(loaded) == check_unicycle(built)
+
+
+def test_unicycle_save_and_load(tmp_path):
+    sc = registry.get("thesis-3.4-unicycles")
+    path = files.save(dataclasses.replace(sc, seed=11), tmp_path / "u.toml")
+    back = files.load(path)
+    assert isinstance(back, U.UnicycleScenario) and back.seed == 11 and back.name == sc.name
+    _same(dataclasses.replace(back, seed=0), sc)
+
+
+def test_unicycle_documented_defaults_are_the_library_defaults():
+    sc = files.loads('vehicle = "unicycle"\n[[agents]]\nname = "a"\n')
+    objects = {
+        U.UnicycleIntegration: sc.integration, U.PlanarFormation: sc.formation, U.UnicycleController: sc.controller,
+        U.UnicycleParams: sc.agents[0].params, U.UnicycleGains: sc.agents[0].gains,
+        U.InitialState: sc.agents[0].initial, U.InitialErrors: U.InitialErrors(), U.UnicycleScenario: sc,
+    }  # fmt: skip
+    seen = set()
+    for _, model in schema.UNICYCLE_TABLES:
+        for info in model.model_fields.values():
+            lib = (info.json_schema_extra or {}).get("lib")
+            if lib is None:
+                continue
+            cls, field = lib
+            seen.add(cls)
+            got = files.value_text(getattr(objects[cls], field))
+            assert got == files.value_text(schema._doc_default(cls, field)), (cls.__name__, field)
+    assert seen == set(objects)
+    page = schema.render_docs()
+    assert "| `wheel_base` | number | > 0, finite | m | 0.5 |" in page
+    assert "| `dt` | number | > 0, finite | s | 0.002 |" in page  # the unicycle default, not 0.001
+    assert '| `p` | number or "linear" | ≥ 1, finite |  | 1.0 |' in page
+    assert "## Unicycle files" in page and "### [controller] (unicycle)" in page
+
+
+def test_unicycle_schema_covers_the_dataclasses():
+    covered = {
+        U.UnicycleIntegration: schema.UnicycleIntegrationModel, U.PlanarFormation: schema.UnicycleFormationModel,
+        U.UnicycleController: schema.UnicycleControllerModel, U.UnicycleParams: schema.UnicycleParamsModel,
+        U.UnicycleGains: schema.UnicycleGainsModel, U.InitialState: schema.UnicycleInitialModel,
+        U.InitialErrors: schema.UnicycleInitialModel, U.UnicycleAgent: schema.UnicycleAgentModel,
+        U.UnicycleScenario: schema.UnicycleScenarioModel, Coupling: schema.CouplingModel,
+    }  # fmt: skip
+    for cls, model in covered.items():
+        missing = {f.name for f in dataclasses.fields(cls) if f.init} - set(model.model_fields) - {"agent"}
+        assert not missing, f"{cls.__name__}: {missing}"
+
+
+def test_the_documented_unicycle_example_is_valid():
+    sc = files.loads(schema.UNICYCLE_EXAMPLE, "example")
+    analysis = check_unicycle(sc)
+    assert analysis["agents"] == ["r1", "r2", "r3"] and analysis["law"] == "consensus"
+    assert isinstance(sc.agents[1].initial, U.InitialErrors) and isinstance(
+        sc.agents[0].initial, U.InitialState
+    )
+    np.testing.assert_array_equal(sc.agents[2].gains.K_nu, np.diag([2.0, 3.0]))
+    np.testing.assert_array_equal(sc.agents[0].gains.K_nu, 2.0 * np.eye(2))
+    np.testing.assert_allclose(sc.formation.rho_f(math.pi), [0.0, 3.0], atol=1e-12)  # 3 (cos t/2, sin t/2)
+    assert min(analysis["v_r_min"]) > sc.formation.v_min
+    _round_trip(sc)
+
+
+# --- random unicycle scenarios: objects -> file -> objects ---------------------------------------
+
+SCALAR = st.one_of(FINITE, st.integers(-(10**6), 10**6))
+
+
+def _spd2(draw):
+    kind = draw(st.sampled_from(["scalar", "diag", "full"]))
+    if kind == "scalar":
+        return draw(POS) * np.eye(2)
+    if kind == "diag":
+        return np.diag([draw(POS) for _ in range(2)])
+    a = draw(st.floats(-math.pi, math.pi))
+    Q = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    M = Q @ np.diag([draw(st.floats(0.1, 10)) for _ in range(2)]) @ Q.T
+    return 0.5 * (M + M.T)
+
+
+def _couplings(draw, names):
+    law = draw(st.sampled_from(["none", "thesis", "consensus"]))
+    max_condition = draw(st.floats(1.5, 1e12))
+    if len(names) > 1 and draw(st.booleans()):
+        return Coupling.uniform(names, draw(st.sampled_from(schema.GRAPHS)), draw(NUMBER), law=law,
+                                k_nu=draw(st.one_of(st.none(), NUMBER)), max_condition=max_condition)  # fmt: skip
+    pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1 :]]
+    chosen = draw(st.lists(st.sampled_from(pairs), unique=True)) if pairs else []
+    edges = tuple(
+        Edge(*((b, a) if draw(st.booleans()) else (a, b)), draw(NUMBER), draw(st.one_of(st.none(), NUMBER)))
+        for a, b in chosen
+    )
+    return Coupling(law=law, edges=edges, max_condition=max_condition)
+
+
+@st.composite
+def unicycle_scenarios(draw):
+    names = draw(NAMES)
+    agents = []
+    for nm in names:
+        vec2 = st.tuples(SCALAR, SCALAR)
+        if draw(st.booleans()):
+            initial = U.InitialState(rho=draw(vec2), phi=draw(SCALAR), v=draw(SCALAR), omega=draw(SCALAR),
+                                     phi_e=draw(SCALAR))  # fmt: skip
+        else:
+            initial = U.InitialErrors(
+                rho_e=draw(vec2), nu_e=draw(vec2), phi_e=draw(SCALAR), omega_e=draw(SCALAR)
+            )
+        agents.append(U.UnicycleAgent(
+            name=nm,
+            params=U.UnicycleParams(mass=draw(POS), inertia=draw(POS), wheel_base=draw(POS),
+                                    wheel_radius=draw(POS), wheel_force_max=draw(POS), agent=nm),
+            gains=U.UnicycleGains(k_rho=draw(POS), K_nu=_spd2(draw), c_R=draw(POS), c_omega=draw(POS),
+                                  p=draw(st.one_of(st.none(), st.floats(1.0, 4.0))), agent=nm),
+            shape=draw(signals(2)), initial=initial,
+        ))  # fmt: skip
+    dt = draw(NUMBER)
+    integration = U.UnicycleIntegration(
+        dt=dt, duration=dt * draw(st.integers(1, 1000)), record_every=draw(st.integers(1, 50)), e_max=draw(NUMBER),
+        check_samples=draw(st.integers(2, 5000)), v_eps=draw(NUMBER),
+        on_wheel_saturation=draw(st.sampled_from(["clip", "stop"])),
+    )  # fmt: skip
+    formation = U.PlanarFormation(
+        rho_f=draw(signals(2)),
+        psi=draw(signals(1)),
+        v_min=draw(NUMBER),
+        min_separation=draw(st.floats(0, 10)),
+    )
+    controller = U.UnicycleController(draw(st.sampled_from(U.REALISATIONS)), draw(NUMBER))
+    return U.UnicycleScenario(
+        agents=tuple(agents), formation=formation, coupling=_couplings(draw, names), controller=controller,
+        integration=integration, name=draw(TEXT), description=draw(TEXT), seed=draw(st.integers(0, 2**63 - 1)),
+    )  # fmt: skip
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(unicycle_scenarios())
+def test_random_unicycle_scenarios_round_trip(sc):
+    back = _round_trip(sc)
+    assert isinstance(back, U.UnicycleScenario)
+    assert [type(a.initial) for a in back.agents] == [type(a.initial) for a in sc.agents]
+
+
+# --- random unicycle files: file -> objects -> file ------------------------------------------------
+
+
+@st.composite
+def unicycle_agent_tables(draw, name: str):
+    """An agent table as a user writes it (some keys left out, any K_nu form) and the agent it
+    stands for (given no [defaults])."""
+    shape, s = draw(friendly_sums(2))
+    table: dict = {"name": name, "shape": shape}
+    gains, gkw = {}, {}
+    form = draw(st.sampled_from(["none", "scalar", "diag", "rows"]))
+    if form != "none":
+        K = _spd2(draw)
+        gkw["K_nu"] = (
+            K if form == "rows" else (np.diag(np.diag(K)) if form == "diag" else K[0, 0] * np.eye(2))
+        )
+        gains["K_nu"] = K.tolist() if form == "rows" else (np.diag(K).tolist() if form == "diag" else K[0, 0])
+    p = draw(st.one_of(st.none(), st.just("linear"), st.floats(1.0, 4.0)))
+    if p is not None:
+        gains["p"], gkw["p"] = p, (None if p == "linear" else p)
+    if gains:
+        table["gains"] = gains
+    num = st.one_of(SMALL, st.integers(-100, 100))
+    vec = st.lists(num, min_size=2, max_size=2)
+    if draw(st.booleans()):
+        keys = draw(st.lists(st.sampled_from(["rho", "phi", "v", "omega", "phi_e"]), unique=True))
+        cls = U.InitialState
+    else:
+        keys = draw(st.lists(st.sampled_from(["rho_e", "nu_e", "omega_e", "phi_e"]), unique=True, min_size=1))
+        keys = keys if set(keys) - {"phi_e"} else [*keys, "rho_e"]
+        cls = U.InitialErrors
+    initial = {k: draw(vec if k in ("rho", "rho_e", "nu_e") else num) for k in keys}
+    table["initial"] = initial
+    agent = U.UnicycleAgent(
+        name, params=U.UnicycleParams(agent=name), gains=U.UnicycleGains(**gkw, agent=name), shape=s,
+        initial=cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in initial.items()}),
+    )  # fmt: skip
+    return table, agent
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(friendly_sums(2), friendly_sums(1), st.integers(1, 3), st.data())
+def test_random_unicycle_files_round_trip(rho_f, psi, n, data):
+    tables = [data.draw(unicycle_agent_tables(f"r{i}")) for i in range(n)]
+    doc = {
+        "vehicle": "unicycle",
+        "formation": {"rho_f": rho_f[0], "psi": psi[0]},
+        "agents": [t for t, _ in tables],
+    }
+    text = tomli_w.dumps(doc)  # written by another TOML writer
+    sc = files.loads(text, default_name="random")
+    expected = _unicycle(
+        agents=tuple(a for _, a in tables),
+        formation=U.PlanarFormation(rho_f=rho_f[1], psi=psi[1]),
+        name="random",
+    )
+    _same(sc, expected)
+    again = files.dumps(sc)
+    back = files.loads(again)
+    _same(back, sc)
+    assert files.dumps(back) == again
+
+
+# --- the command line with unicycle files -----------------------------------------------------------
+
+
+def test_check_and_run_a_unicycle_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "u.toml").write_text(UNICYCLES.read_text())
+    assert cli.main(["check", "u.toml"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("unicycles: valid; 2 unicycles, law thesis, realisation backstepping, 0.01 s")
+    assert "1 edge: r1-r2 (k_rho 1, k_nu 1)" in out
+    rows = {ln.split()[0]: ln.split() for ln in out.splitlines() if ln.startswith("  r")}
+    assert float(rows["r1"][1]) == pytest.approx(0.8)  # v_r = |1 − 0.2| m/s on the unit circle
+    assert float(rows["r2"][1]) == pytest.approx(1.2)
+    assert cli.main(["check", "u.toml", "--set", "controller.realisation=offaxle"]) == 0
+    out = capsys.readouterr().out
+    rows = {ln.split()[0]: ln.split() for ln in out.splitlines() if ln.startswith("  r")}
+    assert "realisation offaxle" in out and rows["r1"][3] == "-"  # offaxle: no a-priori force bound
+    assert cli.main(["run", "u.toml", "--quiet"]) == 0
+    written = {p.name for p in (tmp_path / "out" / "u").iterdir()}
+    assert written >= {"result.nc", "errors.png", "paths.png", "wheels.png", "wheels.pdf"}
+    assert capsys.readouterr().err == ""
+    from fleetform.sim.dataset import load_netcdf
+
+    ds = load_netcdf(tmp_path / "out" / "u" / "result.nc")
+    assert ds.attrs["scenario"] == "unicycles" and ds.sizes["agent"] == 2
+
+
+def test_check_shipped_unicycle_file_with_set(capsys):
+    path = files.SHIPPED_DIR / "thesis-3.4-unicycles.toml"
+    assert cli.main(["check", str(path), "--set", "integration.duration=2.0"]) == 0
+    assert "thesis-3.4-unicycles: valid; 2 unicycles, law consensus, realisation backstepping, 2 s" in (
+        capsys.readouterr().out
+    )
+    assert cli.main(["check", str(path), "--set", "formation.v_min=1.0"]) == 2  # r1's reference: 0.8 m/s
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(f"error: {path}: agent 'r1': reference: speed v_r = 0.8 m/s ≤ formation.v_min = 1")
+    assert "\n" not in line

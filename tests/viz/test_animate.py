@@ -1,5 +1,6 @@
 """3D animation: frame count and content of a GIF, what each frame draws, the MP4 branch with and
-without ffmpeg (availability monkeypatched both ways), clear errors, atomic writes."""
+without ffmpeg (availability monkeypatched both ways), clear errors, atomic writes; and the planar
+animation of a unicycle run (the same checks, robots drawn in the plane)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,9 @@ from PIL import Image, ImageSequence
 
 from fleetform.errors import ParameterError
 from fleetform.scenarios import registry
+from fleetform.scenarios.unicycle import thesis_34
 from fleetform.sim.run import run
+from fleetform.unicycle.run import run as run_unicycle
 from fleetform.viz import animate as anim
 
 
@@ -53,6 +56,7 @@ class _Recorder(animation.PillowWriter):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.seen = []
+        self.colors = []
         self.outfile_seen = None
         _Recorder.instances.append(self)
 
@@ -62,8 +66,16 @@ class _Recorder(animation.PillowWriter):
 
     def grab_frame(self, **kwargs):
         ax = self.fig.axes[0]
-        self.seen.append({line.get_gid(): np.stack(line.get_data_3d(), axis=-1) for line in ax.get_lines()})
+        self.seen.append({line.get_gid(): _line_data(line) for line in ax.get_lines()})
+        self.colors.append({line.get_gid(): line.get_color() for line in ax.get_lines()})
         super().grab_frame(**kwargs)
+
+
+def _line_data(line) -> np.ndarray:
+    """The points of a 3D line (…, 3) or of a 2D one (…, 2)."""
+    if hasattr(line, "get_data_3d"):
+        return np.stack(line.get_data_3d(), axis=-1)
+    return np.column_stack([np.asarray(v, dtype=float) for v in line.get_data()])
 
 
 def _enu(p):
@@ -168,3 +180,88 @@ def test_interrupted_write_leaves_target_alone(complete, tmp_path, monkeypatch):
         anim.animate(complete, tmp_path / "new.gif", max_frames=5, dpi=20)
     assert [p.name for p in tmp_path.iterdir()] == ["run.gif"]
     assert target.read_bytes() == before
+
+
+# --- unicycles: the robots in the plane ------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def unicycles():
+    """The coupled Section 3.4 run, 1 s, with an 80 N wheel limit: r1's wheels clip at the start."""
+    res = run_unicycle(thesis_34(coupled=True, duration=1.0, wheel_force_max=80.0))
+    assert res.ok and res.analysis["wheel_saturated"]
+    return res
+
+
+def test_unicycle_gif_has_the_frames_and_they_differ(unicycles, tmp_path):
+    out = unicycles.animate(tmp_path / "sub" / "u.gif", fps=10, max_frames=5, dpi=40)  # the method
+    assert out == tmp_path / "sub" / "u.gif"
+    frames = _frames(out)
+    assert len(frames) == 5 and all(f.shape == (240, 280, 3) for f in frames)
+    for a, b in zip(frames, frames[1:], strict=False):
+        assert np.any(a != b)
+    with Image.open(out) as im:
+        assert im.info["duration"] == 100
+    assert [p.name for p in out.parent.iterdir()] == ["u.gif"]
+
+
+def test_unicycle_frames_draw_the_robots_in_the_plane(unicycles, tmp_path, monkeypatch):
+    _Recorder.instances.clear()
+    monkeypatch.setattr(animation, "PillowWriter", _Recorder)
+    r, arm = unicycles, 0.1
+    anim.animate(r, tmp_path / "u.gif", max_frames=4, dpi=30, arm=arm)
+    (w,) = _Recorder.instances
+    assert w.fig.axes[0].name == "rectilinear" and w.fig.axes[0].get_aspect() == 1.0  # 2D, one scale
+    idx = anim.frame_indices(len(r.t), 4)
+    sat = r.wheel_saturated[idx] > 0
+    assert sat.any() and not sat.all()  # both wheel colours are exercised
+    assert len(w.seen) == 4
+    for m, (k, seen, colors) in enumerate(zip(idx, w.seen, w.colors, strict=True)):
+        for i, nm in enumerate(r.names):
+            p = r.rho[k, i]
+            h = np.array([np.cos(r.phi[k, i]), np.sin(r.phi[k, i])])
+            lat = np.array([-h[1], h[0]])
+            np.testing.assert_array_equal(seen[f"agent:{nm}"][0], p)
+            np.testing.assert_array_equal(seen[f"ref:{nm}"][0], r.rho_r[k, i])
+            np.testing.assert_array_equal(seen[f"trail:{nm}"][-1], p)
+            head = seen[f"heading:{nm}"]
+            np.testing.assert_allclose(head[1] - head[0], arm * h, atol=1e-12)  # along the heading φ
+            nose = seen[f"body:{nm}"][2]
+            np.testing.assert_allclose(nose, p + 0.95 * arm * h, atol=1e-12)
+            wheels = seen[f"wheels:{nm}"].reshape(2, 3, 2)[:, :2]  # two NaN-separated segments
+            np.testing.assert_allclose(wheels.mean(axis=1), [p + 0.75 * arm * lat, p - 0.75 * arm * lat],
+                                       atol=1e-12)  # fmt: skip
+            np.testing.assert_allclose(wheels[:, 1] - wheels[:, 0], [0.8 * arm * h] * 2, atol=1e-12)
+            assert (colors[f"wheels:{nm}"] == "tab:red") == bool(sat[m, i]), (k, nm)
+            hr = seen[f"ref_heading:{nm}"]
+            phr = r.phi_r[k, i]
+            np.testing.assert_allclose(hr[1] - hr[0], 0.8 * arm * np.array([np.cos(phr), np.sin(phr)]),
+                                       atol=1e-12)  # fmt: skip
+        edge = seen["edges"]  # the one coupled pair (r1, r2)
+        assert edge.shape == (3, 2)
+        np.testing.assert_array_equal(edge[:2], r.rho[k])
+        np.testing.assert_array_equal(seen["rho_f"][0], r.rho_f[k])
+        axes = seen["frame_axes"].reshape(2, 3, 2)
+        c, s = np.cos(r.phi_f[k]), np.sin(r.phi_f[k])
+        np.testing.assert_allclose(
+            axes[:, 1] - axes[:, 0], 1.5 * arm * np.array([[c, s], [-s, c]]), atol=1e-12
+        )
+    np.testing.assert_array_equal(w.seen[0]["rho_f_path"], r.rho_f)
+    assert w.outfile_seen.endswith(".gif") and w.outfile_seen != str(tmp_path / "u.gif")
+
+
+def test_unicycle_mp4_with_and_without_ffmpeg(unicycles, tmp_path, monkeypatch):
+    monkeypatch.setattr(animation.writers, "is_available", lambda name: False)
+    with pytest.raises(ParameterError, match=r"\.mp4 needs ffmpeg"):
+        unicycles.animate(tmp_path / "u.mp4")
+    assert list(tmp_path.iterdir()) == []
+    _Recorder.instances.clear()
+    monkeypatch.setattr(animation.writers, "is_available", lambda name: name == "ffmpeg")
+    monkeypatch.setattr(animation, "FFMpegWriter", _FakeFFMpeg)
+    out = anim.animate(unicycles, tmp_path / "u.mp4", fps=8, max_frames=3, dpi=25)
+    (w,) = _Recorder.instances
+    assert isinstance(w, _FakeFFMpeg) and w.fps == 8 and w.codec == "h264"
+    assert w.outfile_seen.endswith(".mp4") and w.outfile_seen != str(out)
+    frames = _frames(out)
+    assert len(frames) == 3 and frames[0].shape[0] % 2 == 0 and frames[0].shape[1] % 2 == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["u.mp4"]

@@ -1,6 +1,8 @@
 """The interactive HTML report (fleetform.viz.html): its content offline, and its behaviour in a
 real headless Chromium driven by Playwright (Debian's /usr/bin/chromium; never `playwright install`).
 
+A unicycle run gets the same page with the robots in the plane (its section at the end).
+
 A missing browser or Playwright is a failure with the command that installs it, not a skip."""
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ import pytest
 from conftest import scenario as plain_scenario
 from fleetform.reference import signals as sig
 from fleetform.scenarios import registry
+from fleetform.scenarios.unicycle import thesis_34
 from fleetform.sim.dataset import save_netcdf
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState
 from fleetform.sim.run import reference_state, run
+from fleetform.unicycle.run import run as run_unicycle
 from fleetform.viz.html import report_from_netcdf, write_html_report
 
 CHROMIUM = "/usr/bin/chromium"
@@ -444,5 +448,155 @@ def test_opens_from_a_file_url_and_draws_a_faulted_run(browser, faulted, tmp_pat
         pos, (h, w) = pg.positions(), img.shape[:2]
         assert np.all((pos > 20) & (pos < [w - 20, h - 20])) and np.linalg.norm(pos[0] - pos[1]) > 20, pos
         assert pg.errors == [] and pg.requests == [pg.url]
+    finally:
+        pg.close()
+
+
+# --- a unicycle run: the robots in the plane -----------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def unicycles():
+    """The coupled Section 3.4 run, 3 s, with an 80 N wheel limit: r1's wheels clip at the start."""
+    res = run_unicycle(thesis_34(coupled=True, duration=3.0, wheel_force_max=80.0))
+    assert res.ok and res.analysis["wheel_saturated"] and res.t.size > 100
+    return res
+
+
+@pytest.fixture(scope="module")
+def unicycle_report(unicycles, tmp_path_factory) -> Path:
+    return write_html_report(unicycles, tmp_path_factory.mktemp("uhtml") / "report.html")
+
+
+def test_unicycle_report_is_offline(unicycle_report):
+    text = unicycle_report.read_text(encoding="utf-8")
+    assert _remote_references(text) == [] and len(re.findall(r"<script\b", text)) == 2
+    assert "x to the right, y up" in text and "altitude −z" not in text
+
+
+def test_unicycle_embedded_data_match_the_run(unicycles, unicycle_report):
+    r = unicycles
+    d = _data(unicycle_report.read_text(encoding="utf-8"))
+    T = r.t.size
+    assert d["vehicle"] == "unicycle" and d["scene"] == "plane" and d["names"] == ["r1", "r2"]
+    assert len(d["t"]) == T and "R" not in d
+    np.testing.assert_allclose(d["rho"], r.rho, rtol=1e-6, atol=1e-9)  # (T, n, 2): the plane
+    np.testing.assert_allclose(d["rho_r"], r.rho_r, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(d["phi"], r.phi, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(d["phi_r"], r.phi_r, rtol=1e-5, atol=1e-9)
+    np.testing.assert_array_equal(d["sat"], r.wheel_saturated)
+    assert np.any(d["sat"]) and not np.all(d["sat"])
+    norms = r.error_norms()
+    for k in ("rho_e", "nu_e", "phi_e", "omega_e"):
+        np.testing.assert_allclose(d["ferr"][k], norms[k], rtol=1e-4, atol=1e-12)
+        np.testing.assert_allclose(np.transpose(d["err"][k]), norms[k], rtol=1e-4, atol=1e-12)
+    for k in ("F_L", "F_R"):
+        np.testing.assert_allclose(d["ferr"][k], getattr(r, k), rtol=1e-4, atol=1e-9)
+    assert np.max(np.abs(d["ferr"]["F_L"])) == pytest.approx(80.0)  # clipped at the limit
+    assert d["limits"] == [80.0, 80.0] and d["edges"] == [[0, 1, 5.0, 5.0]]
+    keys = [p["key"] for p in d["panels"]]
+    assert keys == ["rho_e", "nu_e", "phi_e", "omega_e", "wheels"]
+    wheel = d["panels"][-1]
+    assert wheel["log"] is False and wheel["limits"] == [80.0, 80.0]
+    assert [sr["key"] for sr in wheel["series"]] == ["F_L", "F_R"]
+    assert d["readout"] == ["rho_e", "nu_e", "phi_e", "omega_e", "F_L", "F_R"]
+    # formation frame: the recorded rho_f and R_f = R(phi_f) in the plane
+    np.testing.assert_allclose(d["formation"]["rho_f"], r.rho_f, atol=1e-6)
+    Rf = np.reshape(d["formation"]["R_f"], (T, 3, 3))
+    c, s = np.cos(r.phi_f), np.sin(r.phi_f)
+    np.testing.assert_allclose(Rf[:, :2, 0], np.stack([c, s], -1), atol=1e-5)
+    np.testing.assert_allclose(Rf[:, :2, 1], np.stack([-s, c], -1), atol=1e-5)
+    assert d["fault"] is None
+
+
+def _section(text: str, tid: str) -> str:
+    return text.split(f'id="{tid}"')[1].split("</table>")[0]
+
+
+def test_unicycle_tables_show_the_analysis(unicycles, unicycle_report):
+    text = unicycle_report.read_text(encoding="utf-8")
+    for tid in ("table-run", "table-agents", "table-wheels", "table-params", "table-initial", "table-law",
+                "table-edges", "table-ktilde"):  # fmt: skip
+        assert f'id="{tid}"' in text, tid
+    a = unicycles.analysis
+    run_t = _section(text, "table-run")
+    assert "<td>realisation</td><td>backstepping</td>" in run_t
+    assert "<td>wheel forces clipped at their limits</td><td>yes</td>" in run_t
+    agents = _section(text, "table-agents")
+    assert f"{a['v_r_min'][0]:.4g} … {a['v_r_max'][0]:.4g}" in agents  # v_r range 0.8 … 0.8
+    assert f">{a['force_bound'][1]:.4g}<" in agents and ">80<" in agents
+    wheels = _section(text, "table-wheels")
+    w = a["wheel"]["r1"]
+    assert f">{w['peak_demand']:.4g}<" in wheels and f">{w['saturated_steps']}<" in wheels
+    assert ">never<" in wheels  # r2 never clips
+    params = _section(text, "table-params")
+    assert ">5 I<" in params and ">0.5<" in params  # K_ν = 5 I, b = 0.5 m
+    assert "-9, 1" in _section(text, "table-ktilde")
+    assert 'id="table-other"' not in text  # every entry of the analysis has its table
+    assert "|φ<sub>e</sub>| (rad)" in text.split('id="readout"')[1].split("</thead>")[0]
+
+
+def test_unicycle_report_from_netcdf(unicycles, unicycle_report, tmp_path):
+    nc = unicycles.to_netcdf(tmp_path / "result.nc")
+    out = report_from_netcdf(nc, tmp_path / "from_nc.html")
+    d, ref = _data(out.read_text(encoding="utf-8")), _data(unicycle_report.read_text(encoding="utf-8"))
+    for key in ("t", "rho", "phi", "rho_r", "phi_r", "sat", "ferr", "err", "edges", "names", "formation",
+                "panels", "limits"):  # fmt: skip
+        assert d[key] == ref[key], key
+    assert d["source"] == "netCDF file result.nc"
+
+
+def test_unicycle_page_in_the_browser(browser, unicycles, unicycle_report):
+    pg = _Page(browser, unicycle_report.as_uri())
+    try:
+        assert pg.js("fleetformReport.nframes") == unicycles.t.size
+        assert pg.js("document.querySelectorAll('#play, #slider, #view, #time, #plots, #tables').length") == 6
+        assert "x to the right, y up" in pg.page.inner_text("#view + .controls ~ .note")
+        img0, p0 = pg.shot("#view"), pg.positions()
+        h, w = img0.shape[:2]
+        for c in pg.js("fleetformReport.data.colors"):  # bodies, heading arrows, trails, reference paths
+            assert _colour_pixels(img0, c) >= 30, c
+        lum = img0.mean(axis=-1)
+        assert (lum < 90).sum() >= 20 and len(np.unique(img0.reshape(-1, 3), axis=0)) > 50  # wheels, labels
+        assert np.all((p0[:, 0] > 0) & (p0[:, 0] < w) & (p0[:, 1] > 0) & (p0[:, 1] < h)), p0
+        assert _colour_pixels(img0, "#d62728", tol=12) >= 5  # r1's wheels clip at t = 0: drawn red
+        plots = pg.shot("#plots")
+        for c in pg.js("fleetformReport.data.colors"):
+            assert _colour_pixels(plots, c) >= 30, c
+        # the slider (a real input event) moves the robots and the picture
+        pg.page.focus("#slider")
+        pg.page.keyboard.press("End")
+        n = pg.js("fleetformReport.nframes")
+        assert pg.js("fleetformReport.frame()") == n - 1
+        img1, p1 = pg.shot("#view"), pg.positions()
+        assert np.all(np.linalg.norm(p1 - p0, axis=1) > 20), (p0, p1)
+        assert np.abs(img1 - img0).max(axis=-1).astype(bool).mean() > 0.002
+        assert _colour_pixels(img1, "#d62728", tol=12) == 0  # no clipping at the end
+        assert "3.000 s" in pg.page.inner_text("#time")
+        assert (
+            pg.page.inner_text("#readout tbody tr:first-child td:nth-child(6)")
+            == f"{unicycles.F_L[-1, 0]:.4f}"
+        )
+        pg.page.keyboard.press("Home")
+        np.testing.assert_allclose(pg.positions(), p0, atol=1e-6)
+        assert pg.errors == [] and pg.requests == [pg.url]
+    finally:
+        pg.close()
+
+
+def test_unicycle_top_view_shows_x_right_and_y_up(browser, unicycles, unicycle_report):
+    """Camera straight down (elevation ~π/2, azimuth 0): the thesis's axes, x to the right and y up."""
+    pg = _Page(browser, unicycle_report.as_uri())
+    try:
+        pg.js("() => { const c = fleetformReport.camera; c.az = 0; c.el = 1.55; c.zoom = 1; }")
+        a, b = 0, unicycles.t.size - 1  # r1 moves from about (5.8, -0.2) to the circle near x = -0.5
+        pg.js(f"fleetformReport.setFrame({a})")
+        xa, ya = pg.positions()[0]
+        pg.js(f"fleetformReport.setFrame({b})")
+        xb, yb = pg.positions()[0]
+        (x0, y0), (x1, y1) = unicycles.rho[a, 0], unicycles.rho[b, 0]
+        assert abs(x1 - x0) > 1 and abs(y1 - y0) > 0.3
+        assert (xa > xb) == (x0 > x1) and (ya < yb) == (y0 > y1), (x0, y0, x1, y1, xa, ya, xb, yb)
+        assert pg.errors == []
     finally:
         pg.close()

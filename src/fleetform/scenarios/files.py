@@ -1,23 +1,28 @@
-"""Scenario files: TOML in, :class:`~fleetform.sim.model.Scenario` out, and back, losslessly.
+"""Scenario files: TOML in, :class:`~fleetform.sim.model.Scenario` (quadrotors) or
+:class:`~fleetform.unicycle.model.UnicycleScenario` (unicycles) out, and back, losslessly.
 
 - :func:`load` / :func:`loads` parse and validate a file (schema: :mod:`fleetform.scenarios.schema`,
-  reference: ``docs/scenario-files.md``) and build the frozen objects; any problem raises
+  reference: ``docs/scenario-files.md``) and build the frozen objects; the top-level key
+  ``vehicle`` (``"quadrotor"``, the default, or ``"unicycle"``) selects the schema. Any problem raises
   :class:`~fleetform.errors.ParameterError` with one line ``FILE: dotted.path: problem, got VALUE``
   (agents by name where the name is usable: ``agents[uav2].params.mass``), before any work starts.
   What needs the whole scenario (K̃ singular, thrust margins, separation) is left to
-  :func:`fleetform.sim.run.check`.
+  :func:`fleetform.sim.run.check` (:func:`fleetform.unicycle.run.check` for unicycles).
 - :func:`dumps` / :func:`save` write a scenario (``save`` atomically). Each signal is written in the
   friendliest form that rebuilds it bit for bit (a bare constant, a kind, or the exact
   ``kind = "terms"`` parameter table), matrices as a number when they are number·I, floats as
   ``repr`` and integers as integers, so ``loads(dumps(s))`` equals ``s`` (see :func:`difference`)
   and ``dumps(loads(dumps(s))) == dumps(s)``.
-- :func:`export` writes the registry's quadrotor scenarios as files (the shipped copies live in
+- :func:`export` writes the registry's scenarios (both kinds) as files (the shipped copies live in
   ``scenarios/files/NAME.toml``); :func:`resolve` turns a command-line argument (a shipped name or a
   path) into a scenario.
 
 Not representable, and so refused by :func:`dumps`: ``Agent.printed_forms`` ≠ 0 (negative-control
-test flags) and an initial state with both ``R`` and a non-zero ``rpy``. The ``agent`` label of
-``QuadrotorParams`` / ``QuadrotorGains`` is not stored: loading sets it to the agent's name.
+test flags), an initial state with both ``R`` and a non-zero ``rpy``, and a unicycle's initial that
+is neither an ``InitialState`` nor an ``InitialErrors``. The ``agent`` label of
+``QuadrotorParams`` / ``QuadrotorGains`` (``UnicycleParams`` / ``UnicycleGains``) is not stored:
+loading sets it to the agent's name. A unicycle file writes ``vehicle = "unicycle"``; a quadrotor
+file leaves ``vehicle`` out (its default).
 """
 
 from __future__ import annotations
@@ -43,10 +48,13 @@ from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference import signals as sig
 from ..sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
+from ..unicycle import model as U
+from ..unicycle.model import UnicycleScenario
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 from . import schema as S
 
 __all__ = [
+    "FILE_KINDS",
     "SHIPPED_DIR",
     "difference",
     "dumps",
@@ -60,7 +68,7 @@ __all__ = [
     "value_text",
 ]
 
-#: the shipped scenario files, one per quadrotor scenario of the registry
+#: the shipped scenario files, one per scenario of the registry (quadrotors and unicycles)
 SHIPPED_DIR = Path(__file__).with_name("files")
 
 HEADER = "# fleetform scenario file; every field is described in docs/scenario-files.md\n"
@@ -70,7 +78,7 @@ LINE = 100  # longest line written before arrays and signals are broken up
 # === reading ====================================================================================
 
 
-def load(path: str | os.PathLike) -> Scenario:
+def load(path: str | os.PathLike) -> Scenario | UnicycleScenario:
     """Read, validate and build the scenario in the TOML file ``path`` (name defaults to its stem)."""
     p = Path(path)
     try:
@@ -90,12 +98,23 @@ def load(path: str | os.PathLike) -> Scenario:
     return loads(text, str(p), default_name=p.stem)
 
 
-def loads(text: str, source: str = "<string>", *, default_name: str = "custom") -> Scenario:
-    """Parse, validate and build a scenario from TOML ``text``; ``source`` names it in messages."""
+def loads(
+    text: str, source: str = "<string>", *, default_name: str = "custom"
+) -> Scenario | UnicycleScenario:
+    """Parse, validate and build a scenario from TOML ``text``; ``source`` names it in messages.
+    ``vehicle = "unicycle"`` gives a UnicycleScenario, else (``"quadrotor"`` or left out) a Scenario."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{source}: {_toml_error(exc)}") from None
+    vehicle = raw.get("vehicle", S.VEHICLES[0])
+    if not (isinstance(vehicle, str) and vehicle in S.VEHICLES):
+        hint = _suggest(vehicle, S.VEHICLES) if isinstance(vehicle, str) else ""
+        known = " or ".join(repr(v) for v in S.VEHICLES)
+        raise _err(source, "vehicle", f"must be one of {known}{hint}", vehicle)
+    if vehicle == "unicycle":
+        model = _validate(S.UnicycleScenarioModel, raw, source, "")
+        return _build_unicycle(model, source, default_name)
     model = _validate(S.ScenarioModel, raw, source, "")
     return _build(model, raw, source, default_name)
 
@@ -240,6 +259,7 @@ def _construct(cls, own: dict, shared: dict, source: str, at: str, shared_at: st
         return cls(**{**shared, **own}, agent=agent)
     except ParameterError as exc:
         msg = " ".join(str(exc).split()).removeprefix(f"agent '{agent}': ")
+        msg = msg.removeprefix(f"{shared_at.rsplit('.', 1)[-1]}.")  # unicycles say "gains.K_nu: …"
         field = msg.split(":", 1)[0]
         where = shared_at if field in shared and field not in own else at
         raise ParameterError(f"{source}: {where}.{msg}") from None
@@ -249,7 +269,8 @@ def _tuple(v) -> tuple:
     return tuple(v)
 
 
-def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) -> Scenario:
+def _names(model, source: str) -> list[str]:
+    """The agents' names, which must be unique."""
     names = [a.name for a in model.agents]
     first: dict[str, int] = {}
     for k, nm in enumerate(names):
@@ -258,6 +279,11 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
                 source, f"agents[{k}].name", f"duplicate agent name (agents[{first[nm]}] has it too)", nm
             )
         first[nm] = k
+    return names
+
+
+def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) -> Scenario:
+    names = _names(model, source)
 
     integration = Integration(**(model.integration.given() if model.integration else {}))
     with _at(source, ""):
@@ -321,6 +347,80 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
         formation=formation,
         integration=integration,
         coupling=coupling,
+        name=model.name if model.name is not None else default_name,
+        **skw,
+    )
+
+
+#: the keys of the two forms of a unicycle's [agents.initial] (phi_e belongs to both)
+_STATE_KEYS = ("rho", "phi", "v", "omega")
+_ERROR_KEYS = ("rho_e", "nu_e", "omega_e")
+
+
+def _build_unicycle(model: S.UnicycleScenarioModel, source: str, default_name: str) -> UnicycleScenario:
+    names = _names(model, source)
+
+    integration = U.UnicycleIntegration(**(model.integration.given() if model.integration else {}))
+    with _at(source, ""):
+        integration.validate()
+
+    fkw = {}
+    if model.formation is not None:
+        g = model.formation.given()
+        for key, m in (("rho_f", 2), ("psi", 1)):
+            if key in g:
+                fkw[key] = _signal(g[key], f"formation.{key}", m, source)
+        fkw.update({k: g[k] for k in ("v_min", "min_separation") if k in g})
+    formation = U.PlanarFormation(**fkw)
+
+    coupling = _coupling(model.coupling, names, source)
+    with _at(source, ""):
+        controller = U.UnicycleController(**(model.controller.given() if model.controller else {}))
+
+    dflt = model.defaults
+    shared_params = dflt.params.given() if dflt is not None and dflt.params is not None else {}
+    shared_gains = dflt.gains.given() if dflt is not None and dflt.gains is not None else {}
+    agents = []
+    for am in model.agents:
+        nm = am.name
+        at = f"agents[{nm}]"
+        kw = {"name": nm}
+        own = am.params.given() if am.params is not None else {}
+        kw["params"] = _construct(
+            U.UnicycleParams, own, shared_params, source, f"{at}.params", "defaults.params", nm
+        )
+        own = am.gains.given() if am.gains is not None else {}
+        kw["gains"] = _construct(
+            U.UnicycleGains, own, shared_gains, source, f"{at}.gains", "defaults.gains", nm
+        )
+        if am.shape is not None:
+            kw["shape"] = _signal(am.shape, f"{at}.shape", 2, source)
+        if am.initial is not None:
+            g = am.initial.given()
+            state = [k for k in _STATE_KEYS if k in g]
+            errors = [k for k in _ERROR_KEYS if k in g]
+            if state and errors:
+                raise _err(
+                    source,
+                    f"{at}.initial",
+                    f"give the state ({', '.join(_STATE_KEYS)}) or the errors ({', '.join(_ERROR_KEYS)}), "
+                    "not both",
+                    {k: g[k] for k in (*state, *errors)},
+                )
+            cls = U.InitialErrors if errors else U.InitialState
+            initial = cls(**{k: (_tuple(v) if isinstance(v, list) else v) for k, v in g.items()})
+            with _at(source, f"{at}.", nm):
+                initial.validate(nm)
+            kw["initial"] = initial
+        agents.append(U.UnicycleAgent(**kw))
+
+    skw = {k: v for k, v in model.given().items() if k in ("description", "seed")}
+    return UnicycleScenario(
+        agents=tuple(agents),
+        formation=formation,
+        coupling=coupling,
+        controller=controller,
+        integration=integration,
         name=model.name if model.name is not None else default_name,
         **skw,
     )
@@ -588,12 +688,13 @@ def _terms_out(s: sig.Signal) -> dict:
 
 
 def _matrix_out(M):
-    """A number when M = number·I, three numbers when diagonal, else three rows (exact)."""
+    """A number when M = number·I, the diagonal when diagonal, else the rows (exact); square
+    matrices of any size (3×3 for quadrotors, 2×2 for unicycles)."""
     M = np.asarray(M, dtype=float)
-    if M.shape != (3, 3):
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
         return _nums(M)
     s = float(M[0, 0])
-    if (s * np.eye(3)).tobytes() == M.tobytes():
+    if (s * np.eye(M.shape[0])).tobytes() == M.tobytes():
         return s
     d = np.diag(np.asarray([float(x) for x in np.diag(M)]))
     if d.tobytes() == M.tobytes():
@@ -605,10 +706,17 @@ def _param_fields(obj, model: type[BaseModel]) -> dict:
     out = {}
     for k in model.model_fields:
         v = getattr(obj, k)
+        if v is None and _accepts_linear(model, k):
+            out[k] = "linear"  # UnicycleGains.p = None: the linear virtual input
+            continue
         out[k] = (
             _matrix_out(v) if isinstance(v, np.ndarray) else (_nums(v) if isinstance(v, tuple) else _num(v))
         )
     return out
+
+
+def _accepts_linear(model: type[BaseModel], key: str) -> bool:
+    return any(getattr(m, "kind", None) == "order" for m in model.model_fields[key].metadata)
 
 
 def _coupling_out(c: Coupling, names: list[str]) -> Table:
@@ -656,16 +764,7 @@ def _scenario_out(sc: Scenario) -> dict:
     )
     out["coupling"] = _coupling_out(sc.coupling, names)
 
-    params = [_param_fields(a.params, S.ParamsModel) for a in sc.agents]
-    gains = [_param_fields(a.gains, S.GainsModel) for a in sc.agents]
-    shared: dict[str, dict] = {"params": {}, "gains": {}}
-    if len(sc.agents) > 1:
-        for key, rows in (("params", params), ("gains", gains)):
-            for k in rows[0]:
-                if all(repr(r[k]) == repr(rows[0][k]) for r in rows):
-                    shared[key][k] = rows[0][k]
-    if shared["params"] or shared["gains"]:
-        out["defaults"] = Table({k: Table(v) for k, v in shared.items() if v})
+    params, gains, shared = _shared_out(sc, S.ParamsModel, S.GainsModel, out)
 
     agents = []
     for a, pa, ga in zip(sc.agents, params, gains, strict=True):
@@ -704,16 +803,84 @@ def _scenario_out(sc: Scenario) -> dict:
     return out
 
 
-def dumps(scenario: Scenario) -> str:
-    """The scenario as a TOML scenario file (see the module doc for what is exact)."""
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"dumps: expected a fleetform.sim.model.Scenario, got {type(scenario).__name__}")
+def _shared_out(sc, params_model, gains_model, out: dict):
+    """Each agent's params and gains as file fields, and those equal for all agents (more than one),
+    which go to ``[defaults]`` (written into ``out``)."""
+    params = [_param_fields(a.params, params_model) for a in sc.agents]
+    gains = [_param_fields(a.gains, gains_model) for a in sc.agents]
+    shared: dict[str, dict] = {"params": {}, "gains": {}}
+    if len(sc.agents) > 1:
+        for key, rows in (("params", params), ("gains", gains)):
+            for k in rows[0]:
+                if all(repr(r[k]) == repr(rows[0][k]) for r in rows):
+                    shared[key][k] = rows[0][k]
+    if shared["params"] or shared["gains"]:
+        out["defaults"] = Table({k: Table(v) for k, v in shared.items() if v})
+    return params, gains, shared
+
+
+def _fields_out(obj, model: type[BaseModel], keys=None) -> Table:
+    """The fields ``keys`` (default: all of ``model``) of ``obj``: numbers, strings, tuples."""
+    out = Table()
+    for k in keys if keys is not None else model.model_fields:
+        v = getattr(obj, k)
+        out[k] = (
+            v if isinstance(v, str) else (_nums(v) if isinstance(v, tuple | list | np.ndarray) else _num(v))
+        )
+    return out
+
+
+def _unicycle_out(sc: UnicycleScenario) -> dict:
+    names = [a.name for a in sc.agents]
+    out: dict = {"vehicle": "unicycle", "name": sc.name, "description": sc.description, "seed": _num(sc.seed)}
+    out["integration"] = _fields_out(sc.integration, S.UnicycleIntegrationModel)
+    f = sc.formation
+    out["formation"] = Table(
+        rho_f=_signal_out(f.rho_f), psi=_signal_out(f.psi), v_min=_num(f.v_min),
+        min_separation=_num(f.min_separation),
+    )  # fmt: skip
+    out["coupling"] = _coupling_out(sc.coupling, names)
+    out["controller"] = _fields_out(sc.controller, S.UnicycleControllerModel)
+    params, gains, shared = _shared_out(sc, S.UnicycleParamsModel, S.UnicycleGainsModel, out)
+    agents = []
+    for a, pa, ga in zip(sc.agents, params, gains, strict=True):
+        d = Table(name=a.name, shape=_signal_out(a.shape))
+        for key, row in (("params", pa), ("gains", ga)):
+            own = {k: v for k, v in row.items() if k not in shared[key]}
+            if own:
+                d[key] = Table(own)
+        ini = a.initial
+        if isinstance(ini, U.InitialErrors):
+            d["initial"] = _fields_out(ini, S.UnicycleInitialModel, (*_ERROR_KEYS, "phi_e"))
+        elif isinstance(ini, U.InitialState):
+            d["initial"] = _fields_out(ini, S.UnicycleInitialModel, (*_STATE_KEYS, "phi_e"))
+        else:
+            raise ParameterError(
+                f"agents[{a.name}].initial: must be an InitialState or InitialErrors, got {type(ini).__name__}"
+            )
+        agents.append(d)
+    out["agents"] = agents
+    return out
+
+
+def dumps(scenario: Scenario | UnicycleScenario) -> str:
+    """The scenario (quadrotor or unicycle) as a TOML scenario file (see the module doc for what
+    is exact)."""
+    if isinstance(scenario, UnicycleScenario):
+        doc = _unicycle_out(scenario)
+    elif isinstance(scenario, Scenario):
+        doc = _scenario_out(scenario)
+    else:
+        raise TypeError(
+            "dumps: expected a fleetform.sim.model.Scenario or a fleetform.unicycle.model.UnicycleScenario, "
+            f"got {type(scenario).__name__}"
+        )
     lines: list[str] = []
-    _emit(_scenario_out(scenario), "", lines, False)
+    _emit(doc, "", lines, False)
     return HEADER + "\n".join(lines).strip("\n") + "\n"
 
 
-def save(scenario: Scenario, path: str | os.PathLike) -> Path:
+def save(scenario: Scenario | UnicycleScenario, path: str | os.PathLike) -> Path:
     """Write ``dumps(scenario)`` to ``path`` atomically (temporary file in the same folder, then
     ``os.replace``); returns the path."""
     return write_text(path, dumps(scenario))
@@ -793,28 +960,34 @@ def value_text(v) -> str:
 # === shipped scenarios and the command line ======================================================
 
 
-def _quadrotor_scenarios() -> dict[str, Scenario]:
-    """The registry's entries whose builder returns a quadrotor Scenario; other scenario types (a
-    future unicycle scenario, say) have no file form here and are skipped by type."""
+#: the scenario types that have a file form
+FILE_KINDS = (Scenario, UnicycleScenario)
+
+
+def _file_scenarios() -> dict[str, Scenario | UnicycleScenario]:
+    """The registry's entries whose builder returns a scenario with a file form (quadrotor or
+    unicycle); other scenario types are skipped by type."""
     from . import registry
 
     out = {}
     for name, (builder, _) in registry.SCENARIOS.items():
         sc = builder()
-        if isinstance(sc, Scenario):
+        if isinstance(sc, FILE_KINDS):
             out[name] = sc
     return out
 
 
 def shipped() -> dict[str, Path]:
-    """Registry name → its shipped file (``scenarios/files/NAME.toml``), for the quadrotor scenarios."""
-    return {name: SHIPPED_DIR / f"{name}.toml" for name in _quadrotor_scenarios()}
+    """Registry name → its shipped file (``scenarios/files/NAME.toml``), for the quadrotor and
+    unicycle scenarios."""
+    return {name: SHIPPED_DIR / f"{name}.toml" for name in _file_scenarios()}
 
 
 def export(directory: str | os.PathLike) -> list[Path]:
-    """Write every quadrotor scenario of the registry to ``directory/NAME.toml``; returns the paths."""
+    """Write every quadrotor and unicycle scenario of the registry to ``directory/NAME.toml``;
+    returns the paths."""
     directory = Path(directory)
-    return [save(sc, directory / f"{name}.toml") for name, sc in _quadrotor_scenarios().items()]
+    return [save(sc, directory / f"{name}.toml") for name, sc in _file_scenarios().items()]
 
 
 def scenario_path(name: str) -> Path | None:
@@ -831,7 +1004,7 @@ def scenario_path(name: str) -> Path | None:
     return None
 
 
-def resolve(name: str) -> Scenario:
+def resolve(name: str) -> Scenario | UnicycleScenario:
     """The scenario that a command-line argument names: a shipped one or a file (:func:`load`)."""
     from . import registry
 

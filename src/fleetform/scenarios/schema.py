@@ -31,12 +31,16 @@ from pydantic_core import PydanticCustomError, PydanticUndefined, core_schema
 from ..coupling.graph import Coupling
 from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
+from ..unicycle import model as U
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 
 __all__ = [
     "GRAPHS",
     "NAME_PATTERN",
     "SIGNAL_KINDS",
+    "TABLES",
+    "UNICYCLE_TABLES",
+    "VEHICLES",
     "AgentModel",
     "Check",
     "CouplingModel",
@@ -49,6 +53,15 @@ __all__ = [
     "IntegrationModel",
     "ParamsModel",
     "ScenarioModel",
+    "UnicycleAgentModel",
+    "UnicycleControllerModel",
+    "UnicycleDefaultsModel",
+    "UnicycleFormationModel",
+    "UnicycleGainsModel",
+    "UnicycleInitialModel",
+    "UnicycleIntegrationModel",
+    "UnicycleParamsModel",
+    "UnicycleScenarioModel",
     "all_fields",
     "render_docs",
 ]
@@ -57,6 +70,8 @@ __all__ = [
 NAME_PATTERN = re.compile(r"^[^\W][\w\-]*$")
 #: the compact graph form of [coupling] (:meth:`fleetform.coupling.graph.Coupling.uniform`)
 GRAPHS = ("path", "ring", "complete", "star")
+#: the values of the top-level key ``vehicle``, which selects the schema (left out: the first)
+VEHICLES = ("quadrotor", "unicycle")
 
 
 # --- leaf types ---------------------------------------------------------------------------------
@@ -84,8 +99,10 @@ class Check:
 
     kind: ``number`` (int or float, kept as written), ``integer``, ``vector`` (``length`` numbers),
     ``values`` (a number or a non-empty array of numbers), ``matrix`` (a number ×I, three numbers
-    (diagonal) or three rows of three), ``rows`` (three rows of three), ``name``, ``t_off`` (a
-    number or "inf"), ``signal`` (see the page), ``poly`` / ``table_rows`` (the terms form).
+    (diagonal) or three rows of three), ``matrix2`` (the same in the plane: a number, two numbers
+    or two rows of two), ``rows`` (three rows of three), ``name``, ``t_off`` (a number or "inf"),
+    ``order`` (a number, or "linear" read as None: the saturation order of the unicycle gains),
+    ``signal`` (see the page), ``poly`` / ``table_rows`` (the terms form).
     """
 
     kind: str
@@ -106,6 +123,8 @@ class Check:
             "vector": f"array of {self.length} numbers",
             "values": "number or array of numbers",
             "matrix": "number, 3 numbers or 3×3",
+            "matrix2": "number, 2 numbers or 2×2",
+            "order": 'number or "linear"',
             "rows": "3×3 (three rows)",
             "name": "string",
             "t_off": 'number or "inf"',
@@ -124,7 +143,17 @@ class Check:
             rules.append(f"{self.lo}..{self.hi}")
         if self.kind == "name":
             rules.append("letters, digits, _ and -")
-        if self.kind in ("number", "vector", "values", "matrix", "rows", "poly", "table_rows"):
+        if self.kind in (
+            "number",
+            "vector",
+            "values",
+            "matrix",
+            "matrix2",
+            "order",
+            "rows",
+            "poly",
+            "table_rows",
+        ):
             rules.append("finite")
         return ", ".join(rules)
 
@@ -166,6 +195,23 @@ class Check:
             if isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v):
                 return _numbers(v, "")
             return self._rows(v, "a number (×I), 3 numbers (diagonal) or 3 rows of 3 numbers")
+        if k == "matrix2":
+            if _is_number(v):
+                if not math.isfinite(v):
+                    _fail("must be finite")
+                return v
+            if isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v):
+                return _numbers(v, "")
+            return self._rows(v, "a number (×I), 2 numbers (diagonal) or 2 rows of 2 numbers", 2)
+        if k == "order":
+            if v == "linear":
+                return None  # the linear virtual input (3.25): UnicycleGains(p=None)
+            if not _is_number(v):
+                _fail('must be a number ≥ 1 or "linear"')
+            if not math.isfinite(v):
+                _fail("must be finite")
+            self._range(v)
+            return v
         if k == "rows":
             return self._rows(v, "3 rows of 3 numbers")
         if k == "name":
@@ -217,8 +263,8 @@ class Check:
             _fail(f"must be ≥ {self.ge:g}")
 
     @staticmethod
-    def _rows(v, what: str):
-        if not (isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) and len(r) == 3 for r in v)):
+    def _rows(v, what: str, n: int = 3):
+        if not (isinstance(v, list) and len(v) == n and all(isinstance(r, list) and len(r) == n for r in v)):
             _fail(f"must be {what}")
         for r in v:
             _numbers(r, what)
@@ -229,6 +275,7 @@ Number = Annotated[Any, Check("number")]
 Positive = Annotated[Any, Check("number", gt=0)]
 NonNegative = Annotated[Any, Check("number", ge=0)]
 Vec3 = Annotated[Any, Check("vector", length=3)]
+Vec2 = Annotated[Any, Check("vector", length=2)]
 Matrix = Annotated[Any, Check("matrix")]
 SignalSpec = Annotated[Any, Check("signal")]
 Values = Annotated[Any, Check("values")]
@@ -422,9 +469,16 @@ class AgentModel(_Model):
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
 
 
+_VEHICLE_DOC = (
+    'the kind of scenario, which selects the schema of the file: "quadrotor" or "unicycle" (see '
+    "Unicycle files)"
+)
+
+
 class ScenarioModel(_Model):
     """The top level of a scenario file."""
 
+    vehicle: Literal["quadrotor", "unicycle"] = F(_VEHICLE_DOC, default=None, show='"quadrotor"')
     name: str = F("scenario name", default=None, show="the file's stem")
     description: str = F("one line for listings and results", lib=(Scenario, "description"))
     seed: Annotated[Any, Check("integer", ge=0)] = F(
@@ -435,6 +489,190 @@ class ScenarioModel(_Model):
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+
+
+# --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
+
+
+class UnicycleIntegrationModel(_Model):
+    """`[integration]` of a unicycle file: fixed-step RK4 with the controller evaluated at every stage
+    (:class:`fleetform.unicycle.model.UnicycleIntegration`)."""
+
+    dt: Positive = F("RK4 step", "s", lib=(U.UnicycleIntegration, "dt"))
+    duration: Positive = F("simulated time; must be ≥ dt", "s", lib=(U.UnicycleIntegration, "duration"))
+    record_every: Annotated[Any, Check("integer", ge=1)] = F(
+        "store every k-th step in the result", "steps", lib=(U.UnicycleIntegration, "record_every")
+    )
+    e_max: Positive = F(
+        "position error ‖ρ_e‖ declared divergence (the run stops with a diagnosis)",
+        "m",
+        lib=(U.UnicycleIntegration, "e_max"),
+    )
+    check_samples: Annotated[Any, Check("integer", ge=2)] = F(
+        "times on [0, duration] at which `check` scans the reference (speed, wheel forces, separation)",
+        lib=(U.UnicycleIntegration, "check_samples"),
+    )
+    v_eps: Positive = F(
+        "a speed |v| below this stops a backstepping run (ω_d = e2ᵀRᵀa_d / v is singular at v = 0)",
+        "m/s",
+        lib=(U.UnicycleIntegration, "v_eps"),
+    )
+    on_wheel_saturation: Literal["clip", "stop"] = F(
+        '"clip": wheel forces beyond ±wheel_force_max are clipped and the run reports it; "stop": the run '
+        "stops with a diagnosis at the first such demand",
+        lib=(U.UnicycleIntegration, "on_wheel_saturation"),
+    )
+
+
+class UnicycleFormationModel(_Model):
+    """`[formation]` of a unicycle file: the planar virtual structure (3.19)–(3.20), ρ_f(t) and the
+    formation heading φ_f(t), R_f = R(φ_f)."""
+
+    rho_f: SignalSpec = F(
+        "formation path ρ_f(t) in the plane (x, y), 2 components, C⁴", "m", lib=(U.PlanarFormation, "rho_f")
+    )
+    psi: SignalSpec = F("formation heading φ_f(t), 1 component, C⁴", "rad", lib=(U.PlanarFormation, "psi"))
+    v_min: Positive = F(
+        "every reference speed v_r = ‖ρ̇_r‖ must exceed this over the run (flatness (3.13)–(3.15))",
+        "m/s",
+        lib=(U.PlanarFormation, "v_min"),
+    )
+    min_separation: NonNegative = F(
+        "two robots' references closer than this at a checked time are rejected (0: off)",
+        "m",
+        lib=(U.PlanarFormation, "min_separation"),
+    )
+
+
+class UnicycleControllerModel(_Model):
+    """`[controller]`: how the virtual input is realised by the force and torque (docs/unicycle.md,
+    ERRATA.md R1/R2)."""
+
+    realisation: Literal["backstepping", "offaxle"] = F(
+        '"backstepping": f along the body axis and the SO(2) heading law (3.59) (R1); "offaxle": the point '
+        "`offaxle_distance` ahead of the axle is controlled, the heading is internal dynamics (R2)",
+        lib=(U.UnicycleController, "realisation"),
+    )
+    offaxle_distance: Positive = F(
+        "distance d of the controlled point ahead of the axle centre (offaxle only)",
+        "m",
+        lib=(U.UnicycleController, "offaxle_distance"),
+    )
+
+
+class UnicycleParamsModel(_Model):
+    """`[agents.params]` and `[defaults.params]` of a unicycle file: the differential-drive robot
+    (3.9)–(3.11)."""
+
+    mass: Positive = F("mass m", "kg", lib=(U.UnicycleParams, "mass"))
+    inertia: Positive = F("inertia J about the vertical axis", "kg m²", lib=(U.UnicycleParams, "inertia"))
+    wheel_base: Positive = F(
+        "lever arm b of each wheel about the centre, τ = (F_R − F_L) b (the track is 2b)",
+        "m",
+        lib=(U.UnicycleParams, "wheel_base"),
+    )
+    wheel_radius: Positive = F(
+        "wheel radius (wheel torques and speeds in the results)", "m", lib=(U.UnicycleParams, "wheel_radius")
+    )
+    wheel_force_max: Positive = F(
+        "limit F_max of each wheel force, |F_L|, |F_R| ≤ F_max",
+        "N",
+        lib=(U.UnicycleParams, "wheel_force_max"),
+    )
+
+
+class UnicycleGainsModel(_Model):
+    """`[agents.gains]` and `[defaults.gains]` of a unicycle file: the position loop (3.25)/(3.72)
+    and the heading law (3.59)."""
+
+    k_rho: Positive = F(
+        "position gain k_ρ (a scalar: Proposition 3.2.1)", "1/s²", lib=(U.UnicycleGains, "k_rho")
+    )
+    K_nu: Annotated[Any, Check("matrix2")] = F(
+        "velocity gain K_ν ≻ 0 (number ×I, 2 numbers diagonal or 2×2)", "1/s", lib=(U.UnicycleGains, "K_nu")
+    )
+    c_R: Positive = F("heading gain c_R of Theorem 2.2.2", "N m", lib=(U.UnicycleGains, "c_R"))
+    c_omega: Positive = F("rate gain c_ω of Theorem 2.2.2", "N m s", lib=(U.UnicycleGains, "c_omega"))
+    p: Annotated[Any, Check("order", ge=1)] = F(
+        'order of the saturation σ_p (2.55); "linear": the linear virtual input (3.25) as printed',
+        lib=(U.UnicycleGains, "p"),
+    )
+
+
+class UnicycleDefaultsModel(_Model):
+    """`[defaults]` of a unicycle file: params and gains every robot gets unless its own table sets
+    the field."""
+
+    params: UnicycleParamsModel = F(
+        "defaults of every robot's `params`", default=None, show="library defaults"
+    )
+    gains: UnicycleGainsModel = F("defaults of every robot's `gains`", default=None, show="library defaults")
+
+
+class UnicycleInitialModel(_Model):
+    """`[agents.initial]` of a unicycle file, in one of two forms: the state (`rho`, `phi`, `v`,
+    `omega`; :class:`fleetform.unicycle.model.InitialState`) or the tracking errors at t = 0 as in
+    (3.88) (`rho_e`, `nu_e`, `omega_e`; :class:`fleetform.unicycle.model.InitialErrors`), not both;
+    `phi_e` belongs to both. A table with neither (only `phi_e`, or empty) is the state form."""
+
+    rho: Vec2 = F("state form: position ρ (x, y)", "m", lib=(U.InitialState, "rho"))
+    phi: Number = F("state form: heading φ (from x towards y)", "rad", lib=(U.InitialState, "phi"))
+    v: Number = F("state form: forward speed v", "m/s", lib=(U.InitialState, "v"))
+    omega: Number = F("state form: heading rate ω", "rad/s", lib=(U.InitialState, "omega"))
+    rho_e: Vec2 = F(
+        "error form: position error ρ_e = R_fᵀ(ρ_r − ρ) (3.23), in F", "m", lib=(U.InitialErrors, "rho_e")
+    )
+    nu_e: Vec2 = F(
+        "error form: velocity error ν_e = R_fᵀ(ρ̇_r − R v e1), in F (fixes v and φ: no side slip)",
+        "m/s",
+        lib=(U.InitialErrors, "nu_e"),
+    )
+    omega_e: Number = F(
+        "error form: rate error ω_e = ω − ω_r − ω_d (3.44b)", "rad/s", lib=(U.InitialErrors, "omega_e")
+    )
+    phi_e: Number = F(
+        "heading error φ_e of R_e = R_dᵀR_rᵀR (3.44a): sets the initial desired heading (backstepping)",
+        "rad",
+        lib=(U.InitialState, "phi_e"),
+    )
+
+
+class UnicycleAgentModel(_Model):
+    """`[[agents]]` of a unicycle file: one robot; the agents' order is the order of K̃'s rows."""
+
+    name: Annotated[Any, Check("name")] = F("unique name (letters, digits, _ and -)")
+    params: UnicycleParamsModel = F(
+        "physical parameters", default=None, show="[defaults.params], else library defaults"
+    )
+    gains: UnicycleGainsModel = F(
+        "controller gains", default=None, show="[defaults.gains], else library defaults"
+    )
+    shape: SignalSpec = F(
+        "shape vector p_i(t) in F (3.20), 2 components, C⁴", "m", default=None, show="[0.0, 0.0]"
+    )
+    initial: UnicycleInitialModel = F(
+        "initial state or initial errors", default=None, show="at the origin, heading 0, v = 1 m/s"
+    )
+
+
+class UnicycleScenarioModel(_Model):
+    """The top level of a unicycle scenario file."""
+
+    vehicle: Literal["unicycle"] = F(_VEHICLE_DOC)
+    name: str = F("scenario name", default=None, show="the file's stem")
+    description: str = F("one line for listings and results", lib=(U.UnicycleScenario, "description"))
+    seed: Annotated[Any, Check("integer", ge=0)] = F(
+        "seed of the random generator (for scenarios that draw random values)",
+        lib=(U.UnicycleScenario, "seed"),
+    )
+    integration: UnicycleIntegrationModel = F("integration settings", default=None, show="library defaults")
+    formation: UnicycleFormationModel = F("the formation reference", default=None, show="library defaults")
+    coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
+    controller: UnicycleControllerModel = F(
+        "realisation of the virtual input", default=None, show="library defaults"
+    )
+    defaults: UnicycleDefaultsModel = F("params/gains shared by all robots", default=None, show="none")
+    agents: list[UnicycleAgentModel] = F("the robots, at least one", min_length=1)
 
 
 # --- signals ------------------------------------------------------------------------------------
@@ -567,9 +805,24 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
 )
 
 
+#: the tables of a unicycle file (vehicle = "unicycle"): (TOML header, model); the coupling tables
+#: are those of the quadrotor files
+UNICYCLE_TABLES: tuple[tuple[str, type[_Model]], ...] = (
+    ("top level", UnicycleScenarioModel),
+    ("[integration]", UnicycleIntegrationModel),
+    ("[formation]", UnicycleFormationModel),
+    ("[controller]", UnicycleControllerModel),
+    ("[defaults]", UnicycleDefaultsModel),
+    ("[[agents]]", UnicycleAgentModel),
+    ("[agents.params], [defaults.params]", UnicycleParamsModel),
+    ("[agents.gains], [defaults.gains]", UnicycleGainsModel),
+    ("[agents.initial]", UnicycleInitialModel),
+)
+
+
 def all_fields() -> dict[str, list[str]]:
     """Every model (tables and signal kinds) → its field names: what the page must list."""
-    out = {m.__name__: list(m.model_fields) for _, m in TABLES}
+    out = {m.__name__: list(m.model_fields) for _, m in TABLES + UNICYCLE_TABLES}
     out.update({m.__name__: list(m.model_fields) for m in SIGNAL_KINDS.values()})
     return out
 
@@ -700,6 +953,63 @@ t_off = 5.0
 """
 
 
+UNICYCLE_EXAMPLE = """\
+# Three unicycles in a line abreast, driving a circle of radius 3 m, consensus coupling on the path.
+vehicle = "unicycle"
+name = "three-abreast"
+description = "three unicycles abreast on a circle, consensus coupling on the path"
+
+[integration]
+dt = 0.002              # s
+duration = 20.0         # s
+record_every = 5
+
+[formation]
+rho_f = { kind = "sinusoid", amplitude = [3.0, 3.0], omega = 0.5, phase = [1.5707963267948966, 0.0] }
+psi = { kind = "line", p0 = 0.0, v = 0.5 }   # rad: F turns with the circle (x radially outward)
+v_min = 0.1             # m/s: every reference keeps moving
+
+[coupling]
+law = "consensus"
+graph = "path"          # r1-r2, r2-r3
+k = 2.0
+
+[controller]
+realisation = "backstepping"
+
+[defaults.params]
+mass = 1.0              # kg
+inertia = 0.5           # kg m²
+wheel_base = 0.3        # m: track 0.6 m
+wheel_force_max = 200.0 # N
+
+[defaults.gains]
+k_rho = 2.0
+K_nu = 2.0              # = 2 I
+p = 1.0
+
+[[agents]]
+name = "r1"
+shape = [0.0, -0.5]     # m, in F
+initial = { rho = [3.0, -0.5], phi = 1.5707963267948966, v = 1.5 }
+
+[[agents]]
+name = "r2"
+shape = [0.0, 0.0]
+initial = { rho_e = [0.5, 0.0], nu_e = [0.0, 0.1] }   # the errors form: ρ, v and φ follow
+
+[[agents]]
+name = "r3"
+shape = [0.0, 0.5]
+gains = { K_nu = [2.0, 3.0] }    # a diagonal, for this robot only
+
+[agents.initial]
+rho = [2.5, 1.0]
+phi = 1.2
+v = 1.0
+"""
+
+
 def render_docs() -> str:
     """The reference page ``docs/scenario-files.md``, generated from the models above."""
     lines = [
@@ -708,14 +1018,16 @@ def render_docs() -> str:
         "<!-- generated by fleetform.scenarios.schema.render_docs(); do not edit by hand: run "
         "`python -m fleetform.scenarios.schema > docs/scenario-files.md` -->",
         "",
-        "A scenario file is a TOML document that describes a complete quadrotor simulation: the agents "
-        "with their parameters, gains, shapes, initial states and disturbances, the formation reference, "
-        "the coupling graph and the integration settings. Every command that takes a scenario name also "
-        "takes a file:",
+        "A scenario file is a TOML document that describes a complete quadrotor or unicycle simulation: "
+        "the agents with their parameters, gains, shapes, initial states and disturbances, the formation "
+        "reference, the coupling graph and the integration settings. The top-level key `vehicle` selects "
+        'the schema: `"quadrotor"` (the default; the [Tables](#tables) below) or `"unicycle"` '
+        "([Unicycle files](#unicycle-files)). Every command that takes a scenario name also takes a file:",
         "",
         "```sh",
         "fleetform scenarios --export my-scenarios/   # the shipped scenarios as files, to copy",
         "fleetform check my-scenarios/thesis-4.3-pair-k1.toml",
+        "fleetform check my-scenarios/thesis-3.4-unicycles.toml",
         "fleetform run my.toml --out out/my --set integration.duration=5",
         "```",
         "",
@@ -734,9 +1046,12 @@ def render_docs() -> str:
         "- Fields left out take the defaults below (for an agent's `params`/`gains`: `[defaults.params]`/"
         "`[defaults.gains]` first, then the library's defaults).",
         "- Matrices (`inertia`, `K_nu`, `K_omega`) are a number (that times I), three numbers (a diagonal) "
-        "or three rows of three numbers. Vectors are arrays of three numbers.",
+        "or three rows of three numbers. Vectors are arrays of three numbers (in unicycle files: two, and "
+        "`K_nu` is a number, two numbers or two rows of two).",
         "- After loading, `fleetform check` does the checks that need the whole scenario: duration ≥ dt, "
-        "signals C⁴, K̃ not singular, the thrust condition (4.19) and the separation of the references.",
+        "signals C⁴, K̃ not singular, the thrust condition (4.19) and the separation of the references "
+        "(for unicycles: reference speeds above `formation.v_min`, wheel forces within the limits, the "
+        "initial headings).",
         "",
         "## Signals",
         "",
@@ -744,7 +1059,9 @@ def render_docs() -> str:
         "array of numbers (a constant), a table with a `kind`, or an array of such tables meaning their sum "
         "(polynomials add; at most one sinusoid and one segment per component). Every table may carry a "
         "`description` (a label; default: made from the kind). Vectors of a kind are arrays with one value "
-        "per component (a number for a one-component signal such as ψ).",
+        "per component (a number for a one-component signal such as ψ). In unicycle files the planar "
+        "signals (`formation.rho_f`, `shape`) have two components and `formation.psi` one; `helix`, "
+        "`circle` and `thesis_487a` are three-component kinds and so quadrotor-only.",
         "",
     ]
     for kind, model in SIGNAL_KINDS.items():
@@ -762,6 +1079,23 @@ def render_docs() -> str:
         "",
         "```toml",
         EXAMPLE.rstrip(),
+        "```",
+        "",
+        "## Unicycle files",
+        "",
+        'A file with `vehicle = "unicycle"` describes differential-drive robots on SE(2) (thesis Chapter 3, '
+        "docs/unicycle.md) and loads as a `fleetform.unicycle.model.UnicycleScenario`. The rules above "
+        "hold; the signals are those above with two components for planar vectors; `[coupling]` and "
+        "`[[coupling.edges]]` are the tables of the quadrotor files. The unicycle tables:",
+        "",
+    ]
+    for header, model in UNICYCLE_TABLES:
+        lines += [f"### {header} (unicycle)", "", _doc(model), ""] + _table_md(model) + [""]
+    lines += [
+        "### Unicycle example",
+        "",
+        "```toml",
+        UNICYCLE_EXAMPLE.rstrip(),
         "```",
         "",
         "The shipped scenarios (`fleetform scenarios --export DIR`) are further examples; they are written "

@@ -6,11 +6,24 @@ Planar quantities: ``component`` = ("x", "y") in the frame named by the descript
 I inertial plane (the x–y plane of NED: x north, y east; headings are yaws about +z, from x towards
 y); B_i body (x forward along the wheels' rolling direction); F formation (R_f maps F to I);
 R_i reference robot (R_r = R(φ_r) maps R_i to I); D_i desired heading (R_d maps D_i to R_i).
+
+Lossless reload: the dataset also holds the recorded trace as packed ``raw_*`` arrays (the state
+X, every controller record, ρ_f, φ_f and the saturation bookkeeping, float64/int64 as recorded,
+complex values as (real, imag) pairs) and the scenario, so :func:`load_unicycle_result` rebuilds
+the :class:`UnicycleResult` bit for bit. The scenario is stored twice: as a scenario file
+(attribute ``scenario_toml``, where :func:`fleetform.scenarios.files.dumps` can write a unicycle
+scenario; "" otherwise) and as a canonical JSON tree of its dataclasses (``scenario_json``: every
+init field, floats by their shortest exact repr, arrays with dtype and shape, tuples kept as
+tuples), which needs nothing but this module. Loading takes the first of the scenario file, the
+JSON tree, and the shipped scenario of the same name (with the file's seed and integration
+settings) whose :func:`~fleetform.sim.dataset.scenario_sha256` equals the file's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
+import importlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +37,16 @@ from ..sim.dataset import scenario_sha256
 from .control import X_OMEGA, X_PHI, X_RHO, X_THD, X_V, X_W
 from .flatness import as_real
 
-__all__ = ["COMPONENTS", "UnicycleResult", "VARIABLES", "pad3"]
+__all__ = [
+    "COMPONENTS",
+    "UnicycleResult",
+    "VARIABLES",
+    "load_unicycle_result",
+    "pad3",
+    "scenario_from_json",
+    "scenario_json",
+    "unicycle_result_from_dataset",
+]
 
 COMPONENTS = ("x", "y")
 FRAMES = (
@@ -93,6 +115,76 @@ def pad3(z: np.ndarray) -> np.ndarray:
 
 def _json(obj) -> str:
     return json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+
+
+# --- the scenario as canonical JSON --------------------------------------------------------------
+
+
+def _encode(obj):
+    """A JSON-able tree that :func:`_decode` turns back into an equal object."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        cls = type(obj)
+        fields = {f.name: _encode(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+        return {"__dataclass__": f"{cls.__module__}:{cls.__qualname__}", "fields": fields}
+    if isinstance(obj, np.ndarray):
+        return {"__ndarray__": obj.dtype.str, "shape": list(obj.shape), "data": obj.ravel().tolist()}
+    if isinstance(obj, np.generic):
+        return {"__npscalar__": obj.dtype.str, "value": obj.item()}
+    if isinstance(obj, tuple):
+        return {"__tuple__": [_encode(x) for x in obj]}
+    if isinstance(obj, list):
+        return [_encode(x) for x in obj]
+    if isinstance(obj, dict):
+        return {"__dict__": [[_encode(k), _encode(v)] for k, v in obj.items()]}
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    raise TypeError(f"scenario_json: cannot store a {type(obj).__name__} ({obj!r})")
+
+
+def _decode(tree):
+    if isinstance(tree, list):
+        return [_decode(x) for x in tree]
+    if not isinstance(tree, dict):
+        return tree
+    if "__dataclass__" in tree:
+        module, _, qualname = str(tree["__dataclass__"]).partition(":")
+        if not (module == "fleetform" or module.startswith("fleetform.")):
+            raise ValueError(f"scenario_json: class {tree['__dataclass__']!r} is not a fleetform class")
+        cls = importlib.import_module(module)
+        for part in qualname.split("."):
+            cls = getattr(cls, part)
+        if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+            raise ValueError(f"scenario_json: {tree['__dataclass__']!r} is not a dataclass")
+        return cls(**{k: _decode(v) for k, v in tree["fields"].items()})
+    if "__ndarray__" in tree:
+        return np.array(tree["data"], dtype=np.dtype(tree["__ndarray__"])).reshape(tree["shape"])
+    if "__npscalar__" in tree:
+        return np.dtype(tree["__npscalar__"]).type(tree["value"])
+    if "__tuple__" in tree:
+        return tuple(_decode(x) for x in tree["__tuple__"])
+    if "__dict__" in tree:
+        return {_decode(k): _decode(v) for k, v in tree["__dict__"]}
+    raise ValueError(f"scenario_json: unknown node {sorted(tree)!r}")
+
+
+def scenario_json(scenario) -> str:
+    """The scenario as canonical JSON (see the module doc); :func:`scenario_from_json` rebuilds it."""
+    return json.dumps(_encode(scenario), separators=(",", ":"))
+
+
+def scenario_from_json(text: str):
+    """The scenario of :func:`scenario_json` (its dataclasses rebuilt and validated again)."""
+    return _decode(json.loads(text))
+
+
+def _scenario_toml(sc) -> str:
+    """The scenario as a scenario file, or "" while the file format cannot hold it."""
+    try:
+        from ..scenarios.files import dumps
+
+        return dumps(sc)
+    except Exception:  # a scenario that a file cannot represent (the JSON copy below then serves)
+        return ""
 
 
 @dataclass
@@ -258,6 +350,7 @@ class UnicycleResult:
             "component": ("component", list(COMPONENTS), {"description": "planar vector component, in the frame of the variable"}),
             "edge": ("edge", np.array(edges, dtype=object), {"description": "coupled pair (i, j) of the graph"}),
         }  # fmt: skip
+        data_vars.update(self._raw_vars())
         integ = sc.integration
         attrs = {
             "title": f"fleetform unicycle simulation: {sc.name}",
@@ -279,8 +372,44 @@ class UnicycleResult:
             "duration": float(integ.duration),
             "record_every": int(integ.record_every),
             "integrator": "RK4 (fixed step, controller at every stage)",
+            "scenario_toml": _scenario_toml(sc),
+            "scenario_json": scenario_json(sc),
+            "trace_steps": int(self.trace.steps),
+            "trace_fault": _json(self.trace.fault) if self.trace.fault is not None else "none",
         }
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+    def _raw_vars(self) -> dict:
+        """The packed trace (``raw_*``) that :func:`unicycle_result_from_dataset` rebuilds it from."""
+        tr = self.trace
+        out = {"raw_X": (("time", "agent"), tr.X, "packed state X (columns: fleetform.unicycle.control X_*)")}
+        for name, a in tr.rec.items():
+            out[f"raw_rec_{name}"] = (("time", "agent"), a, f"recorded controller quantity {name}")
+        out["raw_rho_f"] = (("time",), tr.rho_f, "formation centre rho_f")
+        out["raw_phi_f"] = (("time",), tr.phi_f, "formation heading phi_f")
+        for name in ("sat_steps", "sat_first", "peak_cmd", "peak_cmd_time"):
+            out[f"raw_{name}"] = (
+                ("agent",),
+                getattr(tr, name),
+                f"saturation bookkeeping {name} of the trace",
+            )
+        data_vars = {}
+        for name, (dims, values, desc) in out.items():
+            values = np.asarray(values)
+            if name == "raw_X":
+                dims = (*dims, "x_col")
+            if np.iscomplexobj(values):  # netCDF has no complex type: (real, imag), both float64 exact
+                stored, dims, desc = _ri(values), (*dims, "re_im"), desc + " (complex as real, imag)"
+            elif values.dtype == bool:
+                stored = values.astype(np.int8)
+            else:
+                stored = np.ascontiguousarray(values)
+            data_vars[name] = (
+                dims,
+                stored,
+                {"units": "mixed", "description": desc, "dtype": values.dtype.str},
+            )
+        return data_vars
 
     def _edge_index(self):
         from .control import plan
@@ -300,3 +429,159 @@ class UnicycleResult:
         with atomic_path(path) as tmp:  # fleetform._atomic: temporary file beside it, fsync, os.replace
             ds.to_netcdf(tmp, engine="h5netcdf", encoding=enc)
         return path
+
+    @classmethod
+    def from_netcdf(cls, path) -> UnicycleResult:
+        """The result saved by :meth:`to_netcdf`, rebuilt losslessly (:func:`load_unicycle_result`)."""
+        return load_unicycle_result(path)
+
+    def to_csv(self, path) -> Path:
+        """Write the run as one long CSV table (:func:`fleetform.sim.export.to_csv`)."""
+        from ..sim.export import to_csv
+
+        return to_csv(self.to_dataset(), path)
+
+    def to_mat(self, path) -> Path:
+        """Write the run as a MATLAB .mat file (:func:`fleetform.sim.export.to_mat`)."""
+        from ..sim.export import to_mat
+
+        return to_mat(self.to_dataset(), path)
+
+    def plot(self, outdir) -> list[Path]:
+        """Write the figures errors, paths and wheels (PNG + PDF, atomic) into ``outdir``
+        (:func:`fleetform.unicycle.plots.plot_unicycle`); returns the paths."""
+        from .plots import plot_unicycle
+
+        return plot_unicycle(self, outdir)
+
+    def animate(self, path, **kw) -> Path:
+        """Write an animation of the robots in the plane (GIF, or MP4 with ffmpeg)
+        (:func:`fleetform.viz.animate.animate`)."""
+        from ..viz.animate import animate
+
+        return animate(self, path, **kw)
+
+    def report(self, path, **kw) -> Path:
+        """Write the interactive HTML report (:func:`fleetform.viz.html.write_html_report`)."""
+        from ..viz.html import write_html_report
+
+        return write_html_report(self, path, **kw)
+
+
+def _ri(z) -> np.ndarray:
+    z = np.asarray(z)
+    return np.stack([z.real, z.imag], axis=-1)
+
+
+# --- reload ----------------------------------------------------------------------------------------
+
+
+def _scenario_of(ds, source: str):
+    """The scenario of the dataset (see the module doc); ParameterError if none matches its sha256."""
+    from ..errors import ParameterError
+    from .model import UnicycleScenario
+
+    attrs = ds.attrs
+    sha = str(attrs.get("scenario_sha256", ""))
+    tried = []
+
+    def ok(sc) -> bool:
+        return isinstance(sc, UnicycleScenario) and scenario_sha256(sc) == sha
+
+    text = str(attrs.get("scenario_toml", "") or "")
+    if text:
+        try:
+            from ..scenarios.files import loads
+
+            sc = loads(text, source=f"{source} (stored scenario)")
+            if ok(sc):
+                return sc
+            tried.append("the stored scenario file differs from the run's scenario")
+        except Exception as exc:
+            tried.append(f"stored scenario file: {type(exc).__name__}: {exc}")
+    text = str(attrs.get("scenario_json", "") or "")
+    if text:
+        try:
+            sc = scenario_from_json(text)
+            if ok(sc):
+                return sc
+            tried.append("the stored scenario (JSON) does not match its sha256")
+        except Exception as exc:
+            tried.append(f"stored scenario (JSON): {type(exc).__name__}: {exc}")
+    name = str(attrs.get("scenario", ""))
+    try:
+        from ..scenarios import registry
+
+        sc = registry.get(name)
+        if not ok(sc):
+            sets = [f"seed={int(attrs['seed'])}"] if "seed" in attrs else []
+            for key, conv in (("dt", float), ("duration", float), ("record_every", int)):
+                if key in attrs:
+                    sets.append(f"integration.{key}={conv(attrs[key])!r}")
+            sc = registry.override(sc, sets)
+        if ok(sc):
+            return sc
+        tried.append(f"the shipped scenario {name!r} differs")
+    except Exception as exc:
+        tried.append(f"no shipped scenario {name!r} ({type(exc).__name__})")
+    raise ParameterError(f"{source}: cannot rebuild the run's scenario: " + "; ".join(tried))
+
+
+def unicycle_result_from_dataset(ds, source: str = "dataset") -> UnicycleResult:
+    """The :class:`UnicycleResult` of a dataset of :meth:`UnicycleResult.to_dataset` (e.g. read
+    back from its netCDF file): the packed trace bit for bit, the scenario, fault and analysis.
+    Raises ParameterError for a dataset without them."""
+    from ..errors import ParameterError
+    from .simulate import Trace
+
+    if ds.attrs.get("vehicle") != "unicycle":
+        raise ParameterError(
+            f"{source}: not a fleetform unicycle result (attribute vehicle = 'unicycle' missing)"
+        )
+    need = [
+        "raw_X",
+        "raw_rho_f",
+        "raw_phi_f",
+        "raw_sat_steps",
+        "raw_sat_first",
+        "raw_peak_cmd",
+        "raw_peak_cmd_time",
+    ]
+    missing = [k for k in need if k not in ds]
+    rec_names = [str(k)[len("raw_rec_") :] for k in ds.data_vars if str(k).startswith("raw_rec_")]
+    if missing or not rec_names:
+        raise ParameterError(
+            f"{source}: a unicycle result without its packed trace ({', '.join(missing) or 'raw_rec_*'} "
+            "missing; written by an older fleetform): run the scenario again to get a reloadable file"
+        )
+
+    def raw(name):
+        da = ds[name]
+        a = np.array(da.values, copy=True)
+        dtype = np.dtype(da.attrs.get("dtype", a.dtype.str))
+        if "re_im" in da.dims:
+            return (a[..., 0] + 1j * a[..., 1]).astype(dtype) if dtype.kind == "c" else a
+        return a.astype(dtype)
+
+    def loads(key):
+        v = ds.attrs.get(key, "none")
+        return None if v in (None, "", "none") else json.loads(v)
+
+    trace = Trace(
+        t=np.array(ds["time"].values, dtype=float, copy=True), X=raw("raw_X"),
+        rec={name: raw(f"raw_rec_{name}") for name in rec_names}, rho_f=raw("raw_rho_f"),
+        phi_f=raw("raw_phi_f"), fault=loads("trace_fault"), steps=int(ds.attrs.get("trace_steps", 0)),
+        sat_steps=raw("raw_sat_steps"), sat_first=raw("raw_sat_first"), peak_cmd=raw("raw_peak_cmd"),
+        peak_cmd_time=raw("raw_peak_cmd_time"),
+    )  # fmt: skip
+    return UnicycleResult(
+        scenario=_scenario_of(ds, source), trace=trace, fault=loads("fault"), analysis=loads("analysis") or {}
+    )
+
+
+def load_unicycle_result(path) -> UnicycleResult:
+    """The :class:`UnicycleResult` saved in ``path`` by :meth:`UnicycleResult.to_netcdf`, rebuilt
+    losslessly (see :func:`unicycle_result_from_dataset`)."""
+    from ..sim.dataset import load_netcdf
+
+    return unicycle_result_from_dataset(load_netcdf(path), str(path))

@@ -5,7 +5,21 @@ JSON, a 3D view of the fleet with play/pause and a time slider, the error magnit
 ∠R_e, ‖ω_e‖ per agent with a cursor at the current time, and the analysis of
 :func:`fleetform.sim.run.check` as tables (agents, parameters and gains, law, graph edges, K̃ spectra
 and condition numbers, thrust margins, fault diagnosis). :func:`report_from_netcdf` builds the same
-report from a ``result.nc`` written by :func:`fleetform.sim.dataset.save_netcdf`.
+report from a ``result.nc`` written by :func:`fleetform.sim.dataset.save_netcdf` (or by
+:meth:`fleetform.unicycle.result.UnicycleResult.to_netcdf`).
+
+Unicycle runs
+-------------
+A :class:`~fleetform.unicycle.result.UnicycleResult` gets the same page and controls
+(``data.vehicle == "unicycle"``, ``data.scene == "plane"``): the robots in the plane z = 0, drawn
+with the thesis's axes (x to the right, y up when seen from above; the default camera looks down
+at a tilt), each as a body pointing along its heading φ with its two wheels (drawn red while a
+wheel force is clipped at its limit) and a heading arrow; the reference point ρ_r as a ring with
+an arrow along the reference heading φ_r; trails, the reference paths, the formation frame
+(ρ_f, x_F, y_F from φ_f), the coupling edges; error plots ‖ρ_e‖, ‖ν_e‖, |φ_e|, |ω_e| and a linear
+panel of the wheel forces F_L (solid), F_R (dashed) against ±wheel_force_max (dotted); and the
+tables of :func:`fleetform.unicycle.run.check`'s analysis (realisation, v_r range, force bounds,
+wheel limits and the wheel-force report, parameters and gains, initial state, graph, K̃).
 
 The 3D view
 -----------
@@ -67,6 +81,19 @@ __all__ = ["report_from_netcdf", "write_html_report"]
 
 #: error panels: key, label (HTML text), unit
 ERROR_KEYS = ("rho_e", "nu_e", "att_err", "omega_e")
+#: the same for unicycles: heading error |φ_e| and rate error |ω_e| on SO(2)
+UNICYCLE_ERROR_KEYS = ("rho_e", "nu_e", "phi_e", "omega_e")
+#: plot panels (key, label as text, scale) and readout columns (key, header as HTML) of the page
+PANELS = {
+    "quadrotor": [("rho_e", "‖ρ_e‖ (m)"), ("nu_e", "‖ν_e‖ (m/s)"), ("att_err", "∠R_e (rad)"), ("omega_e", "‖ω_e‖ (rad/s)")],
+    "unicycle": [("rho_e", "‖ρ_e‖ (m)"), ("nu_e", "‖ν_e‖ (m/s)"), ("phi_e", "|φ_e| (rad)"), ("omega_e", "|ω_e| (rad/s)")],
+}  # fmt: skip
+READOUT = {
+    "quadrotor": [("rho_e", "‖ρ<sub>e</sub>‖ (m)"), ("nu_e", "‖ν<sub>e</sub>‖ (m/s)"), ("att_err", "∠R<sub>e</sub> (rad)"),
+                  ("omega_e", "‖ω<sub>e</sub>‖ (rad/s)"), ("f", "f (N)")],
+    "unicycle": [("rho_e", "‖ρ<sub>e</sub>‖ (m)"), ("nu_e", "‖ν<sub>e</sub>‖ (m/s)"), ("phi_e", "|φ<sub>e</sub>| (rad)"),
+                 ("omega_e", "|ω<sub>e</sub>| (rad/s)"), ("F_L", "F<sub>L</sub> (N)"), ("F_R", "F<sub>R</sub> (N)")],
+}  # fmt: skip
 #: at most this many points per error curve (the cursor values use the frames themselves)
 MAX_PLOT_POINTS = 2000
 
@@ -149,6 +176,8 @@ class _Run:
     integration: dict
     scenario: object | None  # for the formation frame and the parameters table, when known
     source: str
+    vehicle: str = "quadrotor"  # or "unicycle": planar arrays, see _run_from_unicycle
+    extra: dict = dataclasses.field(default_factory=dict)  # unicycle: phi, phi_r, F_L, F_R, sat, rho_f, phi_f
 
 
 def _quiet(fn, *args):
@@ -157,7 +186,39 @@ def _quiet(fn, *args):
         return fn(*args)
 
 
+def _is_unicycle_result(result) -> bool:
+    from ..unicycle.result import UnicycleResult
+
+    return isinstance(result, UnicycleResult)
+
+
+def _run_from_unicycle(result, source: str = "simulation result") -> _Run:
+    """The planar arrays of a UnicycleResult: ρ, ρ_r (T, n, 2), headings, wheel forces, ρ_f, φ_f."""
+    sc = result.scenario
+    integ = sc.integration
+    keys = ("dt", "duration", "record_every", "e_max", "v_eps", "on_wheel_saturation")
+    norms = _quiet(result.error_norms)
+
+    def arr(x):
+        return np.asarray(x, dtype=float)
+
+    extra = {
+        "phi": arr(result.phi), "phi_r": arr(result.phi_r), "F_L": arr(result.F_L), "F_R": arr(result.F_R),
+        "sat": arr(result.wheel_saturated), "rho_f": arr(result.rho_f), "phi_f": arr(result.phi_f),
+        "limits": [float(a.params.wheel_force_max) for a in sc.agents],
+    }  # fmt: skip
+    return _Run(
+        t=arr(result.t), names=list(result.names), rho=arr(result.rho), R=None, rho_r=arr(result.rho_r), f=None,
+        errors={k: arr(norms[k]) for k in UNICYCLE_ERROR_KEYS}, analysis=dict(result.analysis or {}),
+        fault=result.fault, scenario_name=str(sc.name), description=str(sc.description),
+        integration={k: getattr(integ, k) for k in keys}, scenario=sc, source=source, vehicle="unicycle",
+        extra=extra,
+    )  # fmt: skip
+
+
 def _run_from_result(result) -> _Run:
+    if _is_unicycle_result(result):
+        return _run_from_unicycle(result)
     sc = result.scenario
     n = result.X.shape[1]
     agents = getattr(sc, "agents", None)
@@ -272,14 +333,7 @@ def _formation_frames(scenario, t: np.ndarray):
     return rho_f, exp_so3(psi[:, None] * axis[None, :])
 
 
-def _payload(run: _Run, title: str, max_frames: int) -> dict:
-    T = run.t.shape[0]
-    n = len(run.names)
-    idx = _frame_indices(T, max_frames)
-    K = idx.size
-    pidx = _frame_indices(T, max(MAX_PLOT_POINTS, max_frames))
-    tk = run.t[idx]
-    formation = _formation_frames(run.scenario, tk) if run.scenario is not None else None
+def _edges(run: _Run) -> list:
     pos = {nm: i for i, nm in enumerate(run.names)}
     edges = []
     for e in run.analysis.get("edges", []) or []:
@@ -288,8 +342,71 @@ def _payload(run: _Run, title: str, max_frames: int) -> dict:
             edges.append(
                 [pos[a], pos[b], float(e[2]) if len(e) > 2 else None, float(e[3]) if len(e) > 3 else None]
             )
+    return edges
+
+
+def _panels(vehicle: str) -> list[dict]:
+    out = [
+        {"key": k, "label": label, "log": True, "series": [{"key": k, "dash": []}]}
+        for k, label in PANELS[vehicle]
+    ]
+    return out
+
+
+def _unicycle_payload(run: _Run, title: str, max_frames: int) -> dict:
+    T = run.t.shape[0]
+    idx = _frame_indices(T, max_frames)
+    pidx = _frame_indices(T, max(MAX_PLOT_POINTS, max_frames))
+    x = run.extra
+    c, s = np.cos(x["phi_f"][idx]), np.sin(x["phi_f"][idx])
+    z, o = np.zeros_like(c), np.ones_like(c)
+    R_f = np.stack([c, -s, z, s, c, z, z, z, o], axis=-1)  # R(φ_f) in the plane's (x, y, z), row-major
+    keys = (*UNICYCLE_ERROR_KEYS, "F_L", "F_R")
+    series = {**run.errors, "F_L": x["F_L"], "F_R": x["F_R"]}
+    panels = _panels("unicycle") + [
+        {"key": "wheels", "label": "wheel forces F_L (solid), F_R (dashed) (N); limits ±F_max dotted", "log": False,
+         "series": [{"key": "F_L", "dash": []}, {"key": "F_R", "dash": [5, 3]}], "limits": x["limits"]}
+    ]  # fmt: skip
     return {
         "title": title,
+        "vehicle": "unicycle",
+        "scene": "plane",
+        "scenario": run.scenario_name,
+        "source": run.source,
+        "names": run.names,
+        "colors": _colors(len(run.names)),
+        "t": _Num(run.t[idx], ".9g"),
+        "rho": _Num(run.rho[idx], ".7g"),
+        "phi": _Num(x["phi"][idx], ".6g"),
+        "rho_r": _Num(run.rho_r[idx], ".7g"),
+        "phi_r": _Num(x["phi_r"][idx], ".6g"),
+        "sat": _Num(x["sat"][idx], ".1g"),
+        "limits": x["limits"],
+        "ferr": {k: _Num(series[k][idx], ".5g") for k in keys},
+        "err": {"t": _Num(run.t[pidx], ".9g"), **{k: _Num(series[k][pidx].T, ".5g") for k in keys}},
+        "panels": panels,
+        "readout": [k for k, _ in READOUT["unicycle"]],
+        "formation": {"rho_f": _Num(x["rho_f"][idx], ".7g"), "R_f": _Num(R_f, ".6g")},
+        "edges": _edges(run),
+        "fault": run.fault,
+        "samples": int(T),
+    }
+
+
+def _payload(run: _Run, title: str, max_frames: int) -> dict:
+    if run.vehicle == "unicycle":
+        return _unicycle_payload(run, title, max_frames)
+    T = run.t.shape[0]
+    n = len(run.names)
+    idx = _frame_indices(T, max_frames)
+    K = idx.size
+    pidx = _frame_indices(T, max(MAX_PLOT_POINTS, max_frames))
+    tk = run.t[idx]
+    formation = _formation_frames(run.scenario, tk) if run.scenario is not None else None
+    return {
+        "title": title,
+        "vehicle": "quadrotor",
+        "scene": "ned",
         "scenario": run.scenario_name,
         "source": run.source,
         "names": run.names,
@@ -301,10 +418,12 @@ def _payload(run: _Run, title: str, max_frames: int) -> dict:
         "f": _Num(run.f[idx], ".5g"),
         "ferr": {k: _Num(run.errors[k][idx], ".5g") for k in ERROR_KEYS},
         "err": {"t": _Num(run.t[pidx], ".9g"), **{k: _Num(run.errors[k][pidx].T, ".5g") for k in ERROR_KEYS}},
+        "panels": _panels("quadrotor"),
+        "readout": [k for k, _ in READOUT["quadrotor"]],
         "formation": None
         if formation is None
         else {"rho_f": _Num(formation[0], ".7g"), "R_f": _Num(formation[1].reshape(K, 9), ".6g")},
-        "edges": edges,
+        "edges": _edges(run),
         "fault": run.fault,
         "samples": int(T),
     }
@@ -336,9 +455,9 @@ def _f(x) -> str:
 
 
 def _matrix(M) -> str:
-    """3 × 3 matrix: ``c I``, ``diag(a, b, c)`` or its rows."""
+    """Square matrix: ``c I``, ``diag(a, b, …)`` or its rows."""
     M = np.asarray(M, dtype=float)
-    if M.shape != (3, 3):
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
         return _f(M)
     d = np.diag(M)
     if np.array_equal(M, np.diag(d)):
@@ -357,18 +476,10 @@ def _table(headers: list[str], rows: list[list[str]], tid: str, raw: bool = Fals
 
 
 def _tables(run: _Run) -> str:
+    if run.vehicle == "unicycle":
+        return _unicycle_tables(run)
     a = run.analysis
-    n = len(run.names)
-    out = []
-    # run
-    rows = [["scenario", run.scenario_name], ["description", run.description or "—"], ["data", run.source],
-            ["agents", str(n)], ["law", str(a.get("law", "—"))],
-            ["recorded samples", str(run.t.shape[0])],
-            ["time span (s)", f"{_f(run.t[0])} … {_f(run.t[-1])}" if run.t.size else "—"]]  # fmt: skip
-    for k, v in run.integration.items():
-        rows.append([f"integration.{k}", _f(v)])
-    rows.append(["complete", "yes" if run.fault is None else "no (fault, see below)"])
-    out.append("<h2>Run</h2>" + _table(["item", "value"], rows, "table-run"))
+    out = ["<h2>Run</h2>" + _table(["item", "value"], _run_rows(run), "table-run")]
     # fault
     if run.fault is not None:
         rows = [[str(k), _f(v)] for k, v in run.fault.items()]
@@ -411,7 +522,33 @@ def _tables(run: _Run) -> str:
             '<h2>Parameters and gains</h2><p class="note" id="table-params">Not stored in the data file, and '
             "no shipped scenario with the same scenario_sha256 was found.</p>"
         )
-    # coupling
+    out += _coupling_tables(a)
+    known = {"agents", "f_r_min", "thrust_bound", "thrust_margin"}
+    out += _rest_table(a, known)
+    return "\n".join(out)
+
+
+#: analysis keys shown by the coupling tables
+COUPLING_KEYS = {"law", "edges", "components", "equal_position_velocity_gains"} | {
+    f"K_tilde_{k}_{w}" for k in ("rho", "nu") for w in ("spectrum", "condition")
+}
+
+
+def _rest_table(a: dict, known: set) -> list[str]:
+    """The analysis entries no other table shows, and a note when there is no analysis at all."""
+    out = []
+    rest = [[str(k), _f(v) if not isinstance(v, dict) else json.dumps(v, default=str)]
+            for k, v in a.items() if k not in known | COUPLING_KEYS]  # fmt: skip
+    if rest:
+        out.append("<h3>Other analysis</h3>" + _table(["key", "value"], rest, "table-other"))
+    if not a:
+        out.append('<p class="note">No analysis recorded (run without check).</p>')
+    return out
+
+
+def _coupling_tables(a: dict) -> list[str]:
+    """Law, connected components, graph edges and the K̃ spectra of the analysis."""
+    out = []
     rows = [["law", str(a.get("law", "—"))]]
     if "components" in a:
         rows.append(
@@ -441,14 +578,106 @@ def _tables(run: _Run) -> str:
         out.append(
             "<h3>K̃ spectra</h3>" + _table(["matrix", "eigenvalues", "condition number"], rows, "table-ktilde")
         )
-    known = {"agents", "f_r_min", "thrust_bound", "thrust_margin", "law", "edges", "components",
-             "equal_position_velocity_gains"} | {f"K_tilde_{k}_{w}" for k in ("rho", "nu") for w in ("spectrum", "condition")}  # fmt: skip
-    rest = [[str(k), _f(v) if not isinstance(v, dict) else json.dumps(v, default=str)]
-            for k, v in a.items() if k not in known]  # fmt: skip
-    if rest:
-        out.append("<h3>Other analysis</h3>" + _table(["key", "value"], rest, "table-other"))
-    if not a:
-        out.append('<p class="note">No analysis recorded (run without check).</p>')
+    return out
+
+
+def _run_rows(run: _Run) -> list[list[str]]:
+    a = run.analysis
+    rows = [["scenario", run.scenario_name], ["description", run.description or "—"], ["data", run.source],
+            ["agents", str(len(run.names))], ["law", str(a.get("law", "—"))]]  # fmt: skip
+    if run.vehicle == "unicycle":
+        ctl = getattr(run.scenario, "controller", None)
+        rows.append(["realisation", str(a.get("realisation", getattr(ctl, "realisation", "—")))])
+        if ctl is not None and ctl.realisation == "offaxle":
+            rows.append(["controller.offaxle_distance (m)", _f(ctl.offaxle_distance)])
+    rows += [["recorded samples", str(run.t.shape[0])],
+             ["time span (s)", f"{_f(run.t[0])} … {_f(run.t[-1])}" if run.t.size else "—"]]  # fmt: skip
+    for k, v in run.integration.items():
+        rows.append([f"integration.{k}", _f(v)])
+    rows.append(["complete", "yes" if run.fault is None else "no (fault, see below)"])
+    if "wheel_saturated" in a:
+        rows.append(["wheel forces clipped at their limits", _f(bool(a["wheel_saturated"]))])
+    return rows
+
+
+def _per_agent(a: dict, key: str, i: int) -> str:
+    seq = a.get(key)
+    if seq is None:
+        return "—"
+    seq = np.asarray(seq, dtype=float).ravel()
+    return _f(seq[i]) if i < seq.size else "—"
+
+
+def _unicycle_tables(run: _Run) -> str:
+    """The tables of a unicycle run: the analysis of :func:`fleetform.unicycle.run.check` and the
+    wheel-force report of :func:`fleetform.unicycle.run.run`."""
+    a = run.analysis
+    out = ["<h2>Run</h2>" + _table(["item", "value"], _run_rows(run), "table-run")]
+    if run.fault is not None:
+        rows = [[str(k), _f(v)] for k, v in run.fault.items()]
+        out.append('<h2 class="bad">Fault diagnosis</h2>' + _table(["item", "value"], rows, "table-fault"))
+    keys = UNICYCLE_ERROR_KEYS
+    rows = []
+    for i, nm in enumerate(run.names):
+        fin = {k: run.errors[k][-1, i] for k in keys}
+        peak = {k: np.nanmax(run.errors[k][:, i]) if np.isfinite(run.errors[k][:, i]).any() else np.nan
+                for k in keys}  # fmt: skip
+        row = [nm, f"{_per_agent(a, 'v_r_min', i)} … {_per_agent(a, 'v_r_max', i)}",
+               f"{_per_agent(a, 'omega_r_min', i)} … {_per_agent(a, 'omega_r_max', i)}",
+               _per_agent(a, "f_r_abs_max", i), _per_agent(a, "reference_wheel_force_max", i),
+               _per_agent(a, "input_bound", i), _per_agent(a, "force_bound", i), _per_agent(a, "wheel_force_limit", i)]  # fmt: skip
+        row += [f"{_f(fin[k])} / {_f(peak[k])}" for k in keys]
+        rows.append(row)
+    heads = ["agent", "v<sub>r</sub> range (m/s)", "ω<sub>r</sub> range (rad/s)", "|f<sub>r</sub>| max (N)",
+             "reference wheel force max (N)", "‖û‖ bound (m/s²)", "force bound (N)", "wheel limit (N)",
+             "‖ρ<sub>e</sub>‖ final / peak (m)", "‖ν<sub>e</sub>‖ final / peak (m/s)",
+             "|φ<sub>e</sub>| final / peak (rad)", "|ω<sub>e</sub>| final / peak (rad/s)"]  # fmt: skip
+    out.append(
+        "<h2>Agents: reference, force bounds and errors</h2>"
+        '<p class="note">v<sub>r</sub> must stay &gt; 0 (flatness (3.13)); the reference wheel force must stay '
+        "within the wheel limit (3.11); force bound: the largest |f| the law can ask (backstepping: "
+        "m(‖ρ̈<sub>r</sub>‖ + ‖û‖); τ has no a-priori bound).</p>"
+        + _table(heads, rows, "table-agents", raw=True)
+    )
+    wheel = a.get("wheel") or {}
+    if wheel:
+        rows = []
+        for nm in run.names:
+            w = wheel.get(nm, {})
+            first = w.get("first_saturation")
+            rows.append([nm, _f(w.get("limit", "—")), _f(w.get("peak_demand", "—")), _f(w.get("peak_time", "—")),
+                         _f(w.get("saturated_steps", "—")), _f(w.get("saturated_time", "—")),
+                         "never" if first is None else _f(first)])  # fmt: skip
+        heads = ["agent", "limit F<sub>max</sub> (N)", "peak demand (N)", "at t (s)", "clipped steps",
+                 "clipped time (s)", "first clipping at t (s)"]  # fmt: skip
+        out.append(
+            "<h2>Wheel forces</h2>"
+            '<p class="note">Demanded wheel forces ½(f ∓ τ/b) (3.11) against |F<sub>L</sub>|, |F<sub>R</sub>| ≤ '
+            "F<sub>max</sub>; beyond it they are clipped (or the run stops, integration.on_wheel_saturation).</p>"
+            + _table(heads, rows, "table-wheels", raw=True)
+        )
+    agents = getattr(run.scenario, "agents", None) if run.scenario is not None else None
+    if agents:
+        rows = []
+        for ag in agents:
+            p, g = ag.params, ag.gains
+            rows.append([ag.name, _f(p.mass), _f(p.inertia), _f(p.wheel_base), _f(p.wheel_radius),
+                         _f(p.wheel_force_max), _f(g.k_rho), _matrix(g.K_nu), _f(g.c_R), _f(g.c_omega),
+                         "linear" if g.p is None else _f(g.p)])  # fmt: skip
+        heads = ["agent", "m (kg)", "J (kg m²)", "b (m)", "r<sub>w</sub> (m)", "F<sub>max</sub> (N)", "k<sub>ρ</sub>",
+                 "K<sub>ν</sub>", "c<sub>R</sub>", "c<sub>ω</sub>", "p"]  # fmt: skip
+        out.append("<h2>Parameters and gains</h2>" + _table(heads, rows, "table-params", raw=True))
+    init = a.get("initial_state") or {}
+    if init:
+        rows = [[nm, _f(v.get("rho")), _f(v.get("phi")), _f(v.get("v")), _f(v.get("omega")), _f(v.get("theta_d"))]
+                for nm, v in init.items()]  # fmt: skip
+        heads = ["agent", "ρ (m)", "φ (rad)", "v (m/s)", "ω (rad/s)", "θ<sub>d</sub> (rad)"]
+        out.append("<h3>Initial state</h3>" + _table(heads, rows, "table-initial", raw=True))
+    out += _coupling_tables(a)
+    known = {"agents", "realisation", "v_r_min", "v_r_max", "omega_r_min", "omega_r_max", "f_r_abs_max",
+             "reference_wheel_force_max", "wheel_force_limit", "input_bound", "force_bound", "initial_state",
+             "wheel", "wheel_saturated"}  # fmt: skip
+    out += _rest_table(a, known)
     return "\n".join(out)
 
 
@@ -493,7 +722,12 @@ _JS = r"""
   "use strict";
   const D = JSON.parse(document.getElementById("fleetform-data").textContent);
   const K = D.t.length, N = D.names.length;
-  const enu = (p) => (p && p[0] !== null && p[1] !== null && p[2] !== null ? [p[1], p[0], -p[2]] : null);
+  // scene coordinates (right, forward, up when the camera is at azimuth 0): NED as east, north, up;
+  // the unicycles' plane as x, y, 0 (the thesis's axes: x to the right, y up when seen from above)
+  const PLANE = D.scene === "plane";
+  const enu = PLANE
+    ? (p) => (p && p[0] !== null && p[1] !== null ? [p[0], p[1], 0] : null)
+    : (p) => (p && p[0] !== null && p[1] !== null && p[2] !== null ? [p[1], p[0], -p[2]] : null);
   const P = D.rho.map((fr) => fr.map(enu));
   const PR = D.rho_r.map((fr) => fr.map(enu));
   const F = D.formation ? D.formation.rho_f.map(enu) : null;
@@ -532,7 +766,7 @@ _JS = r"""
   const gn0 = Math.floor((center[1] - gridHalf) / gridStep) * gridStep, gn1 = Math.ceil((center[1] + gridHalf) / gridStep) * gridStep;
 
   // --- camera ---
-  const HOME = { az: 0.6, el: 0.45, zoom: 1 };
+  const HOME = PLANE ? { az: 0, el: 1.1, zoom: 1 } : { az: 0.6, el: 0.45, zoom: 1 };
   const cam = Object.assign({}, HOME);
   let W = 1, H = 1, Rt, Up, Fw;
   function basis() {
@@ -565,7 +799,9 @@ _JS = r"""
     g.beginPath(); g.moveTo(q[0], q[1]); g.lineTo(q[0] - h * ux + 0.5 * h * uy, q[1] - h * uy - 0.5 * h * ux);
     g.lineTo(q[0] - h * ux - 0.5 * h * uy, q[1] - h * uy + 0.5 * h * ux); g.closePath(); g.fill();
   }
-  const col = (R9, j) => enu([R9[j], R9[3 + j], R9[6 + j]]);
+  const col = PLANE
+    ? (R9, j) => (R9 && R9[j] !== null ? [R9[j], R9[3 + j], R9[6 + j]] : null)
+    : (R9, j) => enu([R9[j], R9[3 + j], R9[6 + j]]);
 
   function drawView() {
     const [w, h, dpr] = fit(view); W = w; H = h; basis();
@@ -592,15 +828,15 @@ _JS = r"""
     if (F && F[k]) {
       const Rf = D.formation.R_f[k], o = F[k], len = Math.max(3 * L, 0.18 * radius);
       const names = ["x_F", "y_F", "z_F"], cols = ["#b03a2e", "#1e8449", "#2c3e90"];
-      for (let j = 0; j < 3; j++) {
+      for (let j = 0; j < (PLANE ? 2 : 3); j++) {
         const a = col(Rf, j); if (!a) continue;
         arrow(g, o, a, len, cols[j], 2);
         const q = project(add(o, a, len * 1.12)); g.fillStyle = cols[j]; g.font = "12px sans-serif"; g.fillText(names[j], q[0] + 2, q[1] - 2);
       }
       const q = project(o); g.fillStyle = "#333"; g.beginPath(); g.arc(q[0], q[1], 3, 0, 2 * Math.PI); g.fill();
     }
-    // shadows on the ground: where each agent is above the grid
-    for (let i = 0; i < N; i++) {
+    // shadows on the ground: where each agent is above the grid (robots in the plane are on it)
+    if (!PLANE) for (let i = 0; i < N; i++) {
       const c = P[k][i]; if (!c) continue;
       const gp = [c[0], c[1], z0], q = project(gp);
       g.strokeStyle = "rgba(80,90,110,0.25)"; g.lineWidth = 1; seg(g, c, gp);
@@ -610,7 +846,7 @@ _JS = r"""
     const order = [];
     for (let i = 0; i < N; i++) if (P[k][i]) order.push([project(P[k][i])[2], i]);
     order.sort((a, b) => b[0] - a[0]);
-    for (const [, i] of order) drawAgent(g, i);
+    for (const [, i] of order) (PLANE ? drawRobot : drawAgent)(g, i);
     axesTriad(g);
   }
   function poly(g, arr, upto, pick) {
@@ -637,9 +873,31 @@ _JS = r"""
     const q = project(c); g.fillStyle = color; g.beginPath(); g.arc(q[0], q[1], 3, 0, 2 * Math.PI); g.fill();
     if (N <= 12) { g.fillStyle = "#222"; g.font = "12px sans-serif"; g.fillText(D.names[i], q[0] + 6, q[1] + 14); }
   }
+  function drawRobot(g, i) {
+    const c = P[k][i], r = PR[k][i], color = D.colors[i], ph = D.phi[k][i], phr = D.phi_r[k][i];
+    if (r) { // reference ring, its heading, and the error line
+      g.strokeStyle = hexA(color, 0.9); g.lineWidth = 1; seg(g, c, r);
+      const q = project(r); g.lineWidth = 1.5; g.beginPath(); g.arc(q[0], q[1], Math.max(3, 0.5 * L * q[3] * scalePx()), 0, 2 * Math.PI); g.stroke();
+      if (phr !== null) arrow(g, r, [Math.cos(phr), Math.sin(phr), 0], 1.2 * L, hexA(color, 0.8), 1.2);
+    }
+    if (!c || ph === null) return;
+    const hd = [Math.cos(ph), Math.sin(ph), 0], lt = [-Math.sin(ph), Math.cos(ph), 0];
+    const at = (a, b) => add(add(c, hd, a * L), lt, b * L);
+    // body: a pentagon pointing along the heading (body x)
+    const body = [at(-0.8, -0.6), at(0.5, -0.6), at(0.95, 0), at(0.5, 0.6), at(-0.8, 0.6)].map(project);
+    g.fillStyle = hexA(color, 0.35); g.strokeStyle = color; g.lineWidth = 1.5; g.beginPath();
+    body.forEach((q, m) => (m ? g.lineTo(q[0], q[1]) : g.moveTo(q[0], q[1]))); g.closePath(); g.fill(); g.stroke();
+    // wheels: left at +y of B, right at -y of B; red while a wheel force is clipped at its limit
+    g.strokeStyle = D.sat[k][i] ? "#d62728" : "#2b2f36"; g.lineWidth = 4;
+    seg(g, at(-0.4, 0.75), at(0.4, 0.75)); seg(g, at(-0.4, -0.75), at(0.4, -0.75));
+    arrow(g, c, hd, 1.6 * L, color, 2.5); // heading
+    const q = project(c); g.fillStyle = color; g.beginPath(); g.arc(q[0], q[1], 3, 0, 2 * Math.PI); g.fill();
+    if (N <= 12) { g.fillStyle = "#222"; g.font = "12px sans-serif"; g.fillText(D.names[i], q[0] + 6, q[1] + 14); }
+  }
   function scalePx() { return (0.45 * Math.min(W, H) / radius) * cam.zoom; }
   function axesTriad(g) {
-    const ox = 46, oy = H - 40, len = 26, lab = [["E", [1, 0, 0]], ["N", [0, 1, 0]], ["Up (−z)", [0, 0, 1]]];
+    const ox = 46, oy = H - 40, len = 26;
+    const lab = PLANE ? [["x", [1, 0, 0]], ["y", [0, 1, 0]]] : [["E", [1, 0, 0]], ["N", [0, 1, 0]], ["Up (−z)", [0, 0, 1]]];
     g.font = "11px sans-serif"; g.lineWidth = 1.5;
     for (const [name, v] of lab) {
       const x = ox + len * dot(v, Rt), y = oy - len * dot(v, Up);
@@ -648,12 +906,20 @@ _JS = r"""
   }
 
   // --- error plots: curves cached, cursor drawn per frame ---
-  const PANELS = [["rho_e", "‖ρ_e‖ (m)"], ["nu_e", "‖ν_e‖ (m/s)"], ["att_err", "∠R_e (rad)"], ["omega_e", "‖ω_e‖ (rad/s)"]];
+  // panels: {key, label, log, series: [{key, dash}], limits}: log scales for the error magnitudes,
+  // a linear one (symmetric about 0, covering the limits ±limits[i]) for the unicycles' wheel forces
+  const PANELS = D.panels, NP = PANELS.length;
   const ET = D.err.t, t0 = K ? D.t[0] : 0, t1 = K ? D.t[K - 1] : 1;
-  const ranges = PANELS.map(([key]) => {
+  const values = (pn, keep) => { const out = []; for (const sr of pn.series) for (const s of D.err[sr.key]) for (const v of s) if (v !== null && isFinite(v) && keep(v)) out.push(v); return out; };
+  const ranges = PANELS.map((pn) => {
+    if (!pn.log) {
+      let m = 0; for (const v of values(pn, () => true)) m = Math.max(m, Math.abs(v));
+      for (const l of pn.limits || []) if (l !== null && isFinite(l)) m = Math.max(m, Math.abs(l));
+      if (!(m > 0)) m = 1;
+      return { log: false, a: -1.08 * m, b: 1.08 * m };
+    }
     let mn = Infinity, mx = -Infinity;
-    const pos = [];
-    for (const s of D.err[key]) for (const v of s) if (v !== null && v > 0 && isFinite(v)) pos.push(v);
+    const pos = values(pn, (v) => v > 0);
     if (!pos.length) return { log: false, a: 0, b: 1 };
     pos.sort((x, y) => x - y);
     // top: the largest value, but at most 1000 × the 98th percentile (a run that diverges in
@@ -666,7 +932,7 @@ _JS = r"""
   let cache = null, PW = 1, PH = 1;
   const ML = 56, MR = 10, MT = 18, MB = 20;
   const px = (t) => ML + ((t - t0) / (t1 > t0 ? t1 - t0 : 1)) * (PW - ML - MR);
-  const pbox = (j) => { const h = PH / 4; return [j * h + MT, h - MT - MB]; };
+  const pbox = (j) => { const h = PH / NP; return [j * h + MT, h - MT - MB]; };
   const py = (j, v) => {
     const [top, hh] = pbox(j), r = ranges[j];
     if (v === null || !(r.log ? v > 0 : isFinite(v))) return null;
@@ -677,23 +943,32 @@ _JS = r"""
     cache = document.createElement("canvas"); cache.width = plots.width; cache.height = plots.height;
     const g = cache.getContext("2d"); g.setTransform(dpr, 0, 0, dpr, 0, 0);
     g.fillStyle = "#ffffff"; g.fillRect(0, 0, PW, PH); g.font = "11px sans-serif";
-    PANELS.forEach(([key, label], j) => {
-      const [top, hh] = pbox(j), r = ranges[j];
+    PANELS.forEach((pn, j) => {
+      const [top, hh] = pbox(j), r = ranges[j], label = pn.label;
       g.strokeStyle = "#d0d6df"; g.lineWidth = 1; g.strokeRect(ML, top, PW - ML - MR, hh);
       g.fillStyle = "#222"; g.fillText(label, ML, top - 5);
       g.fillStyle = "#555";
       if (r.log) {
         const every = Math.max(1, Math.ceil((r.b - r.a) / 5));
         for (let d = r.a; d <= r.b; d += every) { const y = py(j, Math.pow(10, d)); g.strokeStyle = "#eceff4"; g.beginPath(); g.moveTo(ML, y); g.lineTo(PW - MR, y); g.stroke(); g.fillText("1e" + d, 6, y + 4); }
-      } else { g.fillText("0", 6, top + hh); }
+      } else {
+        const ys = niceStep((r.b - r.a) / 4);
+        for (let v = Math.ceil(r.a / ys) * ys; v <= r.b + 1e-9 * ys; v += ys) { const y = py(j, v); g.strokeStyle = v === 0 ? "#b8c0cc" : "#eceff4"; g.beginPath(); g.moveTo(ML, y); g.lineTo(PW - MR, y); g.stroke(); g.fillText(+v.toPrecision(4) + "", 6, y + 4); }
+      }
       const xs = niceStep(Math.max(t1 - t0, 1e-9) / 6);
       for (let t = Math.ceil(t0 / xs) * xs; t <= t1 + 1e-9; t += xs) { const x = px(t); g.strokeStyle = "#eceff4"; g.beginPath(); g.moveTo(x, top); g.lineTo(x, top + hh); g.stroke(); g.fillStyle = "#555"; g.fillText(+t.toPrecision(6) + "", x - 6, top + hh + 13); }
       if (D.fault && isFinite(D.fault.time)) { const x = px(D.fault.time); g.strokeStyle = "#b3261e"; g.setLineDash([5, 4]); g.beginPath(); g.moveTo(x, top); g.lineTo(x, top + hh); g.stroke(); g.setLineDash([]); }
       g.save(); g.beginPath(); g.rect(ML, top, PW - ML - MR, hh); g.clip();
-      D.err[key].forEach((s, i) => {
-        g.strokeStyle = D.colors[i]; g.lineWidth = N > 10 ? 0.8 : 1.4; g.beginPath(); let pen = false;
+      (pn.limits || []).forEach((l, i) => { // limits ±l, dotted in the agent's colour
+        if (l === null || !isFinite(l)) return;
+        g.strokeStyle = hexA(D.colors[i], 0.8); g.lineWidth = 1; g.setLineDash([2, 3]);
+        for (const v of [l, -l]) { const y = py(j, v); g.beginPath(); g.moveTo(ML, y); g.lineTo(PW - MR, y); g.stroke(); }
+        g.setLineDash([]);
+      });
+      for (const sr of pn.series) D.err[sr.key].forEach((s, i) => {
+        g.strokeStyle = D.colors[i]; g.lineWidth = N > 10 ? 0.8 : 1.4; g.setLineDash(sr.dash || []); g.beginPath(); let pen = false;
         for (let m = 0; m < s.length; m++) { const y = py(j, s[m]); if (y === null) { pen = false; continue; } const x = px(ET[m]); if (pen) g.lineTo(x, y); else { g.moveTo(x, y); pen = true; } }
-        g.stroke();
+        g.stroke(); g.setLineDash([]);
       });
       g.restore();
     });
@@ -705,11 +980,13 @@ _JS = r"""
     const g = pctx; g.setTransform(1, 0, 0, 1, 0, 0); g.drawImage(cache, 0, 0); g.setTransform(dpr, 0, 0, dpr, 0, 0);
     if (!K) return;
     const x = px(D.t[k]);
-    PANELS.forEach(([key], j) => {
+    PANELS.forEach((pn, j) => {
       const [top, hh] = pbox(j);
       g.strokeStyle = "#111"; g.lineWidth = 1; g.beginPath(); g.moveTo(x, top); g.lineTo(x, top + hh); g.stroke();
-      const vals = D.ferr[key][k];
-      for (let i = 0; i < N; i++) { const y = py(j, vals[i]); if (y === null) continue; g.fillStyle = D.colors[i]; g.beginPath(); g.arc(x, y, 3, 0, 2 * Math.PI); g.fill(); }
+      for (const sr of pn.series) {
+        const vals = D.ferr[sr.key][k];
+        for (let i = 0; i < N; i++) { const y = py(j, vals[i]); if (y === null) continue; g.fillStyle = D.colors[i]; g.beginPath(); g.arc(x, y, 3, 0, 2 * Math.PI); g.fill(); }
+      }
     });
   }
 
@@ -720,12 +997,12 @@ _JS = r"""
     const tr = document.createElement("tr"), nm = document.createElement("td");
     nm.innerHTML = '<span class="sw"></span>'; nm.firstChild.style.cssText = "display:inline-block;width:9px;height:9px;margin-right:4px;background:" + D.colors[i];
     nm.appendChild(document.createTextNode(D.names[i])); tr.appendChild(nm);
-    const row = []; for (let c = 0; c < 5; c++) { const td = document.createElement("td"); tr.appendChild(td); row.push(td); }
+    const row = []; for (let c = 0; c < D.readout.length; c++) { const td = document.createElement("td"); tr.appendChild(td); row.push(td); }
     rbody.appendChild(tr); cells.push(row);
   }
   function updateReadout() {
     if (!K) return;
-    cells.forEach((row, i) => { PANELS.forEach(([key], c) => { row[c].textContent = fmt(D.ferr[key][k][i]); }); row[4].textContent = fmt(D.f[k][i]); });
+    cells.forEach((row, i) => { D.readout.forEach((key, c) => { const src = D.ferr[key] || D[key]; row[c].textContent = fmt(src[k][i]); }); });
   }
 
   // --- legend ---
@@ -817,7 +1094,7 @@ __FAULT__
 </header>
 <main>
 <section class="card" aria-label="3D view">
-<canvas id="view" role="img" aria-label="3D view of the fleet"></canvas>
+<canvas id="view" role="img" aria-label="__VIEWLABEL__"></canvas>
 <div class="controls">
 <button id="play" type="button" aria-pressed="false">Play</button>
 <input id="slider" type="range" min="0" max="__KMAX__" step="1" value="0" aria-label="time (frame)">
@@ -830,18 +1107,13 @@ __FAULT__
 <button id="reset-view" type="button">Reset view</button>
 </div>
 <div id="legend"></div>
-<p class="note">Inertial frame NED (x north, y east, z down), shown as east, north, up: <b>the vertical axis is the
-altitude −z</b>. Each agent: ×-frame from R, coloured arrow = heading (body x), dark arrow = thrust axis (−e3 of
-B); ring = reference point ρ<sub>r</sub>, joined to the vehicle; dashed lines = graph edges; x<sub>F</sub>,
-y<sub>F</sub>, z<sub>F</sub> = formation frame at ρ<sub>f</sub>. Drag to orbit, wheel to zoom, double-click to
-reset; space plays, ← → step.</p>
+<p class="note">__VIEWNOTE__ Drag to orbit, wheel to zoom, double-click to reset; space plays, ← → step.</p>
 </section>
 <section class="card" aria-label="error plots">
 <canvas id="plots" role="img" aria-label="error magnitudes over time per agent; click to seek"></canvas>
-<div id="readout-wrap"><table id="readout"><thead><tr><th>agent</th><th>‖ρ<sub>e</sub>‖ (m)</th>
-<th>‖ν<sub>e</sub>‖ (m/s)</th><th>∠R<sub>e</sub> (rad)</th><th>‖ω<sub>e</sub>‖ (rad/s)</th><th>f (N)</th></tr></thead>
+<div id="readout-wrap"><table id="readout"><thead><tr><th>agent</th>__READOUT__</tr></thead>
 <tbody></tbody></table></div>
-<p class="note">Log scale; values at the recorded samples (__NPLOT__ points per curve); the cursor and the table
+<p class="note">__PLOTNOTE__; values at the recorded samples (__NPLOT__ points per curve); the cursor and the table
 follow the current time. Click or drag on the plots to seek.</p>
 </section>
 </main>
@@ -854,6 +1126,26 @@ __TABLES__
 </body>
 </html>
 """
+
+
+VIEW_NOTES = {
+    "quadrotor": (
+        "Inertial frame NED (x north, y east, z down), shown as east, north, up: <b>the vertical axis is the "
+        "altitude −z</b>. Each agent: ×-frame from R, coloured arrow = heading (body x), dark arrow = thrust axis "
+        "(−e3 of B); ring = reference point ρ<sub>r</sub>, joined to the vehicle; dashed lines = graph edges; "
+        "x<sub>F</sub>, y<sub>F</sub>, z<sub>F</sub> = formation frame at ρ<sub>f</sub>."
+    ),
+    "unicycle": (
+        "The robots' plane (z = 0) with the thesis's axes: <b>x to the right, y up</b> when seen from above (the "
+        "default view looks down at a tilt; headings φ turn from x towards y). Each robot: body pointing along "
+        "its heading (body x), coloured arrow = heading, dark bars = wheels (red while a wheel force is clipped at "
+        "its limit), drawn at a schematic size; ring = reference point ρ<sub>r</sub> with an arrow along the "
+        "reference heading φ<sub>r</sub>, joined to the robot; dashed lines = graph edges; x<sub>F</sub>, "
+        "y<sub>F</sub> = formation frame at ρ<sub>f</sub>."
+    ),
+}
+VIEW_LABELS = {"quadrotor": "3D view of the fleet", "unicycle": "view of the robots in the plane"}
+PLOT_NOTES = {"quadrotor": "Log scale", "unicycle": "Errors on log scales, wheel forces on a linear scale"}
 
 
 def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> str:
@@ -869,6 +1161,10 @@ def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> s
     K = data["t"].arr.shape[0]
     nplot = data["err"]["t"].arr.shape[0]
     law = run.analysis.get("law", "—")
+    if run.vehicle == "unicycle":
+        law = (
+            f"{law} · {run.analysis.get('realisation', getattr(run.scenario.controller, 'realisation', '—'))}"
+        )
     sub = (
         f"scenario {run.scenario_name} · law {law} · {len(run.names)} agent{'s' if len(run.names) != 1 else ''} · "
         f"t = {run.t[0]:.4g} … {run.t[-1]:.4g} s · {K} frames of {run.t.shape[0]} samples"
@@ -893,6 +1189,10 @@ def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> s
         "CSS": _CSS,
         "KMAX": str(K - 1),
         "NPLOT": str(nplot),
+        "VIEWNOTE": VIEW_NOTES[run.vehicle],
+        "VIEWLABEL": VIEW_LABELS[run.vehicle],
+        "PLOTNOTE": PLOT_NOTES[run.vehicle],
+        "READOUT": "".join(f"<th>{h}</th>" for _, h in READOUT[run.vehicle]),
         "TABLES": _tables(run),
         "FOOTER": _e(footer),
         "DATA": _script_safe(_to_json(data)),
@@ -906,7 +1206,8 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 
 def write_html_report(result, path, title: str | None = None, max_frames: int = 600) -> Path:
-    """Write the interactive report of a :class:`~fleetform.sim.result.SimResult` to ``path``
+    """Write the interactive report of a :class:`~fleetform.sim.result.SimResult` or a
+    :class:`~fleetform.unicycle.result.UnicycleResult` (robots in the plane) to ``path``
     (one self-contained HTML file, atomically; parent directories are created). At most
     ``max_frames`` evenly spread samples are animated (first and last included); the error plots
     use up to ``max(2000, max_frames)``. Returns the path."""
@@ -916,7 +1217,8 @@ def write_html_report(result, path, title: str | None = None, max_frames: int = 
 
 
 def report_from_netcdf(nc_path, html_path, title: str | None = None, max_frames: int = 600) -> Path:
-    """The same report from a ``result.nc`` of :func:`fleetform.sim.dataset.save_netcdf`.
+    """The same report from a ``result.nc`` of :func:`fleetform.sim.dataset.save_netcdf` (or of
+    :meth:`~fleetform.unicycle.result.UnicycleResult.to_netcdf`, which holds its scenario).
 
     The file holds every array the report draws and the analysis, but not the scenario: the
     formation frame (ρ_f, R_f) and the parameters/gains table are shown when a shipped scenario of
@@ -926,7 +1228,14 @@ def report_from_netcdf(nc_path, html_path, title: str | None = None, max_frames:
 
     nc_path = Path(nc_path)
     ds = load_netcdf(nc_path)
-    run = _run_from_dataset(ds, f"netCDF file {nc_path.name}")
+    if ds.attrs.get("vehicle") == "unicycle":  # the file rebuilds the whole result, scenario included
+        from ..unicycle.result import unicycle_result_from_dataset
+
+        run = _run_from_unicycle(
+            unicycle_result_from_dataset(ds, str(nc_path)), f"netCDF file {nc_path.name}"
+        )
+    else:
+        run = _run_from_dataset(ds, f"netCDF file {nc_path.name}")
     html_path = Path(html_path)
     _atomic_write_text(html_path, _build_html(run, title, max_frames))
     return html_path
