@@ -282,6 +282,28 @@ def _names(model, source: str) -> list[str]:
     return names
 
 
+def _agent_common(model, params_cls, gains_cls, ncomp: int, source: str):
+    """For each ``[[agents]]`` entry: (model, its dotted prefix, the constructor keywords built so
+    far: name, params and gains from the agent's table over ``[defaults]``, and the shape with
+    ``ncomp`` components). Shared by the quadrotor and the unicycle files."""
+    dflt = model.defaults
+    shared_params = dflt.params.given() if dflt is not None and dflt.params is not None else {}
+    shared_gains = dflt.gains.given() if dflt is not None and dflt.gains is not None else {}
+    for am in model.agents:
+        nm = am.name
+        at = f"agents[{nm}]"
+        kw = {"name": nm}
+        own = am.params.given() if am.params is not None else {}
+        kw["params"] = _construct(
+            params_cls, own, shared_params, source, f"{at}.params", "defaults.params", nm
+        )
+        own = am.gains.given() if am.gains is not None else {}
+        kw["gains"] = _construct(gains_cls, own, shared_gains, source, f"{at}.gains", "defaults.gains", nm)
+        if am.shape is not None:
+            kw["shape"] = _signal(am.shape, f"{at}.shape", ncomp, source)
+        yield am, at, kw
+
+
 def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) -> Scenario:
     names = _names(model, source)
 
@@ -305,24 +327,9 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
 
     coupling = _coupling(model.coupling, names, source)
 
-    dflt = model.defaults
-    shared_params = dflt.params.given() if dflt is not None and dflt.params is not None else {}
-    shared_gains = dflt.gains.given() if dflt is not None and dflt.gains is not None else {}
     agents = []
-    for am in model.agents:
+    for am, at, kw in _agent_common(model, QuadrotorParams, QuadrotorGains, 3, source):
         nm = am.name
-        at = f"agents[{nm}]"
-        kw = {"name": nm}
-        own = am.params.given() if am.params is not None else {}
-        kw["params"] = _construct(
-            QuadrotorParams, own, shared_params, source, f"{at}.params", "defaults.params", nm
-        )
-        own = am.gains.given() if am.gains is not None else {}
-        kw["gains"] = _construct(
-            QuadrotorGains, own, shared_gains, source, f"{at}.gains", "defaults.gains", nm
-        )
-        if am.shape is not None:
-            kw["shape"] = _signal(am.shape, f"{at}.shape", 3, source)
         if am.initial is not None:
             g = am.initial.given()
             if "R" in g and "rpy" in g:
@@ -377,24 +384,9 @@ def _build_unicycle(model: S.UnicycleScenarioModel, source: str, default_name: s
     with _at(source, ""):
         controller = U.UnicycleController(**(model.controller.given() if model.controller else {}))
 
-    dflt = model.defaults
-    shared_params = dflt.params.given() if dflt is not None and dflt.params is not None else {}
-    shared_gains = dflt.gains.given() if dflt is not None and dflt.gains is not None else {}
     agents = []
-    for am in model.agents:
+    for am, at, kw in _agent_common(model, U.UnicycleParams, U.UnicycleGains, 2, source):
         nm = am.name
-        at = f"agents[{nm}]"
-        kw = {"name": nm}
-        own = am.params.given() if am.params is not None else {}
-        kw["params"] = _construct(
-            U.UnicycleParams, own, shared_params, source, f"{at}.params", "defaults.params", nm
-        )
-        own = am.gains.given() if am.gains is not None else {}
-        kw["gains"] = _construct(
-            U.UnicycleGains, own, shared_gains, source, f"{at}.gains", "defaults.gains", nm
-        )
-        if am.shape is not None:
-            kw["shape"] = _signal(am.shape, f"{at}.shape", 2, source)
         if am.initial is not None:
             g = am.initial.given()
             state = [k for k in _STATE_KEYS if k in g]
