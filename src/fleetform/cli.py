@@ -466,10 +466,13 @@ def _coupling_lines(analysis: dict, most: int = 8) -> list[str]:
             )
     if "equal_position_velocity_gains" in analysis:
         same = analysis["equal_position_velocity_gains"]
+        eq = (
+            "(3.69a)" if analysis.get("realisation") else "(4.63a)"
+        )  # unicycle analyses name their realisation
         lines.append(
-            "K_tilde_rho = K_tilde_nu: (4.63a) holds"
+            f"K_tilde_rho = K_tilde_nu: {eq} holds (rho~' = -S(omega_f) rho~ + nu~)"
             if same
-            else "K_tilde_rho != K_tilde_nu: (4.63a) does not hold (ERRATA.md)"
+            else f"K_tilde_rho != K_tilde_nu: {eq} does not hold (ERRATA.md (4.63a))"
         )
     return lines
 
