@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..viz.plots import _colors, _positive, _save, _title
+from ..viz.plots import agent_colors, figure_title, positive_for_log, save_figure
 
 __all__ = ["plot_unicycle"]
 
@@ -39,12 +39,12 @@ def _errors(result, stem) -> list[Path]:
     )
     t = np.asarray(result.t, dtype=float)
     names = result.names
-    colors = _colors(len(names))
+    colors = agent_colors(len(names))
     fig = Figure(figsize=(11, 7), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 3, sharex=True).ravel()
     for ax, (key, ylabel, what) in zip(axes, panels, strict=False):
-        y = _positive(norms[key])
+        y = positive_for_log(norms[key])
         for i, nm in enumerate(names):
             ax.plot(t, y[:, i], color=colors[i], lw=1.3, label=nm)
         if np.isfinite(y).any():
@@ -63,8 +63,8 @@ def _errors(result, stem) -> list[Path]:
     for ax in axes[3:]:
         ax.set_xlabel("t (s)")
     axes[0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(_title(result, "error magnitudes (cf. thesis Fig. 3.2a)"))
-    return _save(fig, stem)
+    fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 3.2a)"))
+    return save_figure(fig, stem)
 
 
 def _paths(result, stem) -> list[Path]:
@@ -72,7 +72,7 @@ def _paths(result, stem) -> list[Path]:
     rho_r = np.asarray(result.rho_r, dtype=float)
     rho_f = np.asarray(result.rho_f, dtype=float)
     names = result.names
-    colors = _colors(len(names))
+    colors = agent_colors(len(names))
     fig = Figure(figsize=(8, 7), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -90,14 +90,14 @@ def _paths(result, stem) -> list[Path]:
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.suptitle(_title(result, "paths in the plane (cf. thesis Fig. 3.2b)"))
-    return _save(fig, stem)
+    fig.suptitle(figure_title(result, "paths in the plane (cf. thesis Fig. 3.2b)"))
+    return save_figure(fig, stem)
 
 
 def _wheels(result, stem) -> list[Path]:
     t = np.asarray(result.t, dtype=float)
     names = result.names
-    colors = _colors(len(names))
+    colors = agent_colors(len(names))
     fig = Figure(figsize=(10, 4.5), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2, sharey=True)
@@ -116,8 +116,8 @@ def _wheels(result, stem) -> list[Path]:
     axes[0].set_ylabel("N")
     axes[0].legend(loc="upper right", fontsize=8)
     sat = result.analysis.get("wheel_saturated")
-    fig.suptitle(_title(result, "wheel forces" + (" — SATURATED" if sat else "")))
-    return _save(fig, stem)
+    fig.suptitle(figure_title(result, "wheel forces" + (" — SATURATED" if sat else "")))
+    return save_figure(fig, stem)
 
 
 def plot_unicycle(result, outdir) -> list[Path]:

@@ -43,7 +43,7 @@ from matplotlib.figure import Figure
 from .._atomic import atomic_path
 from ..errors import ParameterError
 from .fleet import _equal_box, coupled_pairs, snapshot_indices
-from .plots import _colors, _enu, _formation_centre, _names
+from .plots import agent_colors, agent_names, enu, formation_centre
 
 __all__ = ["SUFFIXES", "animate", "frame_indices"]
 
@@ -128,7 +128,7 @@ def _seg(p: np.ndarray, q: np.ndarray):
     pts = np.full((3 * len(p), 3), np.nan)
     pts[0::3] = p
     pts[1::3] = q
-    return _enu(pts)
+    return enu(pts)
 
 
 def _is_unicycle(result) -> bool:
@@ -191,7 +191,7 @@ def _animate_unicycle(result, path: Path, suffix: str, fps, frames, trail, dpi, 
     phi_f = np.asarray(result.phi_f, dtype=float)
     names = list(result.names)
     n = len(names)
-    colors = _colors(n)
+    colors = agent_colors(n)
     if arm is None:
         pad3 = np.zeros((*rho.shape[:2], 1))
         arm = _default_arm(np.concatenate([rho, pad3], -1), np.concatenate([rho_r, pad3], -1))
@@ -294,12 +294,12 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
     rho_r = np.asarray(result.rho_r, dtype=float)
     R = np.asarray(result.R, dtype=float)
     f = np.asarray(result.f, dtype=float)
-    names = _names(result)
+    names = agent_names(result)
     n = len(names)
-    colors = _colors(n)
+    colors = agent_colors(n)
     arm = float(arm) if arm is not None else _default_arm(rho, rho_r)
     hover = _hover_thrust(result, n)
-    centre = _formation_centre(result, t)
+    centre = formation_centre(result, t)
     Rf = _rotations_f(result, t) if centre is not None else None
     pairs = coupled_pairs(result)
     title = str(getattr(result.scenario, "name", "custom"))
@@ -314,7 +314,7 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
     ax.set_zlabel(r"altitude $-\rho_z$ (m)")
     _equal_box(ax, [rho, rho_r] + ([centre] if centre is not None else []), pad=0.05 + arm / 10)
     if centre is not None:
-        ax.plot(*_enu(centre), color="0.6", ls=":", lw=1.0, gid="rho_f_path")
+        ax.plot(*enu(centre), color="0.6", ls=":", lw=1.0, gid="rho_f_path")
     empty = (np.full(1, np.nan),) * 3
 
     def line(style, gid, **kw):
@@ -340,10 +340,10 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
     def draw(k: int) -> None:
         p = rho[k]
         for i in range(n):
-            agent[i].set_data_3d(*_enu(p[i : i + 1]))
-            ref[i].set_data_3d(*_enu(rho_r[k, i : i + 1]))
+            agent[i].set_data_3d(*enu(p[i : i + 1]))
+            ref[i].set_data_3d(*enu(rho_r[k, i : i + 1]))
             lo = int(np.searchsorted(t, t[k] - trail, side="left"))
-            trails[i].set_data_3d(*_enu(rho[lo : k + 1, i]))
+            trails[i].set_data_3d(*enu(rho[lo : k + 1, i]))
             tip = p[i] - R[k, i, :, 2] * arm * f[k, i] / hover[i]  # thrust along −b3
             thrust[i].set_data_3d(*_seg(p[i : i + 1], tip[None]))
         b1.set_data_3d(*_seg(p, p + arm * R[k, :, :, 0]))
@@ -351,7 +351,7 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
         if len(pairs):
             edges.set_data_3d(*_seg(p[ii], p[jj]))
         if centre is not None:
-            f_origin.set_data_3d(*_enu(centre[k : k + 1]))
+            f_origin.set_data_3d(*enu(centre[k : k + 1]))
             if Rf is not None:
                 o = np.repeat(centre[k : k + 1], 3, axis=0)
                 f_axes.set_data_3d(*_seg(o, o + 1.5 * arm * Rf[k].T))

@@ -37,7 +37,15 @@ from matplotlib.lines import Line2D
 
 from ..analysis.metrics import agent_coupling_errors, generalized_coordinates, shape_error_rms
 from ..coupling.graph import Coupling, edge_pairs
-from .plots import LEGEND_MAX_AGENTS, _colors, _enu, _formation_centre, _names, _save, _title
+from .plots import (
+    LEGEND_MAX_AGENTS,
+    agent_colors,
+    agent_names,
+    enu,
+    figure_title,
+    formation_centre,
+    save_figure,
+)
 
 __all__ = [
     "coupled_pairs",
@@ -68,7 +76,7 @@ def coupled_pairs(result) -> list[tuple[int, int]]:
     """Agent index pairs (i, j) of the coupling edges that act (k̃_ρ > 0 or k̃_ν > 0); empty when
     the fleet is uncoupled (law "none")."""
     c = _coupling(result)
-    return [(i, j) for i, j, kr, kn in edge_pairs(c, _names(result)) if kr > 0.0 or kn > 0.0]
+    return [(i, j) for i, j, kr, kn in edge_pairs(c, agent_names(result)) if kr > 0.0 or kn > 0.0]
 
 
 def _stem(path) -> Path:
@@ -121,8 +129,8 @@ def error_magnitudes_figure(result) -> Figure:
     """Figure 4.3 as a Figure: 3 × 2 panels over time, one line per agent: ‖ρ̃_i‖ (m), ‖ν̃_i‖ (m/s)
     (4.62); ‖ρ_i,e‖ (m), ‖ν_i,e‖ (m/s) (4.90); ∠R_i,e (rad), ‖ω_i,e‖ (rad/s). Linear axes."""
     t = np.asarray(result.t, dtype=float)
-    names = _names(result)
-    colors = _colors(len(names))
+    names = agent_names(result)
+    colors = agent_colors(len(names))
     coupled = bool(coupled_pairs(result))
     rho_e = np.asarray(result.rho_e, dtype=float)
     nu_e = np.asarray(result.nu_e, dtype=float)
@@ -150,13 +158,13 @@ def error_magnitudes_figure(result) -> Figure:
     for ax in axes[4:]:
         ax.set_xlabel("t (s)")
     _agent_legend(axes[0], names)
-    fig.suptitle(_title(result, "error magnitudes (cf. thesis Fig. 4.3)"))
+    fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 4.3)"))
     return fig
 
 
 def plot_error_magnitudes(result, path) -> list[Path]:
     """Write :func:`error_magnitudes_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return _save(error_magnitudes_figure(result), _stem(path))
+    return save_figure(error_magnitudes_figure(result), _stem(path))
 
 
 # --- Figures 4.4, 4.6, 4.7 -----------------------------------------------------------------------
@@ -190,7 +198,7 @@ def _equal_box(ax, arrays, min_fraction: float = 0.25, pad: float = 0.05) -> Non
     pts = pts[np.isfinite(pts).all(axis=1)]
     if not len(pts):
         return
-    disp = np.stack(_enu(pts), axis=-1)
+    disp = np.stack(enu(pts), axis=-1)
     lo, hi = disp.min(axis=0), disp.max(axis=0)
     span = hi - lo
     big = float(span.max()) if span.max() > 0 else 1.0
@@ -211,28 +219,28 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     t = np.asarray(result.t, dtype=float)
     rho = np.asarray(result.rho, dtype=float)
     rho_r = np.asarray(result.rho_r, dtype=float)
-    names = _names(result)
+    names = agent_names(result)
     n = len(names)
-    colors = _colors(n)
+    colors = agent_colors(n)
     many = n > LEGEND_MAX_AGENTS
     lw = 0.7 if many else 1.3
     fig = _new_figure((9, 7.5))
     ax = fig.add_subplot(projection="3d")
     handles = []
-    centre = _formation_centre(result, t)
+    centre = formation_centre(result, t)
     if centre is not None:
-        (h,) = ax.plot(*_enu(centre), color="0.45", ls=":", lw=1.4, gid="rho_f")
+        (h,) = ax.plot(*enu(centre), color="0.45", ls=":", lw=1.4, gid="rho_f")
         h.set_label(r"formation $\rho_f$")
         handles.append(h)
     for i, nm in enumerate(names):
         c = colors[i]
         dark = tuple(0.55 * x for x in c[:3])
-        ax.plot(*_enu(rho[:, i]), color=c, ls="-", lw=lw + 0.6, alpha=0.75, gid=f"rho:{nm}")
-        ax.plot(*_enu(rho_r[:, i]), color=dark, ls="--", lw=lw, gid=f"rho_r:{nm}")
+        ax.plot(*enu(rho[:, i]), color=c, ls="-", lw=lw + 0.6, alpha=0.75, gid=f"rho:{nm}")
+        ax.plot(*enu(rho_r[:, i]), color=dark, ls="--", lw=lw, gid=f"rho_r:{nm}")
         if len(t):
-            ax.scatter(*_enu(rho[0, i]), color=c, marker="o", s=22)
-            ax.scatter(*_enu(rho_r[0, i]), color=dark, marker="s", s=14)
-            ax.scatter(*_enu(rho[-1, i]), color=c, marker="x", s=26)
+            ax.scatter(*enu(rho[0, i]), color=c, marker="o", s=22)
+            ax.scatter(*enu(rho_r[0, i]), color=dark, marker="s", s=14)
+            ax.scatter(*enu(rho[-1, i]), color=c, marker="x", s=26)
         if not many:
             handles.append(Line2D([], [], color=c, lw=lw + 0.6, label=nm))
     pairs = coupled_pairs(result)
@@ -241,9 +249,9 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
         pairs = [(i, i + 1) for i in range(n - 1)]
     if pairs:
         for k in snapshot_indices(len(t), snapshots):
-            ax.plot(*_enu(_segments(rho[k], pairs)), color="k", lw=0.9, alpha=0.7, ls="-" if coupled else ":",
+            ax.plot(*enu(_segments(rho[k], pairs)), color="k", lw=0.9, alpha=0.7, ls="-" if coupled else ":",
                     gid=f"shape:{k}")  # fmt: skip
-            ax.plot(*_enu(_segments(rho_r[k], pairs)), color="0.5", lw=0.8, ls="--", gid=f"shape_r:{k}")
+            ax.plot(*enu(_segments(rho_r[k], pairs)), color="0.5", lw=0.8, ls="--", gid=f"shape_r:{k}")
             ok = np.isfinite(rho[k]).all(axis=1)
             if ok.any():
                 mid = rho[k, ok].mean(axis=0)
@@ -261,13 +269,15 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     ax.set_zlabel(r"altitude $-\rho_z$ (m)")
     _equal_box(ax, [rho, rho_r] + ([centre] if centre is not None else []))
     ax.legend(handles=handles, loc="upper left", fontsize=8)
-    fig.suptitle(_title(result, "spatial paths (NED as east, north, up; cf. thesis Figs 4.4, 4.6, 4.7)"))
+    fig.suptitle(
+        figure_title(result, "spatial paths (NED as east, north, up; cf. thesis Figs 4.4, 4.6, 4.7)")
+    )
     return fig
 
 
 def plot_fleet_paths(result, path, snapshots: int = 4) -> list[Path]:
     """Write :func:`fleet_paths_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return _save(fleet_paths_figure(result, snapshots=snapshots), _stem(path))
+    return save_figure(fleet_paths_figure(result, snapshots=snapshots), _stem(path))
 
 
 # --- Figure 4.5 ----------------------------------------------------------------------------------
@@ -277,8 +287,8 @@ def tracking_vs_coupling_figure(result) -> Figure:
     """Figure 4.5 as a Figure: three panels over time: ‖ρ_i,e‖ (4.90a) and ‖ρ_i,ε‖ (4.89a) per agent,
     and the fleet's shape error RMS (m). An uncoupled fleet's ρ_i,ε panel shows zeros and says so."""
     t = np.asarray(result.t, dtype=float)
-    names = _names(result)
-    colors = _colors(len(names))
+    names = agent_names(result)
+    colors = agent_colors(len(names))
     rho_e = np.asarray(result.rho_e, dtype=float)
     coupling = _coupling(result)
     coupled = bool(coupled_pairs(result))
@@ -310,13 +320,13 @@ def tracking_vs_coupling_figure(result) -> Figure:
         ax.grid(True, alpha=0.3)
         _mark_fault(ax, result)
     _agent_legend(axes[0], names)
-    fig.suptitle(_title(result, "tracking and coupling errors (cf. thesis Fig. 4.5)"))
+    fig.suptitle(figure_title(result, "tracking and coupling errors (cf. thesis Fig. 4.5)"))
     return fig
 
 
 def plot_tracking_vs_coupling(result, path) -> list[Path]:
     """Write :func:`tracking_vs_coupling_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return _save(tracking_vs_coupling_figure(result), _stem(path))
+    return save_figure(tracking_vs_coupling_figure(result), _stem(path))
 
 
 # --- all of them ---------------------------------------------------------------------------------

@@ -28,13 +28,13 @@ FORMATS = ("png", "pdf")
 LEGEND_MAX_AGENTS = 10
 
 
-def _names(result) -> list[str]:
+def agent_names(result) -> list[str]:
     agents = getattr(result.scenario, "agents", None)
     n = result.X.shape[1]
     return [a.name for a in agents] if agents else [f"agent{i}" for i in range(n)]
 
 
-def _colors(n: int):
+def agent_colors(n: int):
     from matplotlib import colormaps
 
     if n <= LEGEND_MAX_AGENTS:
@@ -44,7 +44,7 @@ def _colors(n: int):
     return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
 
 
-def _title(result, what: str) -> str:
+def figure_title(result, what: str) -> str:
     name = getattr(result.scenario, "name", "custom")
     title = f"{name}: {what}"
     if result.fault is not None:
@@ -54,7 +54,7 @@ def _title(result, what: str) -> str:
     return title
 
 
-def _save(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
+def save_figure(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
     """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -67,7 +67,7 @@ def _save(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
     return out
 
 
-def _positive(y: np.ndarray) -> np.ndarray:
+def positive_for_log(y: np.ndarray) -> np.ndarray:
     """y with values that a log axis cannot show (≤ 0, non-finite) replaced by NaN (gaps)."""
     y = np.array(y, dtype=float)
     y[~(np.isfinite(y) & (y > 0))] = np.nan
@@ -86,15 +86,15 @@ def plot_errors(result, path_stem) -> list[Path]:
         ("omega_e", r"$\|\omega_e\|$ (rad/s)", "angular velocity error"),
     )
     t = np.asarray(result.t, dtype=float)
-    names = _names(result)
+    names = agent_names(result)
     n = len(names)
-    colors = _colors(n)
+    colors = agent_colors(n)
     many = n > LEGEND_MAX_AGENTS
     fig = Figure(figsize=(10, 7), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2, sharex=True).ravel()
     for ax, (key, ylabel, what) in zip(axes, panels, strict=True):
-        y = _positive(norms[key])
+        y = positive_for_log(norms[key])
         for i in range(n):
             ax.plot(t, y[:, i], color=colors[i], lw=0.7 if many else 1.3, label=None if many else names[i])
         if np.isfinite(y).any():
@@ -111,11 +111,11 @@ def plot_errors(result, path_stem) -> list[Path]:
                      ha="right", va="top", fontsize=8)  # fmt: skip
     else:
         axes[0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(_title(result, "error magnitudes (cf. thesis Fig. 4.3, 4.5)"))
-    return _save(fig, path_stem)
+    fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 4.3, 4.5)"))
+    return save_figure(fig, path_stem)
 
 
-def _formation_centre(result, t: np.ndarray) -> np.ndarray | None:
+def formation_centre(result, t: np.ndarray) -> np.ndarray | None:
     formation = getattr(result.scenario, "formation", None)
     rho_f = getattr(formation, "rho_f", None)
     if rho_f is None or not callable(rho_f):
@@ -126,7 +126,7 @@ def _formation_centre(result, t: np.ndarray) -> np.ndarray | None:
         return None
 
 
-def _enu(p: np.ndarray):
+def enu(p: np.ndarray):
     """NED (x north, y east, z down) → display axes (east, north, up = −z): a right-handed picture."""
     return p[..., 1], p[..., 0], -p[..., 2]
 
@@ -139,16 +139,16 @@ def plot_paths(result, path_stem) -> list[Path]:
     t = np.asarray(result.t, dtype=float)
     rho = np.asarray(result.rho, dtype=float)
     rho_r = np.asarray(result.rho_r, dtype=float)
-    names = _names(result)
+    names = agent_names(result)
     n = len(names)
-    colors = _colors(n)
+    colors = agent_colors(n)
     many = n > LEGEND_MAX_AGENTS
     fig = Figure(figsize=(8, 7), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")
-    centre = _formation_centre(result, t)
+    centre = formation_centre(result, t)
     if centre is not None:
-        ax.plot(*_enu(centre), color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
+        ax.plot(*enu(centre), color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
     lw = 0.7 if many else 1.3
     for i in range(n):
         c = colors[i]
@@ -158,11 +158,11 @@ def plot_paths(result, path_stem) -> list[Path]:
         )
         veh_label = r"vehicles $\rho_i$" if many and first else (None if many else rf"{names[i]} $\rho$")
         dark = tuple(0.55 * x for x in c[:3])  # the reference in a darker shade, drawn over the vehicle
-        ax.plot(*_enu(rho[:, i]), color=c, ls="-", lw=lw + 0.8, alpha=0.6, label=veh_label)
-        ax.plot(*_enu(rho_r[:, i]), color=dark, ls="--", lw=lw, label=ref_label)
+        ax.plot(*enu(rho[:, i]), color=c, ls="-", lw=lw + 0.8, alpha=0.6, label=veh_label)
+        ax.plot(*enu(rho_r[:, i]), color=dark, ls="--", lw=lw, label=ref_label)
         if len(t):
-            ax.scatter(*_enu(rho[0, i]), color=c, marker="o", s=18)
-            ax.scatter(*_enu(rho[-1, i]), color=c, marker="x", s=24)
+            ax.scatter(*enu(rho[0, i]), color=c, marker="o", s=18)
+            ax.scatter(*enu(rho[-1, i]), color=c, marker="x", s=24)
     ax.set_xlabel(r"east $\rho_y$ (m)")
     ax.set_ylabel(r"north $\rho_x$ (m)")
     ax.set_zlabel(r"up $-\rho_z$ (m)")
@@ -171,5 +171,5 @@ def plot_paths(result, path_stem) -> list[Path]:
     except (NotImplementedError, ValueError):  # older matplotlib: keep the automatic box
         pass
     ax.legend(loc="upper left", fontsize=8)
-    fig.suptitle(_title(result, "spatial paths (NED shown as east, north, up; cf. thesis Fig. 4.4)"))
-    return _save(fig, path_stem)
+    fig.suptitle(figure_title(result, "spatial paths (NED shown as east, north, up; cf. thesis Fig. 4.4)"))
+    return save_figure(fig, path_stem)
