@@ -15,7 +15,7 @@ from ..coupling.graph import k_tilde, laplacians
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference.signals import Signal
-from ..sim.run import coupling_analysis
+from ..sim.run import check_separation, coupling_analysis
 from .control import (
     FAULT_NAMES,
     NX,
@@ -41,7 +41,7 @@ from .model import (
     UnicycleParams,
     UnicycleScenario,
 )
-from .result import UnicycleResult
+from .result import UnicycleResult, pad3
 from .simulate import integrate
 
 __all__ = ["check", "initial_state", "input_bounds", "reference_scan", "run"]
@@ -138,23 +138,6 @@ def reference_scan(scenario: UnicycleScenario, times: np.ndarray) -> dict:
     }  # fmt: skip
 
 
-def _check_separation(scenario: UnicycleScenario, times, rho_r) -> None:
-    d_min = scenario.formation.min_separation
-    n = rho_r.shape[1]
-    if n < 2 or d_min == 0.0:
-        return
-    for i in range(n):
-        for j in range(i + 1, n):
-            dist = np.abs(rho_r[:, i] - rho_r[:, j])
-            k = int(np.argmin(dist))
-            if dist[k] < d_min:
-                a, b = scenario.agents[i].name, scenario.agents[j].name
-                raise ParameterError(
-                    f"agent '{a}': shape: its reference comes within {dist[k]:.4g} m of agent '{b}''s at "
-                    f"t = {times[k]:.4g} s, closer than formation.min_separation = {d_min:g} m"
-                )
-
-
 def initial_state(scenario: UnicycleScenario) -> np.ndarray:
     """The initial state X0 (n, NX) from each agent's InitialState or InitialErrors (at t = 0).
 
@@ -240,7 +223,7 @@ def check(scenario: UnicycleScenario) -> dict:
                 f"{a.params.wheel_force_max:g} N at t = {times[k]:.4g} s (f_r = m v̇_r = {scan['f_r'][k, i]:.4g} N, "
                 f"τ_r = J ω̇_r = {scan['tau_r'][k, i]:.4g} N m, (3.11)): the reference is infeasible"
             )
-    _check_separation(scenario, times, scan["rho_r"])
+    check_separation(scenario, times, pad3(scan["rho_r"]))  # the quadrotor check, in the plane z = 0
     X0 = initial_state(scenario)
     bound = input_bounds(scenario)
     m = np.array([a.params.mass for a in scenario.agents])
