@@ -335,12 +335,6 @@ def _summary(sc, result, files: list[Path]) -> str:
     return textwrap.fill(text, width=100, break_on_hyphens=False, break_long_words=False)
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    from ._atomic import write_text
-
-    write_text(path, text)
-
-
 # --- scenarios ----------------------------------------------------------------------------------
 
 
@@ -833,7 +827,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     report = out / "report.md"
     text = _report(entries, descs)
-    _atomic_write_text(report, text)
+    from ._atomic import write_text
+
+    write_text(report, text)
     page = write_demo_html(text, out, out / "report.html")
     if not args.quiet:
         print(f"wrote {report} and {page} (self-contained)")

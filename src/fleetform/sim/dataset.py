@@ -123,7 +123,8 @@ def scenario_sha256(scenario) -> str:
 # --- dataset -------------------------------------------------------------------------------------
 
 
-def _json(obj) -> str:
+def json_text(obj) -> str:
+    """JSON for dataset attributes: arrays as lists, anything else unknown as its str."""
     return json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
 
 
@@ -181,8 +182,8 @@ def to_dataset(result):
         "law": law,
         "n_agents": int(n),
         "complete": int(result.fault is None),
-        "fault": _json(result.fault) if result.fault is not None else "none",
-        "analysis": _json(result.analysis or {}),
+        "fault": json_text(result.fault) if result.fault is not None else "none",
+        "analysis": json_text(result.analysis or {}),
         "frames": FRAMES,
         "scenario_toml": _scenario_toml(sc),
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

@@ -33,7 +33,7 @@ import numpy as np
 from .. import __version__
 from .._atomic import atomic_path
 from ..analysis import metrics
-from ..sim.dataset import scenario_sha256
+from ..sim.dataset import json_text, scenario_sha256
 from .control import X_OMEGA, X_PHI, X_RHO, X_THD, X_V, X_W
 from .flatness import as_real
 
@@ -111,10 +111,6 @@ def pad3(z: np.ndarray) -> np.ndarray:
     """Planar complex (…) → (…, 3) real with z = 0 (for the metrics of fleetform.analysis)."""
     z = np.asarray(z)
     return np.stack([z.real, z.imag, np.zeros(z.shape)], axis=-1)
-
-
-def _json(obj) -> str:
-    return json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
 
 
 # --- the scenario as canonical JSON --------------------------------------------------------------
@@ -364,8 +360,8 @@ class UnicycleResult:
             "realisation": str(sc.controller.realisation),
             "n_agents": int(n),
             "complete": int(self.fault is None),
-            "fault": _json(self.fault) if self.fault is not None else "none",
-            "analysis": _json(self.analysis or {}),
+            "fault": json_text(self.fault) if self.fault is not None else "none",
+            "analysis": json_text(self.analysis or {}),
             "frames": FRAMES,
             "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "dt": float(integ.dt),
@@ -375,7 +371,7 @@ class UnicycleResult:
             "scenario_toml": _scenario_toml(sc),
             "scenario_json": scenario_json(sc),
             "trace_steps": int(self.trace.steps),
-            "trace_fault": _json(self.trace.fault) if self.trace.fault is not None else "none",
+            "trace_fault": json_text(self.trace.fault) if self.trace.fault is not None else "none",
         }
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
 

@@ -1201,10 +1201,6 @@ def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> s
     return re.sub(r"__([A-Z]+)__", lambda m: parts.get(m.group(1), m.group(0)), _PAGE)
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    write_text(path, text)
-
-
 def write_html_report(result, path, title: str | None = None, max_frames: int = 600) -> Path:
     """Write the interactive report of a :class:`~fleetform.sim.result.SimResult` or a
     :class:`~fleetform.unicycle.result.UnicycleResult` (robots in the plane) to ``path``
@@ -1212,7 +1208,7 @@ def write_html_report(result, path, title: str | None = None, max_frames: int = 
     ``max_frames`` evenly spread samples are animated (first and last included); the error plots
     use up to ``max(2000, max_frames)``. Returns the path."""
     path = Path(path)
-    _atomic_write_text(path, _build_html(_run_from_result(result), title, max_frames))
+    write_text(path, _build_html(_run_from_result(result), title, max_frames))
     return path
 
 
@@ -1237,5 +1233,5 @@ def report_from_netcdf(nc_path, html_path, title: str | None = None, max_frames:
     else:
         run = _run_from_dataset(ds, f"netCDF file {nc_path.name}")
     html_path = Path(html_path)
-    _atomic_write_text(html_path, _build_html(run, title, max_frames))
+    write_text(html_path, _build_html(run, title, max_frames))
     return html_path
