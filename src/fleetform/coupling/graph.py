@@ -212,3 +212,18 @@ def edge_pairs(coupling: Coupling, names: Sequence[str]) -> Iterable[tuple[int, 
     index = {nm: i for i, nm in enumerate(names)}
     for e, (kr, kn) in zip(coupling.edges, _validated_gains(coupling, names), strict=True):
         yield index[e.a], index[e.b], kr, kn
+
+
+def input_bounds(coupling: Coupling, names: Sequence[str], own: np.ndarray) -> np.ndarray:
+    """Per agent, a bound on ‖û_i‖ under the coupling law, given each agent's own bound ``own``
+    (k_ρ + ‖K_ν‖₂ for the saturated law, since ‖σ‖ < 1): ``none`` own; ``thesis``
+    Σ_j |[K̃_ν⁻¹]_ij| own_j (û = K̃_ν⁻¹Ũ); ``consensus`` own + Σ_j (k̃_ρ,ij + k̃_ν,ij) (one σ per edge)
+    (ERRATA.md, Findings). Times the mass it bounds the thrust the law takes from the reference."""
+    own = np.asarray(own, dtype=float)
+    if coupling.law == "thesis":
+        _, Kn = k_tilde(coupling, names)
+        return np.abs(np.linalg.inv(Kn.toarray())) @ own
+    if coupling.law == "consensus":
+        Lr, Ln = laplacians(coupling, names)
+        return own + Lr.diagonal() + Ln.diagonal()
+    return own

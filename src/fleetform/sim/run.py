@@ -9,7 +9,7 @@ import numpy as np
 
 from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
-from ..coupling.graph import components, condition_number, edge_pairs, k_tilde, laplacians, spectrum
+from ..coupling.graph import components, condition_number, edge_pairs, input_bounds, k_tilde, spectrum
 from ..coupling.graph import validate as validate_coupling
 from ..coupling.pack import LAW_CODES, pack_law
 from ..geometry.so3 import minimal_tilt
@@ -199,18 +199,9 @@ def _edge_list(edges) -> str:
 def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
     """Per agent, the bound on the thrust the law can take from the reference (N): the sufficient
     condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (ERRATA.md (4.19) and Findings)."""
-    agents = scenario.agents
-    own = np.array([a.gains.thrust_bound() for a in agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
-    m = np.array([a.params.mass for a in agents])
-    law = scenario.law
-    if law == "thesis":
-        _, Kn = k_tilde(scenario.coupling, scenario.names)
-        Kinv = np.linalg.inv(Kn.toarray())
-        return m * (np.abs(Kinv) @ own)
-    if law == "consensus":
-        Lr, Ln = laplacians(scenario.coupling, scenario.names)
-        return m * (own + Lr.diagonal() + Ln.diagonal())
-    return m * own
+    own = np.array([a.gains.thrust_bound() for a in scenario.agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
+    m = np.array([a.params.mass for a in scenario.agents])
+    return m * input_bounds(scenario.coupling, scenario.names, own)
 
 
 def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..coupling.graph import k_tilde, laplacians
+from ..coupling.graph import input_bounds as coupling_input_bounds
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference.signals import Signal
@@ -117,13 +117,7 @@ def input_bounds(scenario: UnicycleScenario) -> np.ndarray:
     none k_ρ + ‖K_ν‖₂; thesis Σ_j |[K̃_ν⁻¹]_ij| (k_ρ,j + ‖K_ν,j‖₂); consensus
     k_ρ + ‖K_ν‖₂ + Σ_j (k̃_ρ,ij + k̃_ν,ij)."""
     own = np.array([a.gains.input_bound() for a in scenario.agents])
-    if scenario.law == "thesis":
-        _, Kn = k_tilde(scenario.coupling, scenario.names)
-        return np.abs(np.linalg.inv(Kn.toarray())) @ own
-    if scenario.law == "consensus":
-        Lr, Ln = laplacians(scenario.coupling, scenario.names)
-        return own + Lr.diagonal() + Ln.diagonal()
-    return own
+    return coupling_input_bounds(scenario.coupling, scenario.names, own)
 
 
 def reference_scan(scenario: UnicycleScenario, times: np.ndarray) -> dict:
