@@ -4,6 +4,7 @@ names as properties (arrays time × agent × component)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -127,15 +128,19 @@ class SimResult:
     def _coupling(self):
         return self.scenario.coupling, [a.name for a in self.scenario.agents]
 
+    @cached_property
+    def _generalized(self):
+        return generalized_coordinates(self.rho_e, self.nu_e, *self._coupling())
+
     @property
     def rho_tilde(self):
         """Generalized coordinates ρ̃ = (K̃_ρ ⊗ I₃) ρ_e (4.62), in F."""
-        return generalized_coordinates(self.rho_e, self.nu_e, *self._coupling())[0]
+        return self._generalized[0]
 
     @property
     def nu_tilde(self):
         """Generalized coordinates ν̃ = (K̃_ν ⊗ I₃) ν_e (4.62), in F."""
-        return generalized_coordinates(self.rho_e, self.nu_e, *self._coupling())[1]
+        return self._generalized[1]
 
     @property
     def rho_eps(self):
