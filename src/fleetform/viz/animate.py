@@ -81,6 +81,17 @@ def _writer(suffix: str, fps: float):
     return animation.PillowWriter(fps=fps)
 
 
+def _write_frames(fig, draw, frames, path: Path, suffix: str, fps, dpi) -> Path:
+    """Draw each frame with ``draw(k)`` and write the movie to ``path`` atomically."""
+    with atomic_path(path, suffix) as tmp:  # the writer picks its format from the suffix
+        writer = _writer(suffix, float(fps))
+        with writer.saving(fig, str(tmp), dpi):
+            for k in frames:
+                draw(int(k))
+                writer.grab_frame()
+    return path
+
+
 def _rotations_f(result, t: np.ndarray) -> np.ndarray | None:
     """R_f(t) = exp(ψ(t) S(a)) per sample (Rodrigues), or None if the scenario has no formation."""
     formation = getattr(result.scenario, "formation", None)
@@ -263,13 +274,7 @@ def _animate_unicycle(result, path: Path, suffix: str, fps, frames, trail, dpi, 
         f_axes.set_data(*_segments2(np.repeat(o[None], 2, axis=0), o + axes))
         fig.suptitle(f"{title}: t = {t[k]:.2f} s", fontsize=11)
 
-    with atomic_path(path, suffix) as tmp:  # the writer picks its format from the suffix
-        writer = _writer(suffix, float(fps))
-        with writer.saving(fig, str(tmp), dpi):
-            for k in frames:
-                draw(int(k))
-                writer.grab_frame()
-    return path
+    return _write_frames(fig, draw, frames, path, suffix, fps, dpi)
 
 
 def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: float = 2.0, dpi: int = 100,
@@ -357,10 +362,4 @@ def animate(result, path, fps: float = 20, max_frames: int = 300, *, trail: floa
                 f_axes.set_data_3d(*_seg(o, o + 1.5 * arm * Rf[k].T))
         fig.suptitle(f"{title}: t = {t[k]:.2f} s", fontsize=11)
 
-    with atomic_path(path, suffix) as tmp:  # the writer picks its format from the suffix
-        writer = _writer(suffix, float(fps))
-        with writer.saving(fig, str(tmp), dpi):
-            for k in frames:
-                draw(int(k))
-                writer.grab_frame()
-    return path
+    return _write_frames(fig, draw, frames, path, suffix, fps, dpi)
