@@ -146,9 +146,9 @@ def _set_argument(p: argparse.ArgumentParser) -> None:
 
 def _load_scenario(name: str, assignments: Sequence[str]):
     """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
-    from .scenarios import files, registry
+    from .api import load
 
-    return registry.override(files.resolve(name), assignments)
+    return load(name, assignments)
 
 
 @contextlib.contextmanager
