@@ -96,7 +96,7 @@ def test_run_rejects_and_writes_nothing(path, tmp_path, capsys):
 def test_library_raises_parameter_error(path):
     """load() or the check of its vehicle kind raises ParameterError (never another exception)."""
     with pytest.raises(ParameterError):
-        cli._check_any(files.load(path))
+        cli.common.check_any(files.load(path))
 
 
 def test_entry_point_subprocess(tmp_path):

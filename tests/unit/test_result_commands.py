@@ -15,6 +15,7 @@ from fleetform.sim.dataset import load_result, save_netcdf
 from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
 from fleetform.unicycle.result import load_unicycle_result
+from fleetform.viz.demo_report import report_section
 
 
 @pytest.fixture(scope="module")
@@ -200,6 +201,6 @@ def test_a_unicycle_file_without_its_trace(saved_unicycles, tmp_path, capsys):
 def test_demo_report_links_the_unicycle_report(saved_unicycles):
     res = load_unicycle_result(saved_unicycles / "result.nc")
     name = res.scenario.name
-    text = "\n".join(cli._report_section(name, "desc", {"scenario": res.scenario, "result": res}))
+    text = "\n".join(report_section(name, "desc", {"scenario": res.scenario, "result": res}))
     assert f"Interactive view of the robots in the plane: [{name}/report.html]({name}/report.html)" in text
     assert f"]({name}/wheels.png)" in text and "Interactive 3D view" not in text

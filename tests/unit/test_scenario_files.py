@@ -102,7 +102,7 @@ def test_shipped_file_equals_the_builder(name):
     assert d is None, f"{d}; regenerate with 'fleetform scenarios --export src/fleetform/scenarios/files'"
     assert scenario_sha256(loaded) == scenario_sha256(built)
     _round_trip(built)
-    analysis = cli._check_any(loaded)
+    analysis = cli.common.check_any(loaded)
     assert analysis["agents"] == built.names and analysis["law"] == built.law
 
 

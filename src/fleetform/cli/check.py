@@ -1,0 +1,120 @@
+"""``fleetform check NAME``: validate a scenario (shipped or a file) and print its analysis."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+
+from .common import EXIT_OK, SCENARIO_HELP, check_any, load_scenario, naming_file, set_argument
+
+HELP = "validate a scenario (shipped or a file) and print its analysis"
+DESCRIPTION = (
+    "Validate a shipped scenario or a scenario file without running it: fields, reference "
+    "feasibility, the coupling (graph, components, K_tilde spectra) and the thrust margin bound <= f_r_min "
+    "((4.19), ERRATA.md). Exit 0 valid, 2 invalid."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", metavar="NAME", help=SCENARIO_HELP)
+    set_argument(p)
+    p.add_argument("--json", action="store_true", help="print the analysis as one JSON document")
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ..sim.run import THRUST_FORMULA
+    from ..viz.summary import is_unicycle
+
+    sc = load_scenario(args.name, args.set)
+    with naming_file(args.name):
+        analysis = check_any(sc)  # ParameterError: invalid, exit 2
+    if args.json:
+        doc = {"scenario": sc.name, "valid": True, **analysis}
+        print(json.dumps(doc, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+        return EXIT_OK
+    if is_unicycle(sc):
+        return _print_unicycle_check(sc, analysis)
+    cfg = sc.integration
+    n = len(sc.agents)
+    print(
+        f"{sc.name}: valid; {n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s, "
+        f"dt = {cfg.dt:g} s, control {cfg.control}"
+    )
+    names = analysis["agents"]
+    width = max(5, *(len(a) for a in names))
+    print(f"  {'agent':<{width}}  {'f_r_min (N)':>12}  {'thrust bound (N)':>17}  {'margin (N)':>11}")
+    for a, fmin, need in zip(names, analysis["f_r_min"], analysis["thrust_bound"], strict=True):
+        print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>17.6g}  {fmin - need:>11.6g}")
+    print(
+        f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[sc.law]}; f > 0 is "
+        "guaranteed where bound <= f_r_min ((4.19), ERRATA.md)"
+    )
+    for line in coupling_lines(analysis):
+        print(f"  {line}")
+    return EXIT_OK
+
+
+def _print_unicycle_check(sc, analysis: dict) -> int:
+    cfg = sc.integration
+    n = len(sc.agents)
+    print(
+        f"{sc.name}: valid; {n} unicycle{'s' if n != 1 else ''}, law {sc.coupling.law}, realisation "
+        f"{analysis['realisation']}, {cfg.duration:g} s, dt = {cfg.dt:g} s"
+    )
+    names = analysis["agents"]
+    width = max(5, *(len(a) for a in names))
+    print(f"  {'agent':<{width}}  {'v_r min (m/s)':>13}  {'v_r max (m/s)':>13}  {'force bound (N)':>15}  "
+          f"{'wheel limit (N)':>15}")  # fmt: skip
+    bounds = analysis["force_bound"]  # None for offaxle: no a-priori bound
+    for i, a in enumerate(names):
+        bound = f"{bounds[i]:>15.6g}" if bounds is not None else f"{'-':>15}"
+        print(
+            f"  {a:<{width}}  {analysis['v_r_min'][i]:>13.6g}  {analysis['v_r_max'][i]:>13.6g}  "
+            f"{bound}  {analysis['wheel_force_limit'][i]:>15.6g}"
+        )
+    print(
+        "  v_r: reference speed over the run (must stay > 0, (3.13)); force bound: the largest force the law can ask"
+    )
+    for line in coupling_lines(analysis):
+        print(f"  {line}")
+    return EXIT_OK
+
+
+def _values_text(values: Sequence[float], most: int = 8) -> str:
+    v = [float(x) for x in values]
+    if len(v) <= most:
+        return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+    return f"[{min(v):.6g} … {max(v):.6g}] ({len(v)} values)"
+
+
+def coupling_lines(analysis: dict, most: int = 8) -> list[str]:
+    """The coupling part of the analysis of ``check``: law, edges, components, K̃ spectra."""
+    edges = analysis.get("edges", [])
+    shown = ", ".join(f"{a}-{b} (k_rho {kr:g}, k_nu {kn:g})" for a, b, kr, kn in edges[:most])
+    more = f", … {len(edges) - most} more" if len(edges) > most else ""
+    comps = analysis.get("components", [])
+    lines = [
+        f"law {analysis.get('law')}; {len(edges)} edge{'s' if len(edges) != 1 else ''}"
+        + (f": {shown}{more}" if edges else ""),
+        f"{len(comps)} component{'s' if len(comps) != 1 else ''}: "
+        + "; ".join("{" + ", ".join(c[:most]) + (", …" if len(c) > most else "") + "}" for c in comps[:most])
+        + (f"; … {len(comps) - most} more" if len(comps) > most else ""),
+    ]
+    for key in ("rho", "nu"):
+        if f"K_tilde_{key}_spectrum" in analysis:
+            lines.append(
+                f"K_tilde_{key} = I - L_{key}: eigenvalues {_values_text(analysis[f'K_tilde_{key}_spectrum'], most)}, "
+                f"condition number {analysis[f'K_tilde_{key}_condition']:.6g}"
+            )
+    if "equal_position_velocity_gains" in analysis:
+        same = analysis["equal_position_velocity_gains"]
+        eq = (
+            "(3.69a)" if analysis.get("realisation") else "(4.63a)"
+        )  # unicycle analyses name their realisation
+        lines.append(
+            f"K_tilde_rho = K_tilde_nu: {eq} holds (rho~' = -S(omega_f) rho~ + nu~)"
+            if same
+            else f"K_tilde_rho != K_tilde_nu: {eq} does not hold (ERRATA.md (4.63a))"
+        )
+    return lines

@@ -1,0 +1,192 @@
+"""Helpers shared by the commands of :mod:`fleetform.cli`: exit codes, the :class:`Command` record,
+the ``--set`` option, loading a scenario or a saved result, the progress bar and run-and-write.
+
+Nothing here prints except the progress bar (on a terminal's stderr); the commands print.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = [
+    "EXIT_FAILURE",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "RESULT_HELP",
+    "SCENARIO_HELP",
+    "Command",
+    "Progress",
+    "check_any",
+    "load_result",
+    "load_scenario",
+    "naming_file",
+    "one_line",
+    "run_and_write",
+    "set_argument",
+]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: its name, one-line help, an option builder and a handler returning an exit code."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    handler: Callable[[argparse.Namespace], int]
+    description: str | None = None
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (its type name when it has none)."""
+    msg = " ".join(str(exc).split())
+    return msg or type(exc).__name__
+
+
+SCENARIO_HELP = (
+    "a shipped scenario (see 'fleetform scenarios') or a scenario file (.toml, docs/scenario-files.md)"
+)
+
+RESULT_HELP = "a result file written by 'fleetform run' (result.nc), or the directory holding it"
+
+
+def set_argument(p: argparse.ArgumentParser) -> None:
+    """The repeatable ``--set KEY=VALUE`` override of scenario fields."""
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario field by its dotted key, e.g. integration.duration=2.0, "
+        "agents.uav1.params.mass=1.2 or agents.*.gains.k_rho=0.8 (repeatable)",
+    )  # fmt: skip
+
+
+def load_scenario(name: str, assignments: Sequence[str]):
+    """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
+    from ..api import load
+
+    return load(name, assignments)
+
+
+def check_any(sc) -> dict:
+    """The checks of the scenario's vehicle kind (quadrotor or unicycle); returns the analysis."""
+    from ..api import check
+
+    return check(sc)
+
+
+@contextlib.contextmanager
+def naming_file(name: str):
+    """Bad input found by the checks of a scenario file is reported as ``FILE: …``."""
+    from ..errors import ParameterError
+    from ..scenarios.files import scenario_path
+
+    path = scenario_path(name)
+    try:
+        yield
+    except ParameterError as exc:
+        if path is None:
+            raise
+        raise ParameterError(f"{path}: {one_line(exc)}") from None
+
+
+class Progress:
+    """A tqdm bar over simulated steps, on stderr, shown only when stderr is a terminal."""
+
+    def __init__(self, label: str, quiet: bool):
+        self.label = label
+        self.quiet = quiet
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=self.label, unit="step", unit_scale=True, leave=False,
+                            disable=None, file=sys.stderr)  # fmt: skip
+        self.bar.update(done - self.bar.n)
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def run_and_write(sc, out: Path, quiet: bool = False):
+    """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
+
+    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
+    progress bar is shown on a terminal."""
+    from ..sim.dataset import save_netcdf
+    from ..sim.run import run
+    from ..viz.html import write_html_report
+    from ..viz.summary import is_unicycle
+
+    if is_unicycle(sc):
+        from ..unicycle.plots import plot_unicycle
+        from ..unicycle.run import run as run_unicycle
+
+        result = run_unicycle(sc)
+        out.mkdir(parents=True, exist_ok=True)
+        files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
+        return result, [*files, write_html_report(result, out / "report.html")]
+    bar = Progress(sc.name, quiet)
+    try:
+        result = run(sc, progress=bar)
+    finally:
+        bar.close()
+    out.mkdir(parents=True, exist_ok=True)
+    files = [save_netcdf(result, out / "result.nc")]
+    files += result.plot(out)
+    files.append(write_html_report(result, out / "report.html"))
+    return result, files
+
+
+def _result_path(source: str) -> Path:
+    from ..errors import ParameterError
+
+    path = Path(source)
+    if path.is_dir():
+        path = path / "result.nc"
+    if not path.is_file():
+        raise ParameterError(
+            f"result: no such file {str(path)!r} (expected a result.nc written by 'fleetform run')"
+        )
+    return path
+
+
+def load_result(source: str, dataset_ok: bool = False):
+    """(path, result) of a saved run: a SimResult, or a UnicycleResult for a unicycle file. With
+    ``dataset_ok`` a unicycle file of an older fleetform (without the packed trace it is rebuilt
+    from) comes back as its xarray Dataset (all that export needs)."""
+    from ..errors import ParameterError
+    from ..sim.dataset import load_netcdf
+    from ..sim.dataset import load_result as load_sim_result
+
+    path = _result_path(source)
+    try:
+        ds = load_netcdf(path)
+        if ds.attrs.get("vehicle") == "unicycle":
+            from ..unicycle.result import unicycle_result_from_dataset
+
+            if dataset_ok and "raw_X" not in ds:
+                return path, ds
+            return path, unicycle_result_from_dataset(ds, f"result: {str(path)!r}")
+        return path, load_sim_result(path)
+    except ParameterError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise ParameterError(f"result: cannot read {str(path)!r}: {one_line(exc)}") from None

@@ -1,0 +1,108 @@
+"""``fleetform demo``: run every shipped scenario and write a report (Markdown and HTML).
+
+The report's text is built by :mod:`fleetform.viz.demo_report`; this module only plans, runs and
+writes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+
+from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, run_and_write, set_argument
+
+HELP = "run every shipped scenario and write a report"
+DESCRIPTION = (
+    "Run every shipped scenario into DIR/<name>/ and write DIR/report.md with each "
+    "scenario's description, final errors, fault and figures. Exit 1 if any run faulted."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out", metavar="DIR", default="demo-output", help="output directory (default: %(default)s)"
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    set_argument(p)
+
+
+def _valid(sc) -> bool:
+    from ..errors import ParameterError
+
+    try:
+        check_any(sc)
+    except ParameterError:
+        return False
+    return True
+
+
+def prepare(names: list[str], assignments: Sequence[str]) -> dict[str, dict]:
+    """Build, override and check every scenario before anything runs.
+
+    A bad ``--set`` (unknown key, or a value that makes a valid scenario invalid) raises
+    ParameterError: bad input, exit 2, nothing written. A shipped scenario that is broken by
+    itself is recorded as an error and the others still run."""
+    from ..errors import ParameterError
+    from ..scenarios import registry
+
+    plan: dict[str, dict] = {}
+    for name in names:
+        try:
+            base = registry.get(name)
+        except Exception as exc:
+            plan[name] = {"error": f"cannot build: {type(exc).__name__}: {one_line(exc)}"}
+            continue
+        sc = registry.override(base, assignments)  # ParameterError: a bad key or value, exit 2
+        try:
+            check_any(sc)
+        except ParameterError as exc:
+            if assignments and _valid(base):
+                raise ParameterError(f"scenario '{name}' with --set: {one_line(exc)}") from None
+            plan[name] = {"error": f"invalid scenario: {one_line(exc)}"}
+            continue
+        plan[name] = {"scenario": sc}
+    return plan
+
+
+def handler(args: argparse.Namespace) -> int:
+    from .._atomic import write_text
+    from ..scenarios import registry
+    from ..viz.demo import write_demo_html
+    from ..viz.demo_report import demo_markdown
+    from ..viz.summary import errors_text, fault_text
+
+    out = Path(args.out)
+    names = registry.names()
+    descs = {name: registry.describe(name) for name in names}
+    entries = prepare(names, args.set)
+    failed = False
+    for k, name in enumerate(names, 1):
+        entry = entries[name]
+        if "error" not in entry:
+            try:
+                entry["result"], entry["files"] = run_and_write(entry["scenario"], out / name, args.quiet)
+            except Exception as exc:  # keep going: one broken scenario should not hide the others
+                if args.traceback:
+                    traceback.print_exc()
+                entry["error"] = f"{type(exc).__name__}: {one_line(exc)}"
+        if "error" in entry:
+            failed = True
+            print(f"error: {name}: {entry['error']}", file=sys.stderr)
+            continue
+        result = entry["result"]
+        if result.fault is not None:
+            failed = True
+            print(f"error: {name}: run faulted: {fault_text(result.fault)}; partial result in {out / name}",
+                  file=sys.stderr)  # fmt: skip
+        if not args.quiet:
+            status = "FAULT" if result.fault is not None else "ok"
+            print(f"[{k}/{len(names)}] {name}: {status}; {errors_text(result)} -> {out / name}/")
+    report = out / "report.md"
+    text = demo_markdown(entries, descs)
+    write_text(report, text)
+    page = write_demo_html(text, out, out / "report.html")
+    if not args.quiet:
+        print(f"wrote {report} and {page} (self-contained)")
+    return EXIT_FAILURE if failed else EXIT_OK

@@ -1,0 +1,41 @@
+"""``fleetform export RESULT``: a saved result as CSV and/or MATLAB .mat."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import EXIT_OK, RESULT_HELP, load_result
+
+HELP = "export a saved result to CSV and/or MATLAB .mat"
+DESCRIPTION = (
+    "Export a saved result: --csv FILE (one long table: time, agent, variable, component, value, "
+    "units) and/or --mat FILE (MATLAB: every variable as time x agent x component)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", metavar="RESULT", help=RESULT_HELP)
+    p.add_argument(
+        "--csv", metavar="FILE", default=None, help="write one long CSV table (time, agent, variable, …)"
+    )
+    p.add_argument("--mat", metavar="FILE", default=None, help="write a MATLAB .mat file")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ..errors import ParameterError
+    from ..viz.summary import is_unicycle
+
+    if not (args.csv or args.mat):
+        raise ParameterError("export: give --csv FILE and/or --mat FILE")
+    from ..sim.export import to_csv, to_mat
+
+    path, result = load_result(args.result, dataset_ok=True)
+    if is_unicycle(getattr(result, "scenario", None)):
+        result = result.to_dataset()
+    files = ([to_csv(result, args.csv)] if args.csv else []) + (
+        [to_mat(result, args.mat)] if args.mat else []
+    )
+    if not args.quiet:
+        print("wrote " + ", ".join(str(f) for f in files))
+    return EXIT_OK

@@ -1,0 +1,45 @@
+"""``fleetform plot RESULT``: the figures (and an animation) of a saved result."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .common import EXIT_OK, RESULT_HELP, load_result
+
+HELP = "write the figures (and an animation) of a saved result"
+DESCRIPTION = (
+    "Write the figures of a saved result (PNG and PDF): error norms and paths, and for a fleet "
+    "the thesis's Figures 4.3-4.7 (for unicycles errors, paths and wheel forces); with --animate FILE.gif "
+    "(or .mp4 with ffmpeg) an animation (3D, or in the plane for unicycles)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", metavar="RESULT", help=RESULT_HELP)
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="where to write the figures (default: beside RESULT)"
+    )
+    p.add_argument(
+        "--animate", metavar="FILE", default=None,
+        help="also write an animation of the run (3D; unicycles in the plane): FILE.gif, or FILE.mp4 where ffmpeg is available",
+    )  # fmt: skip
+    p.add_argument(
+        "--fps", type=float, default=20.0, help="animation frames per second (default: %(default)s)"
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def handler(args: argparse.Namespace) -> int:
+    path, result = load_result(args.result)
+    out = Path(args.out) if args.out else path.parent
+    if args.animate:
+        from ..viz.animate import _check
+
+        _check(Path(args.animate), args.fps, 300)  # a bad suffix or a missing ffmpeg fails before any work
+    files = result.plot(out)
+    if args.animate:
+        files.append(result.animate(args.animate, fps=args.fps))
+    if not args.quiet:
+        print(f"wrote {len(files)} files: " + ", ".join(str(f) for f in files))
+    return EXIT_OK
