@@ -91,7 +91,7 @@ def test_asymmetric_directed_networkx_graph_is_rejected():
     ],
 )
 def test_thrust_condition_names_the_agent_and_the_amount(coupling, agent, formula):
-    """ERRATA.md Findings: m_i Σ_j |[K̃⁻¹]_ij|(k_ρ,j + ‖K_ν,j‖) ≤ f_r^min (thesis) and the explicit
+    """docs/thesis-errata.md Findings: m_i Σ_j |[K̃⁻¹]_ij|(k_ρ,j + ‖K_ν,j‖) ≤ f_r^min (thesis) and the explicit
     bound of the consensus law; an error naming the agent and by how much, unless overridden."""
     sc = with_coupling(LINE, coupling)
     with pytest.raises(

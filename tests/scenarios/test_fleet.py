@@ -1,4 +1,4 @@
-"""Thesis Section 4.3 claims for fleets, under both coupling laws, and the findings of ERRATA.md
+"""Thesis Section 4.3 claims for fleets, under both coupling laws, and the findings of docs/thesis-errata.md
 (and docs/coupling.md) where the thesis law falls short.
 
 Every assertion here is a property of the closed loop that a wrong law, a wrong solve or a wrong
@@ -57,7 +57,7 @@ def assert_converged(res, tol=2e-3):
         assert float(v[last].max()) < tol, (key, float(v[last].max()))
 
 
-# ---------------------------------------------------------------- identities predicted by ERRATA.md
+# ---------------------------------------------------------------- identities predicted by docs/thesis-errata.md
 
 
 def test_k0_fleet_is_independent_single_agents():
@@ -72,7 +72,7 @@ def test_k0_fleet_is_independent_single_agents():
 
 def test_pair_k1_equals_the_uncoupled_run():
     """Two agents with k̃ = 1: K̃ = [[0, 1], [1, 0]] is a permutation, so the 'coupled' run of
-    (4.85a) is the uncoupled one (ERRATA.md Findings)."""
+    (4.85a) is the uncoupled one (docs/thesis-errata.md Findings)."""
     K = k_tilde(registry.get("thesis-4.3-pair-k1").coupling, ["uav1", "uav2"])[1].toarray()
     np.testing.assert_array_equal(K, [[0.0, 1.0], [1.0, 0.0]])
     r1 = shipped("thesis-4.3-pair-k1")
@@ -205,7 +205,7 @@ def small_push(law: str, scale: float):
 
 
 def test_linear_range_thesis_coupling_vanishes_consensus_does_not():
-    """ERRATA.md Findings: with σ in its linear range the thesis coupling cancels, K̃⁻¹(−kK̃ρ_e −
+    """docs/thesis-errata.md Findings: with σ in its linear range the thesis coupling cancels, K̃⁻¹(−kK̃ρ_e −
     KK̃ν_e) = −kρ_e − Kν_e, so a small perturbation of agent 5 moves the others only at third
     order (σ(x) = x − x³/2 + …); the consensus coupling moves them at first order."""
     moved = {}
@@ -364,7 +364,7 @@ def test_omega_d_exact_along_coupled_runs(law):
 
 
 def test_amplified_coupling_stops_the_run_with_a_diagnosis_and_keeps_the_result():
-    """ERRATA.md Findings: two agents with k̃ = 0.45 (K̃⁻¹ = [[5.5, −4.5], [−4.5, 5.5]]) and opposite
+    """docs/thesis-errata.md Findings: two agents with k̃ = 0.45 (K̃⁻¹ = [[5.5, −4.5], [−4.5, 5.5]]) and opposite
     saturated errors need û ≈ 10 Ũ: the thrust of one agent vanishes or points up. The check
     rejects the gains; overridden, the run stops with a diagnosis naming the agent."""
     from fleetform.errors import ParameterError

@@ -1,6 +1,6 @@
-"""Thesis claims for single agents (Section 4.1, ERRATA.md): convergence, Lyapunov functions,
+"""Thesis claims for single agents (Section 4.1, docs/thesis-errata.md): convergence, Lyapunov functions,
 almost-global attitude convergence, invariances, exact ω_d/ω̇_d, flatness round trip, and negative
-controls showing that each printed form marked C in ERRATA.md breaks one of these checks."""
+controls showing that each printed form marked C in docs/thesis-errata.md breaks one of these checks."""
 
 from __future__ import annotations
 
@@ -194,7 +194,7 @@ def test_omega_d_and_its_derivative_are_exact_along_the_closed_loop():
     assert d_omd / (1.0 + np.abs(omdd).max()) < 1e-7
 
 
-# ---------------------------------------------------------------- negative controls (ERRATA.md, C)
+# ---------------------------------------------------------------- negative controls (docs/thesis-errata.md, C)
 
 
 def test_negative_control_printed_thrust_sign_diverges():

@@ -1,7 +1,7 @@
 """The controller: derivatives of the virtual input and of the desired heading rate against finite
 differences along the actual closed loop, the realisation identities of R1/R2, the mass matrix of
 (3.75)/(3.80) corrected, the Lyapunov functions of the coupled position loops, and the printed
-design (3.33)–(3.53) failing on the thesis circle (ERRATA.md)."""
+design (3.33)–(3.53) failing on the thesis circle (docs/thesis-errata.md)."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def test_virtual_input_derivative(law, p):
 
 
 def test_thesis_law_linear_is_the_uncoupled_law():
-    """ERRATA.md Findings: with σ linear, equal gains and k̃_ρ = k̃_ν (as in (3.89)),
+    """docs/thesis-errata.md Findings: with σ linear, equal gains and k̃_ρ = k̃_ν (as in (3.89)),
     K̃⁻¹(−kK̃ρ_e − KK̃ν_e) = −kρ_e − Kν_e: the generalized-coordinate coupling (3.68)/(3.72) does
     nothing; it acts only through the saturation."""
     rng = np.random.default_rng(4)
@@ -97,7 +97,7 @@ def _perturbed_states(sc, rng, count=4):
 def test_desired_heading_rate_is_exact_along_the_closed_loop(law):
     """ω_d, ω̇_d and û, û̇ of the backstepping realisation are exact time derivatives along the
     actual closed loop (the state moving with its own vector field), no finite differences or
-    filters inside (ERRATA.md (3.51)–(3.59): nothing needs τ, so no loop)."""
+    filters inside (docs/thesis-errata.md (3.51)–(3.59): nothing needs τ, so no loop)."""
     rng = np.random.default_rng(5)
     sc = _three(law, 1.0, rng, masses=(1.0, 1.7, 0.6))
     sc = dataclasses.replace(sc, agents=tuple(
@@ -166,7 +166,7 @@ def test_offaxle_realises_the_virtual_input_exactly():
 
 
 def test_mass_matrix_of_the_thesis_law():
-    """ERRATA.md (3.75)/(3.80): with unequal masses the stacked forces are (M K̃⁻¹)Ũ, so that the
+    """docs/thesis-errata.md (3.75)/(3.80): with unequal masses the stacked forces are (M K̃⁻¹)Ũ, so that the
     generalized velocity errors obey ν̃̇ = −S̄(ω_f)ν̃ + Ũ (3.71b) when the headings are realised
     (ω_e = 0); the printed K̃⁻¹MŨ gives a different input."""
     rng = np.random.default_rng(9)
@@ -224,7 +224,7 @@ def _position_loop_energy(law: str, steps=4000, dt=2e-3):
 
 @pytest.mark.parametrize("law", ["consensus", "thesis"])
 def test_coupled_position_loop_lyapunov(law):
-    """consensus: V = Σ k V_σ(ρ_i) + Σ_edges k̃ V_σ(ρ_i − ρ_j) + ½Σ‖ν_i‖² (ERRATA.md Findings);
+    """consensus: V = Σ k V_σ(ρ_i) + Σ_edges k̃ V_σ(ρ_i − ρ_j) + ½Σ‖ν_i‖² (docs/thesis-errata.md Findings);
     thesis: V = Σ k V_σ(ρ̃_i) + ½Σ‖ν̃_i‖² (Proposition 3.2.1 in generalized coordinates) — both never
     increase (radial σ: ρᵀS̄(ω_f)σ(ρ) = 0) and decay to a small fraction."""
     V = _position_loop_energy(law)
@@ -233,7 +233,7 @@ def test_coupled_position_loop_lyapunov(law):
 
 
 def test_printed_design_fails_on_the_thesis_circle():
-    """ERRATA.md (3.36): on the reference of the thesis circle the margin ‖F‖² − (mvω)² of the
+    """docs/thesis-errata.md (3.36): on the reference of the thesis circle the margin ‖F‖² − (mvω)² of the
     printed (3.35) equals f_r² = 0; a 2 % error in ω makes f complex; along the circle with small
     random errors the printed f does not exist about half of the time."""
     sc = thesis_34()
@@ -259,7 +259,7 @@ def test_printed_design_fails_on_the_thesis_circle():
 
 
 def test_printed_force_jumps_and_has_an_algebraic_loop():
-    """ERRATA.md (3.37): f = sgn(F_x)√… jumps where F_x changes sign; (3.51)–(3.53): the printed
+    """docs/thesis-errata.md (3.37): f = sgn(F_x)√… jumps where F_x changes sign; (3.51)–(3.53): the printed
     ω_d depends on ω̇ = τ/J, the torque it is used to compute (an algebraic loop)."""
     m, v, om = 1.0, 1.0, 1.0
     fp = printed_force_and_heading(complex(1e-9, 2.0), m, v, om)[1]
@@ -272,7 +272,7 @@ def test_printed_force_jumps_and_has_an_algebraic_loop():
 
 
 def test_shape_printed_angle_collapses():
-    """ERRATA.md (3.87): the printed angle i(4 − n)π/(2n) puts all four agents of n = 4 on one
+    """docs/thesis-errata.md (3.87): the printed angle i(4 − n)π/(2n) puts all four agents of n = 4 on one
     point; 2πi/n spaces them equally."""
     from fleetform.scenarios.unicycle import thesis_34_shape
 

@@ -1,6 +1,6 @@
 """The planar virtual structure (3.19)–(3.22), (3.58) and the flatness of the reference unicycle
 (3.12)–(3.15): every jet against central finite differences of the row below it, the printed
-forms of ERRATA.md as negative controls, and an open-loop round trip of (3.12)."""
+forms of docs/thesis-errata.md as negative controls, and an open-loop round trip of (3.12)."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ def test_flatness_jets_against_finite_differences(rich):
 
 
 def test_corrected_formulas_as_printed_in_errata(rich):
-    """ω_r = (ẋÿ − ẏẍ)/v², ω̇_r = (ẋy⃛ − ẏx⃛)/v² − 2(ẋÿ − ẏẍ)(ẋẍ + ẏÿ)/v⁴ (ERRATA.md (3.13c),
+    """ω_r = (ẋÿ − ẏẍ)/v², ω̇_r = (ẋy⃛ − ẏx⃛)/v² − 2(ẋÿ − ẏẍ)(ẋẍ + ẏÿ)/v⁴ (docs/thesis-errata.md (3.13c),
     (3.14b), (3.15b)), and the printed forms are not the derivatives of the heading (negative control)."""
     P = plan(rich)
     t = 1.3
@@ -127,7 +127,7 @@ def test_corrected_formulas_as_printed_in_errata(rich):
 
 
 def test_thesis_circle_has_zero_reference_force():
-    """ERRATA.md (3.12): on the constant-speed circle (3.86) f_r = m v̇_r = 0, so a condition
+    """docs/thesis-errata.md (3.12): on the constant-speed circle (3.86) f_r = m v̇_r = 0, so a condition
     0 < f_r^min cannot hold; the printed ḟ_r = m ρ⃛_r (3.52c) is not even zero there."""
     sc = thesis_34()
     P = plan(sc)

@@ -1,7 +1,7 @@
 """The simulation study of thesis Section 3.4 as assertions: the two shipped scenarios, the claims of
 the text (all errors converge; with coupling the robots take the formation shape before they reach
 their references, unlike without), the heading Lyapunov function (2.58) along the runs, the wheel
-forces against their limits, and what the thesis coupling law does instead (ERRATA.md Findings)."""
+forces against their limits, and what the thesis coupling law does instead (docs/thesis-errata.md Findings)."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def test_offaxle_realisation_on_the_study():
 
 
 def test_thesis_coupling_law_does_not_show_the_claim():
-    """ERRATA.md Findings, on the study itself: the thesis law (3.68)/(3.72) with the linear (3.25)
+    """docs/thesis-errata.md Findings, on the study itself: the thesis law (3.68)/(3.72) with the linear (3.25)
     gives exactly the uncoupled run; saturated, it reaches the shape *later* than the uncoupled run
     (K̃ = [[−4, 5], [5, −4]] pushes the shape error into the saturation and K̃⁻¹ divides it by 9)."""
     base = thesis_34(coupled=True, law="thesis", duration=3.0)
@@ -204,5 +204,5 @@ def test_check_reports_the_study(runs):
     assert a["law"] == "consensus" and a["realisation"] == "backstepping"
     assert a["K_tilde_nu_spectrum"] == pytest.approx([-9.0, 1.0])
     assert np.allclose(a["v_r_min"], [0.8, 1.2]) and np.allclose(a["omega_r_max"], [1.0, 1.0])
-    assert np.max(a["f_r_abs_max"]) < 1e-12  # ERRATA.md (3.12): f_r = 0 on the circle
+    assert np.max(a["f_r_abs_max"]) < 1e-12  # docs/thesis-errata.md (3.12): f_r = 0 on the circle
     assert a["input_bound"] == pytest.approx([20.0, 20.0])  # k + ‖K‖ + k̃_ρ + k̃_ν

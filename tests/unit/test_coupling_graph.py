@@ -67,7 +67,7 @@ def test_laplacian_and_k_tilde_match_the_definitions():
 
 
 def test_spectrum_is_one_minus_laplacian_eigenvalues_and_singular_cases():
-    """ERRATA.md Findings: eig(K̃) = 1 − eig(L); singular for 2 agents at k̃ = ½, the complete graph
+    """docs/thesis-errata.md Findings: eig(K̃) = 1 − eig(L); singular for 2 agents at k̃ = ½, the complete graph
     at k̃ = 1/n, and a 5-agent path at 2 − 2cos(kπ/5) = 1/k̃."""
     c = Coupling.uniform(["a", "b"], "path", 0.5)
     assert condition_number(spectrum(k_tilde(c, ["a", "b"])[1])) > 1e15

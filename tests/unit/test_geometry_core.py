@@ -8,7 +8,7 @@ of fleetform.reference.flatness ((4.42)–(4.55), NED: gravity +g e3).
 
 Derivatives are checked against central differences with one Richardson step (error O(h⁴)), so
 the tolerances are ~1e-8 relative. Negative controls evaluate the formulas as printed in the thesis
-(4.27), (4.52), (4.55d) and check that they do NOT match (ERRATA.md, Chapter 4).
+(4.27), (4.52), (4.55d) and check that they do NOT match (docs/thesis-errata.md, Chapter 4).
 """
 
 from __future__ import annotations
@@ -181,7 +181,7 @@ def test_minimal_tilt_property(theta, phi):
 
 
 def omega_427_printed(f, fd_):
-    """(4.27) as printed: f3 where ḟ3 belongs (ERRATA.md row (4.27))."""
+    """(4.27) as printed: f3 where ḟ3 belongs (docs/thesis-errata.md row (4.27))."""
     c = 1.0 / (1.0 + f[2])
     return np.array(
         [-fd_[1] + f[1] * f[2] * c, fd_[0] - f[0] * f[2] * c, (f[1] * fd_[0] - fd_[1] * f[0]) * c]
@@ -189,7 +189,7 @@ def omega_427_printed(f, fd_):
 
 
 def omegadot_452_printed(r, rd, rdd):
-    """(4.52) as printed in the thesis (three wrong terms, ERRATA.md row (4.52))."""
+    """(4.52) as printed in the thesis (three wrong terms, docs/thesis-errata.md row (4.52))."""
     c = 1.0 / (1.0 + r[2])
     return np.array(
         [
@@ -303,7 +303,7 @@ def check_sigma_jet(x_jet, t: float, p: float, h: float = 1e-3, tol: float = TOL
 @pytest.mark.parametrize("p", P_VALUES)
 def test_sigma_jet_through_and_near_zero(p):
     """x(t) = a t + b t² passes through 0 at t = 0; x(t) + c 1e-6 passes within ~1e-6 of it.
-    For p = 1.5, φ'' ∝ s^(−1/2) is singular at 0 but σ̈ is not (ERRATA (2.55): non-integer p)."""
+    For p = 1.5, φ'' ∝ s^(−1/2) is singular at 0 but σ̈ is not (docs/thesis-errata.md (2.55): non-integer p)."""
     rng = np.random.default_rng(SEED + 100 + int(10 * p))
     a, b, c = rng.normal(size=(3, 3))
     for shift in (0.0, 1e-6):

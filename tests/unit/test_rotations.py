@@ -134,7 +134,7 @@ def test_corrected_Ry_has_det_plus_one():
     expected[:, 0, 0], expected[:, 0, 2] = c, s
     expected[:, 1, 1] = 1.0
     expected[:, 2, 0], expected[:, 2, 2] = -s, c
-    np.testing.assert_allclose(rot_y(theta), expected, atol=0)  # ERRATA (2.2b)
+    np.testing.assert_allclose(rot_y(theta), expected, atol=0)  # docs/thesis-errata.md (2.2b)
     np.testing.assert_allclose(np.linalg.det(rot_y(theta)), 1.0, atol=TOL)
     check_rotation(rot_y(theta))
 

@@ -12,7 +12,7 @@ HELP = "validate a scenario (shipped or a file) and print its analysis"
 DESCRIPTION = (
     "Validate a shipped scenario or a scenario file without running it: fields, reference "
     "feasibility, the coupling (graph, components, K_tilde spectra) and the thrust margin bound <= f_r_min "
-    "((4.19), ERRATA.md). Exit 0 valid, 2 invalid."
+    "((4.19), docs/thesis-errata.md). Exit 0 valid, 2 invalid."
 )
 
 
@@ -48,7 +48,7 @@ def handler(args: argparse.Namespace) -> int:
         print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>17.6g}  {fmin - need:>11.6g}")
     print(
         f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[sc.law]}; f > 0 is "
-        "guaranteed where bound <= f_r_min ((4.19), ERRATA.md)"
+        "guaranteed where bound <= f_r_min ((4.19), docs/thesis-errata.md)"
     )
     for line in coupling_lines(analysis):
         print(f"  {line}")
@@ -115,6 +115,6 @@ def coupling_lines(analysis: dict, most: int = 8) -> list[str]:
         lines.append(
             f"K_tilde_rho = K_tilde_nu: {eq} holds (rho~' = -S(omega_f) rho~ + nu~)"
             if same
-            else f"K_tilde_rho != K_tilde_nu: {eq} does not hold (ERRATA.md (4.63a))"
+            else f"K_tilde_rho != K_tilde_nu: {eq} does not hold (docs/thesis-errata.md (4.63a))"
         )
     return lines

@@ -1,4 +1,4 @@
-"""The two coupling laws between the controller sweeps (thesis Section 4.2.2, ERRATA.md).
+"""The two coupling laws between the controller sweeps (thesis Section 4.2.2, docs/thesis-errata.md).
 
 Each law maps every agent's position errors (the jets ρ_e, ρ̇_e, ρ̈_e and ν_e, ν̇_e, ν̈_e written by
 the sweeps of :mod:`fleetform.control.quadrotor`) to the virtual inputs û^(k) that the thrust
@@ -8,11 +8,11 @@ realises, at order k = 0, 1, 2, for all agents at once ("three network-wide swee
 Ũ_i = −k_ρ,i σ(ρ̃_i) − K_ν,i σ(ν̃_i), and the stacked solve (4.70)–(4.73) corrected: the thrust of
 agent i realises the acceleration error a_i = û_i = [K̃_ν⁻¹ Ũ]_i, so that the generalized input is
 ũ = (K̃_ν ⊗ I₃) a = Ũ. The sweeps build h_i = m_i(g e3 − ρ̈_r + R_f û_i), which is the row i of
-(M K̃⁻¹ ⊗ I₃) Ũ scaled back per agent — the mass matrix where ERRATA.md (4.70)–(4.72) puts it. The
+(M K̃⁻¹ ⊗ I₃) Ũ scaled back per agent — the mass matrix where docs/thesis-errata.md (4.70)–(4.72) puts it. The
 printed K̃⁻¹ M Ũ is kept behind a flag for the negative-control test. Derivatives: Ũ̇, Ũ̈ from the
 jets of σ along ρ̃^(k) = K̃_ρ ρ_e^(k) (K̃ is constant), and û^(k) = K̃_ν⁻¹ Ũ^(k).
 
-``consensus`` — the saturated edge-potential law of ERRATA.md (Findings):
+``consensus`` — the saturated edge-potential law of docs/thesis-errata.md (Findings):
 u_i = −k_ρ,i σ(ρ_i) − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j) − K_ν,i σ(ν_i) − Σ_j k̃_ν,ij σ(ν_i − ν_j) with
 ρ_i = ρ_{i,e}, ν_i = ν_{i,e}: only neighbours' errors, no solve, û = u (stability: docs/coupling.md).
 
@@ -99,7 +99,7 @@ def law_thesis(law, P, S, order):
             order,
         )  # fmt: skip
         store3(row, L.S_UT + o3, Ut)
-    # û^(k) = K̃_ν⁻¹ Ũ^(k)   ((4.70)–(4.73) corrected: M K̃⁻¹, ERRATA.md)
+    # û^(k) = K̃_ν⁻¹ Ũ^(k)   ((4.70)–(4.73) corrected: M K̃⁻¹, docs/thesis-errata.md)
     solve_factored(law, S, L.S_UT + o3, L.S_U + o3, P, law[0][1] != 0.0)
 
 

@@ -1,7 +1,7 @@
-"""The cascaded quadrotor tracking controller of thesis Section 4.1 / 4.2, corrected per ERRATA.md
+"""The cascaded quadrotor tracking controller of thesis Section 4.1 / 4.2, corrected per docs/thesis-errata.md
 ("The corrected quadrotor controller, in order").
 
-The controller is split into the sweeps of ERRATA.md so that a coupling law can sit between
+The controller is split into the sweeps of docs/thesis-errata.md so that a coupling law can sit between
 them: each sweep is a per-agent function reading and writing one row of the scratch array S
 (layout in :mod:`fleetform.vehicles.layout`), and a coupling law maps every agent's errors to
 the virtual inputs û, û̇, û̈ between the sweeps.
@@ -118,7 +118,7 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
 @njit(inline="always")
 def sweep1(i, X, P, Rf_jet, wf_jet, S):
     """Thrust magnitude f = ‖h‖ from û and the first derivatives of the errors along the actual
-    closed loop (ERRATA.md, sweep 1: the actual acceleration, never the designed u)."""
+    closed loop (docs/thesis-errata.md, sweep 1: the actual acceleration, never the designed u)."""
     row = S[i]
     m = P[i, L.P_M]
     g = P[i, L.P_G]
@@ -144,7 +144,7 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
 
 @njit(inline="always")
 def sweep2(i, X, P, Rf_jet, wf_jet, S):
-    """ḣ, ḟ, the actual jerk and the second derivatives of the errors (ERRATA.md, sweep 2)."""
+    """ḣ, ḟ, the actual jerk and the second derivatives of the errors (docs/thesis-errata.md, sweep 2)."""
     row = S[i]
     m = P[i, L.P_M]
     Rf = load9(Rf_jet[0], 0)
@@ -228,7 +228,7 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     # bracket of (4.30b) corrected: S(ω)RᵀR_rω_r − RᵀR_rω̇_r + S(ω_e)R_eᵀω_d − R_eᵀω̇_d
     br = add(sub(cross(om, om_rB), matTvec(Rt, omd_r)), sub(cross(om_e, om_dB), matTvec(R_e, omd_d)))
     Jom = matvec(J, om)
-    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, ERRATA.md)
+    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, docs/thesis-errata.md)
     tau = sub(
         sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
         br if _printed(P, i, L.PRINTED_NO_J) else matvec(J, br),

@@ -3,9 +3,9 @@ velocity gain k̃_ν, and the matrices of thesis Section 4.2.2.
 
 - L: the weighted graph Laplacian, [L]_ii = Σ_j k̃_ij, [L]_ij = −k̃_ij (one for ρ, one for ν).
 - K̃ = I − L: the generalized coordinates (4.62) are ρ̃ = (K̃_ρ ⊗ I₃) ρ_e, ν̃ = (K̃_ν ⊗ I₃) ν_e
-  (ERRATA.md, (4.62) vs (4.65): identical for scalar gains). Its eigenvalues are 1 − λ_k(L), so it is
-  singular iff some Laplacian eigenvalue equals 1 (ERRATA.md, Findings).
-- (4.63a) ρ̃̇ = −S(ω_f)ρ̃ + ν̃ holds only when K̃_ρ = K̃_ν (ERRATA.md); the analysis says so.
+  (docs/thesis-errata.md, (4.62) vs (4.65): identical for scalar gains). Its eigenvalues are 1 − λ_k(L), so it is
+  singular iff some Laplacian eigenvalue equals 1 (docs/thesis-errata.md, Findings).
+- (4.63a) ρ̃̇ = −S(ω_f)ρ̃ + ν̃ holds only when K̃_ρ = K̃_ν (docs/thesis-errata.md); the analysis says so.
 
 Edges may be given as a list or as a networkx graph (:meth:`Coupling.from_graph`); both are
 validated with messages that name the edge, the agent and the value.
@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from ..errors import ParameterError
 
 #: coupling laws: "none" (independent agents), "thesis" ((4.62), (4.66), (4.70)–(4.73) corrected),
-#: "consensus" (the saturated edge-potential law of ERRATA.md, Findings)
+#: "consensus" (the saturated edge-potential law of docs/thesis-errata.md, Findings)
 LAWS = ("none", "thesis", "consensus")
 
 
@@ -218,7 +218,7 @@ def input_bounds(coupling: Coupling, names: Sequence[str], own: np.ndarray) -> n
     """Per agent, a bound on ‖û_i‖ under the coupling law, given each agent's own bound ``own``
     (k_ρ + ‖K_ν‖₂ for the saturated law, since ‖σ‖ < 1): ``none`` own; ``thesis``
     Σ_j |[K̃_ν⁻¹]_ij| own_j (û = K̃_ν⁻¹Ũ); ``consensus`` own + Σ_j (k̃_ρ,ij + k̃_ν,ij) (one σ per edge)
-    (ERRATA.md, Findings). Times the mass it bounds the thrust the law takes from the reference."""
+    (docs/thesis-errata.md, Findings). Times the mass it bounds the thrust the law takes from the reference."""
     own = np.asarray(own, dtype=float)
     if coupling.law == "thesis":
         _, Kn = k_tilde(coupling, names)

@@ -5,7 +5,7 @@ three components). K̃ is constant, symmetric and in general indefinite (both th
 negative eigenvalues), so it is factored once with SuperLU (scipy.sparse.linalg.splu, partial
 pivoting, COLAMD ordering): P_r K̃ P_c = L U. The compiled law then does two sparse triangular
 solves per right-hand side, O(nnz(L) + nnz(U)) — for a ring or a grid O(n), never the O(n²) of a
-dense K̃⁻¹ (which is dense on a connected graph, ERRATA.md).
+dense K̃⁻¹ (which is dense on a connected graph, docs/thesis-errata.md).
 
 The law tuple (all members always present, so the compiled loop has one signature and is cached):
 

@@ -9,9 +9,9 @@ Conventions (see ``docs/conventions.md``):
 * a rotation matrix ``R`` is *active* and maps body coordinates to inertial coordinates,
   ``v_I = R v_B`` (thesis Section 2.1.1, NED inertial frame);
 * roll-pitch-yaw ``rpy = (φ, θ, ψ)`` with ``R = R_z(ψ) R_y(θ) R_x(φ)``, thesis (2.2a) with the
-  elementary rotations of (2.2b) as corrected in ERRATA.md (Chapter 2, row (2.2b)); angles in rad;
+  elementary rotations of (2.2b) as corrected in docs/thesis-errata.md (Chapter 2, row (2.2b)); angles in rad;
 * quaternions are Hamilton quaternions with the scalar first, ``q = (w, x, y, z)`` (thesis (2.33c),
-  product (2.39)); ``v_I = q ⊗ [0; v_B] ⊗ q̄`` and ``q̇ = ½ q ⊗ [0; ω_B]`` (ERRATA.md, rows
+  product (2.39)); ``v_I = q ⊗ [0; v_B] ⊗ q̄`` and ``q̇ = ½ q ⊗ [0; ω_B]`` (docs/thesis-errata.md, rows
   (2.48)-(2.49) and (2.52));
 * a rotation vector ``w = θ n`` (unit axis ``n``, angle ``θ`` in rad) maps to ``R = exp(S(w))``.
 
@@ -119,7 +119,7 @@ def vee(M) -> np.ndarray:
 def rot_x(a) -> np.ndarray:
     """Active rotation by angle ``a`` (rad) about the x axis, ``R_x`` of corrected (2.2b).
 
-    ``R_x(a) = [[1, 0, 0], [0, cos a, -sin a], [0, sin a, cos a]]``, det +1 (ERRATA.md, (2.2b):
+    ``R_x(a) = [[1, 0, 0], [0, cos a, -sin a], [0, sin a, cos a]]``, det +1 (docs/thesis-errata.md, (2.2b):
     the printed R_x has its columns permuted).
 
     Parameters
@@ -140,7 +140,7 @@ def rot_x(a) -> np.ndarray:
 def rot_y(a) -> np.ndarray:
     """Active rotation by angle ``a`` (rad) about the y axis, ``R_y`` of corrected (2.2b).
 
-    ``R_y(a) = [[cos a, 0, sin a], [0, 1, 0], [-sin a, 0, cos a]]``, det +1 (ERRATA.md, (2.2b):
+    ``R_y(a) = [[cos a, 0, sin a], [0, 1, 0], [-sin a, 0, cos a]]``, det +1 (docs/thesis-errata.md, (2.2b):
     the printed R_y has det −1).
 
     Parameters
@@ -291,7 +291,7 @@ def quaternion_conjugate(q) -> np.ndarray:
 
 
 def quaternion_rotate(q, v) -> np.ndarray:
-    """Vector part of ``q ⊗ [0; v] ⊗ q̄``: body → inertial, ERRATA.md row (2.48)-(2.49).
+    """Vector part of ``q ⊗ [0; v] ⊗ q̄``: body → inertial, docs/thesis-errata.md row (2.48)-(2.49).
 
     For a unit quaternion this equals ``matrix_from_quaternion(q) @ v``, i.e. ``v_I = R v_B``.
     It is the literal sandwich product: for a non-unit ``q`` the result is scaled by ``‖q‖²``.
@@ -319,7 +319,7 @@ def quaternion_rotate(q, v) -> np.ndarray:
 
 
 def quaternion_rate(q, omega_body) -> np.ndarray:
-    """Quaternion kinematics ``q̇ = ½ q ⊗ [0; ω_B]``, ERRATA.md row (2.48)-(2.49).
+    """Quaternion kinematics ``q̇ = ½ q ⊗ [0; ω_B]``, docs/thesis-errata.md row (2.48)-(2.49).
 
     The quaternion counterpart of ``Ṙ = R S(ω)`` (thesis (2.5), (4.1c)) with ``ω`` in body axes.
 
@@ -344,7 +344,7 @@ def matrix_from_quaternion(q) -> np.ndarray:
     """Rotation matrix ``R_q(q)`` (body → inertial), thesis (2.50)-(2.52) with the 1/‖q‖² prefactor.
 
     ``R_q = (1/‖q‖²) [[w²+x²−y²−z², 2(xy−wz), 2(xz+wy)], [2(xy+wz), w²−x²+y²−z², 2(yz−wx)],
-    [2(xz−wy), 2(yz+wx), w²−x²−y²+z²]]`` (ERRATA.md row (2.52): the print has 1/‖q‖). Any non-zero
+    [2(xz−wy), 2(yz+wx), w²−x²−y²+z²]]`` (docs/thesis-errata.md row (2.52): the print has 1/‖q‖). Any non-zero
     ``q`` gives a rotation; ``q`` and ``−q`` give the same one.
 
     Parameters

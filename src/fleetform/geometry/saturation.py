@@ -2,7 +2,7 @@
 curve and its potential V_σ.
 
 σ_p(x) = x / (1 + (xᵀx)^p)^(1/(2p)) = φ(s) x with s = xᵀx, φ(s) = (1 + s^p)^(−1/(2p)), p ≥ 1
-(ERRATA.md (2.55): p need not be an integer, but σ must be radial — a componentwise saturation
+(docs/thesis-errata.md (2.55): p need not be an integer, but σ must be radial — a componentwise saturation
 breaks the cancellation ρᵀS(ω_f)σ(ρ) = 0 of (4.14)). ‖σ_p(x)‖ < 1 for all x.
 
 Along a curve x(t): ṡ = 2xᵀẋ, s̈ = 2(ẋᵀẋ + xᵀẍ),

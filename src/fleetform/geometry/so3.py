@@ -6,8 +6,8 @@ versions for users and tests live in :mod:`fleetform.geometry.batched`.
 
 Minimal-tilt rotation (thesis (4.44)–(4.49)): for a unit vector r ≠ −e3, R(r) is the rotation that
 turns e3 onto r in the plane spanned by e3 and r, so R(r) e3 = r. Its body rate ω = vee(Rᵀ Ṙ) is
-(4.51) and its derivative is (4.52) *corrected* (ERRATA.md, row (4.52)). The same formulas with
-r → f_d give R_d (4.26), ω_d ((4.27) corrected, ERRATA.md) and ω̇_d.
+(4.51) and its derivative is (4.52) *corrected* (docs/thesis-errata.md, row (4.52)). The same formulas with
+r → f_d give R_d (4.26), ω_d ((4.27) corrected, docs/thesis-errata.md) and ω̇_d.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def minimal_tilt(r):
 
 @njit(inline="always")
 def minimal_tilt_rate(r, rd):
-    """ω of (4.51) (and ω_d of (4.27) corrected, ERRATA.md): vee(R(r)ᵀ d/dt R(r)).
+    """ω of (4.51) (and ω_d of (4.27) corrected, docs/thesis-errata.md): vee(R(r)ᵀ d/dt R(r)).
 
     r, rd: r and ṙ (ṙ ⟂ r). Rad/s, in the rotated frame.
     """
@@ -49,7 +49,7 @@ def minimal_tilt_rate(r, rd):
 
 @njit(inline="always")
 def minimal_tilt_acc(r, rd, rdd):
-    """ω̇ of (4.52) *corrected* (ERRATA.md): the time derivative of :func:`minimal_tilt_rate`.
+    """ω̇ of (4.52) *corrected* (docs/thesis-errata.md): the time derivative of :func:`minimal_tilt_rate`.
 
     Row 1 carries −r₂ṙ₃²/(1+r₃)², row 2 +r₁ṙ₃²/(1+r₃)², row 3 (r₂r̈₁ − r₁r̈₂)/(1+r₃)
     − ṙ₃(r₂ṙ₁ − r₁ṙ₂)/(1+r₃)²; the printed (4.52) has three wrong terms.
@@ -65,14 +65,14 @@ def minimal_tilt_acc(r, rd, rdd):
 
 @njit(inline="always")
 def minimal_tilt_rate_printed(r, rd):
-    """(4.27) AS PRINTED (wrong, ERRATA.md): f_d3 where ḟ_d3 belongs. Negative controls only."""
+    """(4.27) AS PRINTED (wrong, docs/thesis-errata.md): f_d3 where ḟ_d3 belongs. Negative controls only."""
     c = 1.0 / (1.0 + r[2])
     return (-rd[1] + r[1] * r[2] * c, rd[0] - r[0] * r[2] * c, (r[1] * rd[0] - rd[1] * r[0]) * c)
 
 
 @njit(inline="always")
 def minimal_tilt_acc_printed(r, rd, rdd):
-    """(4.52) AS PRINTED (wrong, ERRATA.md). Negative controls only."""
+    """(4.52) AS PRINTED (wrong, docs/thesis-errata.md). Negative controls only."""
     c = 1.0 / (1.0 + r[2])
     c2 = c * c
     return (
@@ -86,11 +86,11 @@ def minimal_tilt_acc_printed(r, rd, rdd):
 def normalize_jet(v, vd, vdd):
     """Normalise a vector jet: n = v/‖v‖ with ṅ, n̈, and the norm jet (‖v‖, d‖v‖, d²‖v‖).
 
-    This is (4.42)–(4.43), (4.54) corrected and (4.55c–e) corrected (ERRATA.md) in one place:
+    This is (4.42)–(4.43), (4.54) corrected and (4.55c–e) corrected (docs/thesis-errata.md) in one place:
     with f = ‖v‖, ḟ = v·v̇/f, f̈ = (v̇·v̇ + v·v̈)/f − (v·v̇)²/f³,
     ṅ = v̇/f − ḟ v/f², n̈ = v̈/f − 2ḟ v̇/f² − f̈ v/f² + 2ḟ² v/f³.
     Used for the reference thrust direction r = R_r e3 (v = f_r*) and the desired direction f_d
-    (v = F, sweeps 0–2 of ERRATA.md).
+    (v = F, sweeps 0–2 of docs/thesis-errata.md).
     """
     f = norm(v)
     inv = 1.0 / f

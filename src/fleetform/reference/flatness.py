@@ -1,4 +1,4 @@
-"""Differential flatness of the quadrotor (thesis (4.42)–(4.55), corrected per ERRATA.md).
+"""Differential flatness of the quadrotor (thesis (4.42)–(4.55), corrected per docs/thesis-errata.md).
 
 From the reference position jet ρ_r, ρ̇_r, ρ̈_r, ρ⃛_r, ρ_r⁽⁴⁾ (m, NED, in I) the reference quadrotor
 (ρ_r, R_r, ν_r, ω_r, f_r, τ_r) satisfying (4.2) follows:

@@ -335,7 +335,7 @@ class IntegrationModel(_Model):
         lib=(Integration, "check_samples"),
     )
     allow_thrust_margin: bool = F(
-        "run even if the sufficient thrust condition (4.19) fails (ERRATA.md)",
+        "run even if the sufficient thrust condition (4.19) fails (docs/thesis-errata.md)",
         lib=(Integration, "allow_thrust_margin"),
     )
 
@@ -370,7 +370,7 @@ class CouplingModel(_Model):
 
     law: Literal["none", "thesis", "consensus"] = F(
         '"none": independent agents; "thesis": (4.62)–(4.73) corrected; "consensus": the edge-potential law '
-        "(ERRATA.md Findings)",
+        "(docs/thesis-errata.md Findings)",
         lib=(Coupling, "law"),
     )
     max_condition: Annotated[Any, Check("number", gt=1)] = F(
@@ -409,7 +409,7 @@ class GainsModel(_Model):
         "velocity gain K_ν ≻ 0 (number ×I, diagonal or 3×3)", "1/s", lib=(QuadrotorGains, "K_nu")
     )
     kappa: Positive = F(
-        "attitude gain κ, the scalar K_R (ERRATA.md: “K_R = 0.5 I” means κ = 0.5)",
+        "attitude gain κ, the scalar K_R (docs/thesis-errata.md: “K_R = 0.5 I” means κ = 0.5)",
         "N m",
         lib=(QuadrotorGains, "kappa"),
     )
@@ -546,7 +546,7 @@ class UnicycleFormationModel(_Model):
 
 class UnicycleControllerModel(_Model):
     """`[controller]`: how the virtual input is realised by the force and torque (docs/unicycle.md,
-    ERRATA.md R1/R2)."""
+    docs/thesis-errata.md R1/R2)."""
 
     realisation: Literal["backstepping", "offaxle"] = F(
         '"backstepping": f along the body axis and the SO(2) heading law (3.59) (R1); "offaxle": the point '

@@ -1,13 +1,13 @@
 """The thesis's simulation studies (Section 4.3) as scenario objects, with every value the thesis
-leaves open chosen here and justified (ERRATA.md, row (4.83)–(4.84) "missing values"):
+leaves open chosen here and justified (docs/thesis-errata.md, row (4.83)–(4.84) "missing values"):
 
 - k_s = (0.9, 1.0, 1.1): Theorem 2.2.3 needs distinct positive weights; values close to 1 keep the
   attitude law as close as possible to the thesis's (implicitly equal) weighting.
-- κ = 0.5: "K_R = 0.5 I" with K_R a scalar (ERRATA.md, Thm 2.2.3).
+- κ = 0.5: "K_R = 0.5 I" with K_R a scalar (docs/thesis-errata.md, Thm 2.2.3).
 - p = 1: σ(e) = e/√(1 + eᵀe), the bounded candidate the thesis names in (2.54); (2.55) with p = 1.
 - g = 9.81 m/s², m = 1 kg, J = I ("J_i = 1"), K_ω = 1.2 I, k_ρ = 1, K_ν = I (4.84).
 - (4.83) "v_i" is the body velocity ν_i; roll, pitch, yaw zero.
-- shapes (4.87c) as the text means it: p_i = r [sin(2πi/n), cos(2πi/n), 0] with r = 0.3 (ERRATA.md).
+- shapes (4.87c) as the text means it: p_i = r [sin(2πi/n), cos(2πi/n), 0] with r = 0.3 (docs/thesis-errata.md).
 - R_f = R_z(t) (4.87b): ψ(t) = t about e3.
 """
 
@@ -76,7 +76,7 @@ def thesis_single(duration: float = 20.0, **integration) -> Scenario:
 #   middle"), moving in +x at 0.5 m/s at 1 m altitude (NED z = −1), R_f = I.
 # - "blown off": agent 5 starts 2.24 m from its reference, (−1, 2, 0) m, level, with the reference
 #   velocity: deep in the saturated range of σ (‖σ‖ ≈ 0.91), where the thesis coupling acts
-#   (ERRATA.md Findings: with σ linear the thesis coupling cancels).
+#   (docs/thesis-errata.md Findings: with σ linear the thesis coupling cancels).
 # - 5-agent graphs: the path 1–2–3–4–5 along the line and the complete graph, k̃_ρ = k̃_ν = 1 (the
 #   thesis's "k̃ = 1"); both give an invertible, indefinite K̃ (eigenvalues of a path K̃:
 #   1, 0.62, −0.38, −1.62, −2.62; complete: 1, −4 ×4).

@@ -6,10 +6,10 @@ Every value the thesis leaves open is chosen here and justified:
   study; R_f = R(φ_f) with φ_f = t (ω_f = 1 rad/s), the heading the thesis itself uses for the same
   circle in Chapter 4 ((4.87b), R_f = R_z(t)): F's x-axis points radially outward, so the position
   errors in F read as radial / along-track components, and the S̄(ω_f) terms of (3.24) are exercised.
-- **Shape (3.87)** as the text means it (ERRATA.md (3.87)): equal spacing p_i = r[cos(2πi/n),
+- **Shape (3.87)** as the text means it (docs/thesis-errata.md (3.87)): equal spacing p_i = r[cos(2πi/n),
   sin(2πi/n)], r = 0.2 m; with n = 2: p_1 = (−0.2, 0), p_2 = (0.2, 0) in F. The references are the
   circles of radius 0.8 m and 1.2 m about the origin, at constant speeds v_r = 0.8 and 1.2 m/s
-  and ω_r = 1 rad/s — constant-speed references, so f_r = m v̇_r = 0 (ERRATA.md (3.12), (3.36)).
+  and ω_r = 1 rad/s — constant-speed references, so f_r = m v̇_r = 0 (docs/thesis-errata.md (3.12), (3.36)).
 - **Initial errors (3.88)** are taken as the tracking errors (3.23) in F at t = 0, for both runs,
   so the coupled and the uncoupled run start from the same physical state (the thesis calls them
   "generalized coordinates"; read as (3.68) with K̃ = I − L they would put the coupled robots in a
@@ -21,14 +21,14 @@ Every value the thesis leaves open is chosen here and justified:
   c_R = c_ω = 1; m = 1 kg; J = 1 kg m²; the coupling gains k̃_ρ = k̃_ν = 5 on the edge (r1, r2).
 - **Saturation**: σ_p with p = 1, σ(e) = e/√(1 + eᵀe), the bounded candidate of (2.54). With the
   linear (3.25) the virtual input and hence the forces grow with the 5 m initial errors, and the
-  thesis coupling law would do nothing at all (ERRATA.md Findings: with σ linear and equal gains
+  thesis coupling law would do nothing at all (docs/thesis-errata.md Findings: with σ linear and equal gains
   K̃⁻¹(−kK̃ρ_e − KK̃ν_e) = −kρ_e − Kν_e).
-- **Coupling law of the coupled run: ``consensus``** (ERRATA.md Findings), with the gains (3.89).
+- **Coupling law of the coupled run: ``consensus``** (docs/thesis-errata.md Findings), with the gains (3.89).
   The thesis law (3.68)/(3.72) cannot show the claim of Section 3.4: linear it equals the uncoupled
   run, saturated it *slows* the shape (on two robots K̃ = [[−4, 5], [5, −4]] maps the shape error
   into the saturated range and K̃⁻¹ divides the shape correction by 9; tests/unicycle). It stays
   available as ``coupling.law = thesis``.
-- **Realisation: ``backstepping``** (ERRATA.md R1 with the heading law (3.59) of Theorem 2.2.2, see
+- **Realisation: ``backstepping``** (docs/thesis-errata.md R1 with the heading law (3.59) of Theorem 2.2.2, see
   docs/unicycle.md). The robots keep v ≥ 0.6 m/s in both runs, away from its v = 0 singularity.
 - **Differential drive**: wheel lever arm b = 0.5 m (track 1 m; a robot with J = 1 kg m² and
   m = 1 kg has a 1 m radius of gyration, so a 1 m track is its scale), wheel radius 0.1 m, wheel
@@ -81,7 +81,7 @@ def thesis_34_formation() -> PlanarFormation:
 
 
 def thesis_34_shape(i: int, n: int, r: float = THESIS_34_RADIUS) -> sig.Signal:
-    """(3.87) as meant (ERRATA.md): robot i of n (1-based) at angle 2πi/n on a circle of radius r."""
+    """(3.87) as meant (docs/thesis-errata.md): robot i of n (1-based) at angle 2πi/n on a circle of radius r."""
     a = 2.0 * math.pi * i / n
     return sig.constant((r * math.cos(a), r * math.sin(a)))
 

@@ -74,7 +74,7 @@ def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
 def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
     agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
-    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
+    order to û^(k) (docs/thesis-errata.md: all f, then all ḟ, then all jerks)."""
     rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = X.shape[0]
     for i in range(n):

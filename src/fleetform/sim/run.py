@@ -147,12 +147,12 @@ def check(scenario: Scenario) -> dict:
             raise ParameterError(
                 f"agent '{a.name}': gains: {THRUST_FORMULA[scenario.law]} = {need[i]:.4g} N exceeds f_r^min = "
                 f"{fmin[i]:.4g} N by {need[i] - fmin[i]:.4g} N, so f > 0 and f_d3 > 0 are not guaranteed "
-                f"((4.19), ERRATA.md Findings); lower the gains or set integration.allow_thrust_margin"
+                f"((4.19), docs/thesis-errata.md Findings); lower the gains or set integration.allow_thrust_margin"
             )
     return analysis
 
 
-#: the sufficient thrust condition per law (ERRATA.md (4.19) and Findings), as printed in messages
+#: the sufficient thrust condition per law (docs/thesis-errata.md (4.19) and Findings), as printed in messages
 THRUST_FORMULA = {
     "none": "m(k_rho + ‖K_nu‖₂)",
     "thesis": "m Σ_j |[K̃_ν⁻¹]_ij| (k_rho,j + ‖K_nu,j‖₂)",
@@ -162,7 +162,7 @@ THRUST_FORMULA = {
 
 def coupling_analysis(scenario: Scenario) -> dict:
     """Graph, components, K̃ spectra and condition numbers; rejects a (nearly) singular K̃ for the
-    thesis law (ERRATA.md, Findings: K̃ = I − L is singular iff L has an eigenvalue 1)."""
+    thesis law (docs/thesis-errata.md, Findings: K̃ = I − L is singular iff L has an eigenvalue 1)."""
     c = scenario.coupling
     names = scenario.names
     out = {
@@ -184,7 +184,7 @@ def coupling_analysis(scenario: Scenario) -> dict:
             raise ParameterError(
                 f"coupling.edges: K̃_nu = I − L is {'singular' if cond > 1e12 else 'ill-conditioned'} "
                 f"(condition number {cond:.3g} > coupling.max_condition = {c.max_condition:g}): eigenvalue "
-                f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (ERRATA.md Findings); change the gains "
+                f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (docs/thesis-errata.md Findings); change the gains "
                 f"(edges: {_edge_list(out['edges'])})"
             )
     out["equal_position_velocity_gains"] = bool(abs(Kr - Kn).max() == 0.0) if Kr.nnz else True
@@ -198,7 +198,7 @@ def _edge_list(edges) -> str:
 
 def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
     """Per agent, the bound on the thrust the law can take from the reference (N): the sufficient
-    condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (ERRATA.md (4.19) and Findings)."""
+    condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (docs/thesis-errata.md (4.19) and Findings)."""
     own = np.array([a.gains.thrust_bound() for a in scenario.agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
     m = np.array([a.params.mass for a in scenario.agents])
     return m * input_bounds(scenario.coupling, scenario.names, own)
@@ -328,7 +328,7 @@ def aligned_initial_state(scenario: Scenario, rho: np.ndarray, rho_dot: np.ndarr
     """An initial state (n, NX) with given positions ρ (n, 3) and inertial velocities ρ̇ (n, 3)
     whose attitude error is zero at t = 0: R = R_r R_d, ω such that ω_e = 0.
 
-    f_d and ω_d do not depend on ω (ERRATA.md, well-posedness), and f_d depends on R only
+    f_d and ω_d do not depend on ω (docs/thesis-errata.md, well-posedness), and f_d depends on R only
     through ρ̇ = Rν, so R_d follows from one controller evaluation and ω from a second."""
     rho = np.atleast_2d(np.asarray(rho, dtype=float))
     rho_dot = np.atleast_2d(np.asarray(rho_dot, dtype=float))

@@ -1,5 +1,5 @@
 """Unicycle robots on SE(2): formation tracking with mutual coupling (thesis Chapter 3, corrected
-per ERRATA.md; design and stability argument in docs/unicycle.md).
+per docs/thesis-errata.md; design and stability argument in docs/unicycle.md).
 
 - :mod:`.model` — validated dataclasses (robots, planar formation, controller, integration);
 - :mod:`.flatness` — the planar virtual structure (3.19)–(3.22), (3.58) and flatness (3.13)–(3.15);

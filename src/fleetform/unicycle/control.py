@@ -1,5 +1,5 @@
 """The formation-tracking controller of thesis Chapter 3 for unicycles, made well posed
-(ERRATA.md, Chapter 3; docs/unicycle.md).
+(docs/thesis-errata.md, Chapter 3; docs/unicycle.md).
 
 Per agent i and time t, batched over agents (arrays (n,); planar vectors as complex numbers,
 :mod:`fleetform.unicycle.flatness`):
@@ -10,8 +10,8 @@ Per agent i and time t, batched over agents (arrays (n,); planar vectors as comp
 3. coupling law → the virtual input û (3.25)/(3.72): ``none`` û = −k_ρσ(ρ_e) − K_νσ(ν_e);
    ``thesis`` generalized coordinates (3.68) ρ̃ = K̃_ρρ_e, ν̃ = K̃_νν_e, Ũ = −k_ρσ(ρ̃) − K_νσ(ν̃),
    û = K̃_ν⁻¹Ũ (the acceleration error each robot realises; its force is m_i times it, i.e. the
-   stacked forces are (M K̃⁻¹)Ũ — ERRATA.md (3.75)/(3.80), not K̃⁻¹MŨ); ``consensus`` the saturated
-   edge-potential law of ERRATA.md (Findings). The desired inertial acceleration is
+   stacked forces are (M K̃⁻¹)Ũ — docs/thesis-errata.md (3.75)/(3.80), not K̃⁻¹MŨ); ``consensus`` the saturated
+   edge-potential law of docs/thesis-errata.md (Findings). The desired inertial acceleration is
    a_d = ρ̈_r − R_f û, so that ν̇_e = −S̄(ω_f)ν_e + û (3.24b) when it is realised;
 4. realisation of a_d by (f, τ):
 
@@ -24,8 +24,8 @@ Per agent i and time t, batched over agents (arrays (n,); planar vectors as comp
    V̇ = −c_ω ω_e². ω̇_d = ω̇_c − ω̇_r with ω̇_c = Im(q̇)/v − Im(q) v̇/v², q̇ = −iωq + Rᵀȧ_d,
    ȧ_d = ρ⃛_r − Ṙ_f û − R_f û̇, û̇ from the law along the *actual* ν̇_e (the robot's acceleration
    with the commanded f and the measured ω), v̇ = f/m: nothing needs τ, so there is **no algebraic
-   loop** (ERRATA.md (3.51)–(3.59)); there is no square root either, so no feasibility condition
-   (ERRATA.md (3.36)). Singular only at v = 0; the position loop is perturbed by the cascade term
+   loop** (docs/thesis-errata.md (3.51)–(3.59)); there is no square root either, so no feasibility condition
+   (docs/thesis-errata.md (3.36)). Singular only at v = 0; the position loop is perturbed by the cascade term
    ν̇_e − (−S̄(ω_f)ν_e + û) = −v ω_e R_fᵀR e2.
 
    ``offaxle`` (R2) — the point p = ρ + d R e1 is tracked instead of ρ: p̈ = R[(f/m − dω²),
@@ -38,7 +38,7 @@ Per agent i and time t, batched over agents (arrays (n,); planar vectors as comp
    the realised f = F_L + F_R, τ = b(F_R − F_L).
 
 The printed design (3.33)–(3.43), (3.48)–(3.53) is kept as :func:`printed_force_and_heading` and
-:func:`printed_omega_d` for the negative-control tests (ERRATA.md (3.36), (3.37), (3.51)–(3.59)).
+:func:`printed_omega_d` for the negative-control tests (docs/thesis-errata.md (3.36), (3.37), (3.51)–(3.59)).
 """
 
 from __future__ import annotations
@@ -461,7 +461,7 @@ def printed_omega_d(
     """ω_d of the printed design (3.50)–(3.53b), with ḟ of (3.52d).
 
     The inputs include ω̇ = τ/J: ω_d depends on the torque it is used to compute — the algebraic
-    loop of ERRATA.md (3.51)–(3.59) (and ω̇_d then needs ω̈, i.e. τ̇)."""
+    loop of docs/thesis-errata.md (3.51)–(3.59) (and ω̇_d then needs ω̈, i.e. τ̇)."""
     margin, f, Rd = printed_force_and_heading(F, m, v, omega)
     Fx, Fy, Fxd, Fyd = F.real, F.imag, F_dot.real, F_dot.imag
     c = m * v * omega

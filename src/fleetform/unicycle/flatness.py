@@ -1,5 +1,5 @@
 """The planar virtual structure (3.19)–(3.22), (3.58) and the flatness of the reference unicycle
-(3.12)–(3.15) with the corrections of ERRATA.md.
+(3.12)–(3.15) with the corrections of docs/thesis-errata.md.
 
 Planar vectors are handled as complex numbers z = x + i y (an exact representation of R²; the
 dataset and every public result use real (…, 2) arrays): a rotation R(φ) ∈ SO(2) (3.1) acts as
@@ -14,14 +14,14 @@ Flatness (valid while v_r > 0): with w = ẋ_r + i ẏ_r = v_r e^{iφ_r}, d/dt l
 so with ζ = ẇ/w, ζ̇ = ẅ/w − ζ², ζ̈ = w⃛/w − 3ẅẇ/w² + 2ζ³:
 
 - φ_r = atan2(ẏ_r, ẋ_r) (3.13b), v_r = ‖ρ̇_r‖ (3.14a);
-- ω_r = Im ζ = (ẋÿ − ẏẍ)/v² ((3.13c), (3.14b) corrected: ERRATA.md, numerator sign);
-- ω̇_r = Im ζ̇ = (ẋy⃛ − ẏx⃛)/v² − 2(ẋÿ − ẏẍ)(ẋẍ + ẏÿ)/v⁴ ((3.15b) corrected: ERRATA.md);
+- ω_r = Im ζ = (ẋÿ − ẏẍ)/v² ((3.13c), (3.14b) corrected: docs/thesis-errata.md, numerator sign);
+- ω̇_r = Im ζ̇ = (ẋy⃛ − ẏx⃛)/v² − 2(ẋÿ − ẏẍ)(ẋẍ + ẏÿ)/v⁴ ((3.15b) corrected: docs/thesis-errata.md);
 - ω̈_r = Im ζ̈ (needs ρ_r⁽⁴⁾, (3.58));
 - v̇_r = v Re ζ (3.15a), v̈_r = v̇ Re ζ + v Re ζ̇, v⃛_r = v̈ Re ζ + 2v̇ Re ζ̇ + v Re ζ̈;
 - f_r = m v̇_r (3.12b), ḟ_r = m v̈_r, f̈_r = m v⃛_r ((3.52c), (3.57c) corrected: scalars; the print's
   m ρ⃛_r is a vector), τ_r = J ω̇_r (3.12d).
 
-ERRATA.md (3.12): f_r is not bounded away from 0 — it is exactly 0 on a constant-speed circle such
+docs/thesis-errata.md (3.12): f_r is not bounded away from 0 — it is exactly 0 on a constant-speed circle such
 as (3.86) — so no f_r > 0 condition is imposed; the condition that flatness needs is v_r > 0.
 """
 

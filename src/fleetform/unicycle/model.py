@@ -37,7 +37,7 @@ __all__ = [
     "UnicycleScenario",
 ]
 
-#: how the virtual input is realised by (f, τ) (docs/unicycle.md, ERRATA.md R1/R2):
+#: how the virtual input is realised by (f, τ) (docs/unicycle.md, docs/thesis-errata.md R1/R2):
 #: ``backstepping`` (R1: f along the body axis, ω as the virtual input of the lateral part, the
 #: SO(2) heading law (3.59) of Theorem 2.2.2 on the desired heading R_d with Ṙ_d = R_d S̄(ω_d));
 #: ``offaxle`` (R2: the point p = ρ + d R e1, whose acceleration has the invertible input matrix
@@ -116,7 +116,7 @@ class UnicycleGains:
     K_nu: K_ν ≻ 0 (1/s; scalar, 2 values or 2×2); c_R: c_{i,R} > 0 (N m) and c_omega: c_{i,ω} > 0
     (N m s) of Theorem 2.2.2; p: order of the radial saturation σ_p (2.55), p ≥ 1, or None for the
     linear virtual input (3.25) as printed (then the thesis coupling law reduces exactly to the
-    uncoupled one, ERRATA.md Findings).
+    uncoupled one, docs/thesis-errata.md Findings).
     """
 
     k_rho: float = 1.0

@@ -7,7 +7,7 @@ State ``X`` (n, NX) per agent, thesis (4.1): ρ (m, NED, in I), ν (m/s, in B), 
 row-major), ω (rad/s, in B), and W, the accumulated attitude dissipation ∫ ω_eᵀ K_ω ω_e dt (J),
 integrated alongside so that V(t) − V(0) + W(t) can be checked at round-off.
 
-Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, ERRATA),
+Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, docs/thesis-errata.md),
 saturation order p, k_s (3), J (kg m², 3×3), J⁻¹, K_ν (3×3), K_ω (3×3), and the agent's
 per-agent fault limits.
 """
@@ -38,7 +38,7 @@ P_EMAX = 45  # position error norm above which the run is declared divergent (m)
 P_PRINTED = 46  # bit flags reproducing printed (wrong) thesis forms — negative-control tests only
 NP = 47
 
-# --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
+# --- P_PRINTED bits: each reproduces one form marked C in docs/thesis-errata.md ---
 PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
 PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
 PRINTED_NO_J = 4  # (4.32): the J factor missing on the bracket

@@ -86,7 +86,7 @@ class QuadrotorGains:
     """Gains of the cascaded controller (4.11), (4.32) corrected.
 
     k_rho: k_ρ > 0 (1/s²); K_nu: K_ν ≻ 0 (1/s, scalar, diagonal or 3×3); kappa: κ > 0, the scalar
-    K_R (ERRATA.md: a matrix K_R breaks V̇ ≤ 0; "K_R = 0.5 I" means κ = 0.5); k_s: three distinct
+    K_R (docs/thesis-errata.md: a matrix K_R breaks V̇ ≤ 0; "K_R = 0.5 I" means κ = 0.5); k_s: three distinct
     positive weights of ψ(R_e) (2.65); K_omega: K_ω ≻ 0 (N m s); p: order of σ_p (2.55), p ≥ 1.
     """
 
@@ -122,7 +122,7 @@ class QuadrotorGains:
         object.__setattr__(self, "p", p)
 
     def thrust_bound(self) -> float:
-        """k_ρ + ‖K_ν‖₂: m times this bounds ‖m u‖ since ‖σ‖ < 1 (ERRATA.md, (4.19))."""
+        """k_ρ + ‖K_ν‖₂: m times this bounds ‖m u‖ since ‖σ‖ < 1 (docs/thesis-errata.md, (4.19))."""
         return self.k_rho + float(np.linalg.norm(self.K_nu, 2))
 
 

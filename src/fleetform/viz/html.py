@@ -503,7 +503,7 @@ def _tables(run: _Run) -> str:
     out.append(
         "<h2>Agents: thrust margins and errors</h2>"
         '<p class="note">Thrust margin = f<sub>r</sub><sup>min</sup> − bound; the sufficient condition for f &gt; 0 '
-        "and f<sub>d3</sub> &gt; 0 is a margin ≥ 0 (ERRATA.md (4.19), Findings).</p>"
+        "and f<sub>d3</sub> &gt; 0 is a margin ≥ 0 (docs/thesis-errata.md (4.19), Findings).</p>"
         + _table(heads, rows, "table-agents", raw=True)
     )
     # parameters and gains
