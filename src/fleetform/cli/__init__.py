@@ -37,14 +37,31 @@ The order of :data:`COMMANDS` is the order of ``fleetform --help``.
 
 from __future__ import annotations
 
-import argparse
+import os
+import signal
 import sys
-import traceback
-from collections.abc import Sequence
 
-from .. import __version__
-from . import bench, check, demo, export, plot, report, run, scenarios, version
-from .common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command, one_line
+
+def _interrupted_while_importing(signum, frame):  # Ctrl-C before main() runs: one line, exit 130
+    sys.stderr.write("error: interrupted\n")
+    os._exit(130)
+
+
+# only while this package imports (the console script imports it before calling main); restored below
+_previous_sigint = signal.getsignal(signal.SIGINT)
+if _previous_sigint is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_while_importing)
+
+import argparse  # noqa: E402
+import traceback  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from .. import __version__  # noqa: E402
+from . import bench, check, demo, export, plot, report, run, scenarios, version  # noqa: E402
+from .common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command, one_line  # noqa: E402
+
+if signal.getsignal(signal.SIGINT) is _interrupted_while_importing:
+    signal.signal(signal.SIGINT, _previous_sigint)
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
@@ -74,15 +91,28 @@ def build_parser() -> argparse.ArgumentParser:
     for c in COMMANDS:
         p = sub.add_parser(c.name, help=c.help, description=c.description or c.help)
         c.add_arguments(p)
-        p.set_defaults(_handler=c.handler)
+        p.set_defaults(_handler=c.handler, _parser=p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Ctrl-C (SIGINT) at any point prints one ``error: interrupted…`` line (saying what was written,
+    see :func:`fleetform.cli.common.output_folder`) and returns 130."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:
+        print(f"error: {one_line(exc) if str(exc) else 'interrupted'}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # reported with the command's own usage, not the top-level one
+            args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # usage errors (2), --help and --version (0)
         return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None else EXIT_USAGE)
     from ..errors import ParameterError
@@ -94,11 +124,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
     except Exception as exc:
+        if _interrupted(exc):  # Ctrl-C inside an import or a library that wrapped it
+            print("error: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if args.traceback:
             traceback.print_exc()
-        print(f"error: {one_line(exc)}", file=sys.stderr)
+        print(f"error: {_failure_text(exc)}", file=sys.stderr)
         return EXIT_FAILURE
+
+
+def _interrupted(exc: BaseException) -> bool:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _failure_text(exc: Exception) -> str:
+    """One line; an OSError as ``FILE: no space left on device`` (its strerror, lower case)."""
+    if isinstance(exc, OSError) and exc.strerror:
+        what = exc.strerror[:1].lower() + exc.strerror[1:]
+        return f"{exc.filename}: {what}" if exc.filename else what
+    return one_line(exc)

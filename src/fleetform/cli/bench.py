@@ -15,11 +15,10 @@ DESCRIPTION = (
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from ..bench import DEFAULT_NS
-
+    # no import of fleetform.bench here: it loads numba, and --help (and every command's parser) must stay fast
     p.add_argument(
-        "--n", type=int, nargs="+", default=list(DEFAULT_NS), metavar="N",
-        help="fleet sizes to measure (default: %(default)s)",
+        "--n", type=int, nargs="+", default=None, metavar="N",
+        help="fleet sizes to measure (default: fleetform.bench.DEFAULT_NS, 1 10 100 1000)",
     )  # fmt: skip
     p.add_argument(
         "--repeats", type=int, default=3, help="timed runs per size, best kept (default: %(default)s)"
@@ -65,12 +64,17 @@ def table(records: list[dict]) -> str:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..bench import bench
+    from ..bench import DEFAULT_NS, bench
 
     records = []
     for law in args.law:
         records += bench(
-            ns=args.n, dt=args.dt, steps=args.steps, repeats=args.repeats, law=law, graph=args.graph
+            ns=args.n or list(DEFAULT_NS),
+            dt=args.dt,
+            steps=args.steps,
+            repeats=args.repeats,
+            law=law,
+            graph=args.graph,
         )
     print(json.dumps(records, indent=2) if args.json else table(records))
     return EXIT_OK

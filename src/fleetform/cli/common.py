@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -125,34 +126,70 @@ class Progress:
             self.bar = None
 
 
+def _snapshot(out: Path) -> dict[str, int]:
+    """name → mtime (ns) of the plain files in ``out``."""
+    try:
+        return {e.name: e.stat().st_mtime_ns for e in os.scandir(out) if e.is_file(follow_symlinks=False)}
+    except FileNotFoundError:
+        return {}
+
+
+@contextlib.contextmanager
+def output_folder(out: Path):
+    """Hold ``out`` for one run: create it, lock it (a second run into it fails at once, exit 1),
+    remove the temporaries that a killed run left there. On Ctrl-C, raise
+    :class:`~fleetform.errors.Interrupted` saying exactly which files were written (or that
+    nothing was, in which case a folder this run created is removed again)."""
+    from .._atomic import locked_folder, remove_stale_temporaries
+    from ..errors import Interrupted
+
+    created = not out.exists()
+    with locked_folder(out):
+        remove_stale_temporaries(out)
+        before = _snapshot(out)
+        try:
+            yield out
+        except BaseException as exc:
+            after = _snapshot(out)
+            if created and not after:  # nothing written: leave no empty folder behind
+                with contextlib.suppress(OSError):
+                    out.rmdir()
+            if not isinstance(exc, KeyboardInterrupt):
+                raise
+            written = sorted(n for n, m in after.items() if before.get(n) != m)
+            if not written:
+                raise Interrupted("interrupted; nothing was written") from None
+            raise Interrupted(f"interrupted; wrote {len(written)} files into {out}/ before stopping: "
+                              f"{', '.join(written)} (an incomplete set)") from None  # fmt: skip
+
+
 def run_and_write(sc, out: Path, quiet: bool = False):
     """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
 
-    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
-    progress bar is shown on a terminal."""
+    The folder is held for the whole run (:func:`output_folder`). A faulted run is written as well
+    (the partial result up to the fault). Unless ``quiet``, a progress bar is shown on a terminal."""
     from ..sim.dataset import save_netcdf
     from ..sim.run import run
     from ..viz.html import write_html_report
     from ..viz.summary import is_unicycle
 
-    if is_unicycle(sc):
-        from ..unicycle.plots import plot_unicycle
-        from ..unicycle.run import run as run_unicycle
+    with output_folder(out):
+        if is_unicycle(sc):
+            from ..unicycle.plots import plot_unicycle
+            from ..unicycle.run import run as run_unicycle
 
-        result = run_unicycle(sc)
-        out.mkdir(parents=True, exist_ok=True)
-        files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
-        return result, [*files, write_html_report(result, out / "report.html")]
-    bar = Progress(sc.name, quiet)
-    try:
-        result = run(sc, progress=bar)
-    finally:
-        bar.close()
-    out.mkdir(parents=True, exist_ok=True)
-    files = [save_netcdf(result, out / "result.nc")]
-    files += result.plot(out)
-    files.append(write_html_report(result, out / "report.html"))
-    return result, files
+            result = run_unicycle(sc)
+            files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
+            return result, [*files, write_html_report(result, out / "report.html")]
+        bar = Progress(sc.name, quiet)
+        try:
+            result = run(sc, progress=bar)
+        finally:
+            bar.close()
+        files = [save_netcdf(result, out / "result.nc")]
+        files += result.plot(out)
+        files.append(write_html_report(result, out / "report.html"))
+        return result, files
 
 
 def _result_path(source: str) -> Path:

@@ -58,8 +58,15 @@ def handler(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
     with naming_file(args.name):  # validation fails before anything is written
         result, files = run_and_write(sc, out, args.quiet)
-    if not args.quiet:
-        print(summary(sc, result, files))
+    try:
+        if not args.quiet:
+            print(summary(sc, result, files))
+    except KeyboardInterrupt:
+        from ..errors import Interrupted
+
+        raise Interrupted(
+            f"interrupted; all files were written to {out}/: {', '.join(f.name for f in files)}"
+        ) from None
     if result.fault is not None:
         print(f"error: {sc.name}: run faulted: {fault_text(result.fault)}; partial result in {out}",
               file=sys.stderr)  # fmt: skip

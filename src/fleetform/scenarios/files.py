@@ -47,6 +47,7 @@ from ..coupling.graph import Coupling, Edge
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference import signals as sig
+from ..sim.limits import MAX_AGENTS, check_agent_count
 from ..sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..unicycle.model import UnicycleScenario
@@ -82,6 +83,12 @@ def load(path: str | os.PathLike) -> Scenario | UnicycleScenario:
     """Read, validate and build the scenario in the TOML file ``path`` (name defaults to its stem)."""
     p = Path(path)
     try:
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ParameterError(
+                f"{p}: the scenario file has {size:,} bytes, more than the limit of {MAX_FILE_BYTES:,} "
+                "(docs/scenario-files.md, Limits)"
+            )
         data = p.read_bytes()
     except FileNotFoundError:
         raise ParameterError(f"{p}: no such scenario file") from None
@@ -103,10 +110,21 @@ def loads(
 ) -> Scenario | UnicycleScenario:
     """Parse, validate and build a scenario from TOML ``text``; ``source`` names it in messages.
     ``vehicle = "unicycle"`` gives a UnicycleScenario, else (``"quadrotor"`` or left out) a Scenario."""
+    headers = len(_AGENT_HEADER.findall(text))  # counted before parsing: a fast answer for huge fleets
+    if headers > MAX_AGENTS:
+        check_agent_count(headers)
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{source}: {_toml_error(exc)}") from None
+    except RecursionError:
+        raise ParameterError(
+            f"{source}: invalid TOML: arrays or tables nested too deeply to parse "
+            f"(a scenario file needs at most {MAX_DEPTH} levels)"
+        ) from None
+    _check_depth(raw, source)
+    if isinstance(raw.get("agents"), list):
+        check_agent_count(len(raw["agents"]))
     vehicle = raw.get("vehicle", S.VEHICLES[0])
     if not (isinstance(vehicle, str) and vehicle in S.VEHICLES):
         hint = _suggest(vehicle, S.VEHICLES) if isinstance(vehicle, str) else ""
@@ -117,6 +135,45 @@ def loads(
         return _build_unicycle(model, source, default_name)
     model = _validate(S.ScenarioModel, raw, source, "")
     return _build(model, raw, source, default_name)
+
+
+#: nesting of arrays and tables that a scenario file may use (the schema needs 5)
+MAX_DEPTH = 16
+#: the largest scenario file read (bytes); MAX_AGENTS agents take a few MB
+MAX_FILE_BYTES = 64 * 2**20
+_AGENT_HEADER = re.compile(r"^[ \t]*\[\[[ \t]*agents[ \t]*\]\]", re.MULTILINE)
+
+
+def _check_depth(raw: dict, source: str) -> None:
+    """Reject documents nested deeper than MAX_DEPTH (iteratively: no recursion on hostile input).
+
+    Where the deep part starts at a key the schema does not know, the error is that unknown key."""
+    stack = [(raw, ())]
+    while stack:
+        node, loc = stack.pop()
+        if len(loc) > MAX_DEPTH:
+            raise _deep_error(loc, raw, source)
+        items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+        for key, child in items:
+            if isinstance(child, dict | list):
+                stack.append((child, (*loc, key)))
+
+
+def _deep_error(loc: tuple, raw: dict, source: str) -> ParameterError:
+    vehicle = raw.get("vehicle")
+    model = S.UnicycleScenarioModel if vehicle == "unicycle" else S.ScenarioModel
+    for k, key in enumerate(loc):
+        if isinstance(key, int):
+            continue
+        m = _model_at(model, loc[:k])
+        if m is not None and key not in m.model_fields:
+            known = list(m.model_fields)
+            hint = _suggest(str(key), known) + f" (known keys: {', '.join(known)})"
+            return _err(source, _path("", loc[: k + 1], raw), f"unknown key{hint}")
+        if m is None and k > 0:
+            break
+    shown = _path("", loc[:4], raw)
+    return _err(source, shown, f"arrays or tables nested more than {MAX_DEPTH} levels deep")
 
 
 def _toml_error(exc: tomllib.TOMLDecodeError) -> str:
@@ -144,6 +201,8 @@ def _show(v) -> str:
         text = _value(v, flat=True)
     except TypeError:
         text = repr(v)
+    except RecursionError:
+        text = "a deeply nested value"
     return text if len(text) <= 120 else text[:117] + "…"
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import difflib
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -87,6 +88,11 @@ def _entry(name: str) -> tuple[Callable[[], Scenario], str]:
     try:
         return SCENARIOS[name]
     except (KeyError, TypeError):
+        close = difflib.get_close_matches(str(name), list(SCENARIOS), n=1, cutoff=0.6)
+        if close:
+            raise ParameterError(
+                f"scenario: unknown name {name!r}; did you mean '{close[0]}'? ('fleetform scenarios' lists them all)"
+            ) from None
         known = ", ".join(SCENARIOS) or "(none)"
         raise ParameterError(f"scenario: unknown name {name!r}; known: {known}") from None
 
@@ -156,6 +162,8 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     if head not in fields:
         raise ParameterError(f"--set {key}: unknown key '{head}' in '{here}'; known: {', '.join(fields)}")
     current = getattr(obj, head)
+    if last and _declared_float(fields[head]) and isinstance(current, int) and not isinstance(current, bool):
+        current = float(current)  # a float field that a file (or a builder) wrote as ``k = 1`` takes 0.5
     new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
     try:
         return dataclasses.replace(obj, **{head: new})
@@ -163,6 +171,12 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
         raise ParameterError(f"--set {key}: {exc}") from None
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"--set {key}: invalid value {raw!r}: {exc}") from None
+
+
+def _declared_float(f: dataclasses.Field) -> bool:
+    """Whether the field is declared ``float`` (alone or in a union such as ``float | None``)."""
+    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    return "float" in {part.strip() for part in t.split("|")}
 
 
 def _element(items: tuple, head: str, here: str, key: str) -> int:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .._atomic import atomic_path
+from .._atomic import write_netcdf
 from ..analysis.metrics import shape_error
 
 __all__ = [
@@ -249,9 +249,7 @@ def save_netcdf(result, path) -> Path:
         name: {"zlib": True, "complevel": 4, "shuffle": True, "_FillValue": None} for name in ds.data_vars
     }
     encoding["time"] = {"_FillValue": None}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-    return path
+    return write_netcdf(path, ds, encoding=encoding)  # in memory, then an atomic write (fleetform._atomic)
 
 
 def load_netcdf(path):

@@ -5,6 +5,8 @@ result. ``check(scenario)`` raises :class:`ParameterError` with the field, agent
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 
 from .._jit import njit
@@ -17,8 +19,12 @@ from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
 from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
+from .limits import MAX_COORDINATE, check_agent_count, check_integration_size
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
+
+#: float64 values recorded per agent and sample (X, U, A and the recorded S columns)
+RECORD_VALUES = L.NX + L.NU_OUT + L.NA + int(REC_S_COLS.size)
 
 
 @njit
@@ -97,15 +103,17 @@ def check(scenario: Scenario) -> dict:
     Raises ParameterError naming the field, the agent and the value."""
     if not scenario.agents:
         raise ParameterError("agents: at least one agent is required, got 0")
+    check_agent_count(len(scenario.agents), getattr(scenario.coupling, "law", "none"))  # sim/limits.py
     names = [a.name for a in scenario.agents]
     for nm in names:
         if not isinstance(nm, str) or not nm:
             raise ParameterError(f"agents.name: must be a non-empty string, got {nm!r}")
-    dup = sorted({x for x in names if names.count(x) > 1})
+    dup = sorted(x for x, count in Counter(names).items() if count > 1)  # linear time
     if dup:
-        raise ParameterError(f"agents.name: duplicate agent names {dup}")
+        raise ParameterError(f"agents.name: duplicate agent names {dup[:10]}{' …' if len(dup) > 10 else ''}")
     validate_coupling(scenario.coupling, names)
     scenario.integration.validate()
+    check_integration_size(scenario.integration, len(names), RECORD_VALUES)
     f = scenario.formation
     if f.rho_f.ncomp != 3:
         raise ParameterError(f"formation.rho_f: must have 3 components, got {f.rho_f.ncomp}")
@@ -125,6 +133,7 @@ def check(scenario: Scenario) -> dict:
     T = scenario.integration.duration
     times = np.linspace(0.0, T, scenario.integration.check_samples)
     fmin, tf, r3min, tr, rho_r = reference_scan(times, P, form, shapes, make_workspace())
+    check_coordinates(scenario, times, rho_r)
     analysis = {"agents": names, "f_r_min": fmin.tolist(), "thrust_bound": []}
     for i, a in enumerate(scenario.agents):
         if not fmin[i] > a.params.f_min:
@@ -202,6 +211,23 @@ def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
     own = np.array([a.gains.thrust_bound() for a in scenario.agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
     m = np.array([a.params.mass for a in scenario.agents])
     return m * input_bounds(scenario.coupling, scenario.names, own)
+
+
+def check_coordinates(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:
+    """Reject references that leave the finite range of sim/limits.py (MAX_COORDINATE m), naming
+    the agent's shape or the formation's rho_f, whichever is out of range."""
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(rho_r) <= MAX_COORDINATE)  # NaN counts as out of range
+    if not bad.any():
+        return
+    k, i, c = (int(x) for x in np.argwhere(bad)[0])
+    a, t = scenario.agents[i], float(times[k])
+    own = np.asarray(a.shape(t), dtype=float).ravel()
+    what = f"agent '{a.name}': shape" if not np.all(np.abs(own) <= MAX_COORDINATE / 2) else "formation.rho_f"
+    raise ParameterError(
+        f"{what}: the reference of agent '{a.name}' reaches {rho_r[k, i, c]:.3g} m (component {c}) at t = {t:.4g} s, "
+        f"beyond ±{MAX_COORDINATE:.0e} m (sim/limits.py); shape = {own.tolist()} there"
+    )
 
 
 def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:

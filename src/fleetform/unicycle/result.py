@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .._atomic import atomic_path
+from .._atomic import write_netcdf
 from ..analysis import metrics
 from ..sim.dataset import json_text, scenario_sha256
 from .control import X_OMEGA, X_PHI, X_RHO, X_THD, X_V, X_W
@@ -422,9 +422,7 @@ class UnicycleResult:
             name: {"zlib": True, "complevel": 4, "shuffle": True, "_FillValue": None} for name in ds.data_vars
         }
         enc["time"] = {"_FillValue": None}
-        with atomic_path(path) as tmp:  # fleetform._atomic: temporary file beside it, fsync, os.replace
-            ds.to_netcdf(tmp, engine="h5netcdf", encoding=enc)
-        return path
+        return write_netcdf(path, ds, encoding=enc)  # fleetform._atomic: in memory, then atomically
 
     @classmethod
     def from_netcdf(cls, path) -> UnicycleResult:

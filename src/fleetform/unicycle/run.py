@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 
 import numpy as np
 
@@ -15,6 +16,7 @@ from ..coupling.graph import input_bounds as coupling_input_bounds
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference.signals import Signal
+from ..sim.limits import check_agent_count, check_integration_size
 from ..sim.run import check_separation, coupling_analysis
 from .control import (
     FAULT_NAMES,
@@ -46,6 +48,12 @@ from .simulate import integrate
 
 __all__ = ["check", "initial_state", "input_bounds", "reference_scan", "run"]
 
+#: float64 values per robot recorded per sample (state and records; planar vectors count twice),
+#: and reserved per integration step by the reference grid (two RK4 half steps × NPOS × 2), for
+#: the memory budget of sim/limits.py
+RECORD_VALUES = 7 + 2 * 25
+STEP_VALUES = 2 * 5 * 2
+
 
 def _type(obj, cls, where: str) -> None:
     if not isinstance(obj, cls):
@@ -63,15 +71,16 @@ def _check_agents(scenario: UnicycleScenario) -> None:
     agents = scenario.agents
     if not isinstance(agents, tuple | list) or not agents:
         raise ParameterError("agents: at least one robot is required, got 0")
+    check_agent_count(len(agents), getattr(scenario.coupling, "law", "none"))  # sim/limits.py
     names = []
     for k, a in enumerate(agents):
         _type(a, UnicycleAgent, f"agents[{k}]")
         if not isinstance(a.name, str) or not a.name:
             raise ParameterError(f"agents[{k}].name: must be a non-empty string, got {a.name!r}")
         names.append(a.name)
-    dup = sorted({x for x in names if names.count(x) > 1})
+    dup = sorted(x for x, count in Counter(names).items() if count > 1)  # linear time
     if dup:
-        raise ParameterError(f"agents.name: duplicate agent names {dup}")
+        raise ParameterError(f"agents.name: duplicate agent names {dup[:10]}{' …' if len(dup) > 10 else ''}")
     for a in agents:
         where = f"agent '{a.name}'"
         _type(a.params, UnicycleParams, f"{where}: params")
@@ -192,6 +201,7 @@ def check(scenario: UnicycleScenario) -> dict:
     _type(scenario.controller, UnicycleController, "controller")
     _type(scenario.integration, UnicycleIntegration, "integration")
     scenario.integration.validate()
+    check_integration_size(scenario.integration, len(names), RECORD_VALUES, STEP_VALUES)  # sim/limits.py
     validate_coupling(scenario.coupling, names)
     _check_edges(scenario)
     analysis = {"agents": names, "realisation": scenario.controller.realisation}

@@ -1,0 +1,166 @@
+"""Interruptions with real signals on a subprocess: Ctrl-C (SIGINT) at any moment prints one line,
+exits 130 and either leaves nothing or says exactly what was written; a run killed outright
+(SIGKILL) leaves temporaries that the next run into the folder removes; a second run into a folder
+that a run holds is refused at once (exit 1, one line)."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fleetform import _atomic, cli
+
+RUN = ["run", "thesis-4.3-single", "--set", "integration.duration=2", "-q"]
+
+# the child says "ready" before it imports fleetform (the interpreter's own start-up is not ours)
+_CHILD = """
+import sys
+sys.stderr.write("ready\\n"); sys.stderr.flush()
+from fleetform.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+# SIGINT to itself while a given module is being imported
+_CHILD_AT_IMPORT = """
+import os, signal, sys
+class Trap:
+    def find_spec(self, name, path=None, target=None):
+        if name == sys.argv[1]:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6): pass  # the handler runs here
+        return None
+sys.meta_path.insert(0, Trap())
+from fleetform.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def _start(argv: list[str]) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-c", _CHILD, *argv], stderr=subprocess.PIPE, text=True)
+    assert p.stderr.readline() == "ready\n"
+    return p
+
+
+def _temporaries(folder: Path) -> list[str]:
+    return [p.name for p in folder.rglob("*") if _atomic.TEMPORARY.match(p.name)] if folder.exists() else []
+
+
+def test_ctrl_c_while_the_command_line_package_imports():
+    p = subprocess.run(
+        [sys.executable, "-c", _CHILD_AT_IMPORT, "fleetform.cli.run", "version"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 130 and p.stderr == "error: interrupted\n", (p.returncode, p.stderr)
+
+
+def test_ctrl_c_while_a_command_imports_the_simulator(tmp_path):
+    out = tmp_path / "o"
+    argv = ["numba", *RUN, "--out", str(out)]
+    p = subprocess.run(
+        [sys.executable, "-c", _CHILD_AT_IMPORT, *argv], capture_output=True, text=True, timeout=300
+    )
+    assert p.returncode == 130 and p.stderr.startswith("error: interrupted"), (p.returncode, p.stderr)
+    assert len(p.stderr.splitlines()) == 1 and "Traceback" not in p.stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def _check_interrupted(p: subprocess.Popen, out: Path) -> str:
+    _, err = p.communicate(timeout=600)
+    assert "Traceback" not in err, err
+    assert _temporaries(out) == []
+    if p.returncode == 0:
+        return "finished"
+    assert p.returncode == 130, (p.returncode, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    line = lines[0]
+    if line == "error: interrupted; nothing was written":
+        assert not out.exists(), sorted(os.listdir(out))
+        return "nothing"
+    m = re.fullmatch(
+        r"error: interrupted; wrote (\d+) files into (.+)/ before stopping: (.+) \(an incomplete set\)", line
+    )
+    if m:
+        said = m.group(3).split(", ")
+        assert Path(m.group(2)) == out and int(m.group(1)) == len(said)
+        assert sorted(said) == sorted(os.listdir(out)), (said, os.listdir(out))
+        return "partial"
+    m = re.fullmatch(r"error: interrupted; all files were written to (.+)/: (.+)", line)
+    if m:
+        assert sorted(m.group(2).split(", ")) == sorted(os.listdir(out))
+        return "all"
+    assert line == "error: interrupted", line  # before the run took its folder
+    assert not out.exists() or not any(out.iterdir())
+    return "early"
+
+
+def test_ctrl_c_at_seeded_random_moments_of_a_run(tmp_path):
+    rng = np.random.default_rng(14)
+    seen = []
+    for k, delay in enumerate([*rng.uniform(0.0, 3.0, 2), *rng.uniform(3.0, 25.0, 3)]):
+        out = tmp_path / f"run{k}"
+        p = _start([*RUN, "--out", str(out)])
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        seen.append(_check_interrupted(p, out))
+    assert set(seen) - {"finished"}, seen  # at least one run was really interrupted
+
+
+def test_a_killed_run_leaves_temporaries_that_the_next_run_removes(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = out / ".result.nc.k2x9_q1z.tmp"  # as atomic_path names them
+    stale.write_bytes(b"half a file")
+    other = out / ".notes.tmp"  # not one of ours: kept
+    other.write_text("mine", encoding="utf-8")
+    rng = np.random.default_rng(15)
+    p = _start([*RUN, "--out", str(out)])
+    time.sleep(rng.uniform(2.0, 20.0))
+    p.send_signal(signal.SIGKILL)
+    p.communicate(timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-m", "fleetform.cli", *RUN, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert p.returncode == 0, p.stderr
+    assert _temporaries(out) == [] and other.exists()
+    assert (out / "result.nc").is_file()
+
+
+_HOLDER = """
+import sys, time
+from fleetform._atomic import locked_folder
+with locked_folder(sys.argv[1]):
+    print("held", flush=True)
+    sys.stdin.readline()
+"""
+
+
+def test_a_second_run_into_a_held_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER, str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        assert cli.main([*RUN, "--out", str(out)]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [
+            f"error: {out}: another fleetform run is writing into this folder; wait for it or choose another --out"
+        ]
+        assert list(out.iterdir()) == []
+    finally:
+        holder.communicate("\n", timeout=60)
+    with _atomic.locked_folder(out):  # released when the holder ends
+        pass
