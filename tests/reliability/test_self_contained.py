@@ -70,3 +70,31 @@ def test_errata_page_covers_every_equation_cited_by_the_code():
     assert cited
     absent = sorted(eq for eq in cited if eq not in page)
     assert not absent, f"cited with docs/thesis-errata.md but not on the page: {absent}"
+
+
+def _imports(path: Path) -> set[str]:
+    """Modules imported anywhere in ``path`` (top level and inside functions), relative ones
+    resolved against the package ``fleetform.scenarios``."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level == 1:
+                base = "fleetform.scenarios" + (f".{base}" if base else "")
+                out |= {base} | {f"{base}.{a.name}" for a in node.names}
+            elif node.level == 2:
+                out.add("fleetform." + base)
+            else:
+                out.add(base)
+    return out
+
+
+def test_the_schema_does_not_import_the_file_reader():
+    """scenarios/files imports scenarios/schema; the schema (and the CLI-free layers) must not import
+    files back, not even inside a function (the reference page lives in scenarios/schema_docs)."""
+    pkg = ROOT / "src" / "fleetform" / "scenarios"
+    assert "fleetform.scenarios.schema" in _imports(pkg / "files.py")
+    back = {m for m in _imports(pkg / "schema.py") if m.startswith("fleetform.scenarios.")}
+    assert back == set(), back

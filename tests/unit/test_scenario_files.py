@@ -22,7 +22,7 @@ from fleetform import cli
 from fleetform.coupling.graph import Coupling, Edge
 from fleetform.errors import ParameterError
 from fleetform.reference import signals as sig
-from fleetform.scenarios import files, registry, schema
+from fleetform.scenarios import files, registry, schema, schema_docs
 from fleetform.sim.dataset import scenario_sha256
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from fleetform.sim.run import check
@@ -626,13 +626,13 @@ def test_run_file_writes_results(tmp_path, monkeypatch, capsys):
 
 def test_docs_page_is_generated_from_the_schema():
     page = (ROOT / "docs" / "scenario-files.md").read_text(encoding="utf-8")
-    assert page == schema.render_docs(), (
-        "regenerate: python -m fleetform.scenarios.schema > docs/scenario-files.md"
+    assert page == schema_docs.render_docs(), (
+        "regenerate: python -m fleetform.scenarios.schema_docs > docs/scenario-files.md"
     )
 
 
 def test_docs_list_every_field_with_unit_and_default():
-    page = schema.render_docs()
+    page = schema_docs.render_docs()
     for model, fields in schema.all_fields().items():
         for f in fields:
             if f == "kind":
@@ -884,7 +884,7 @@ def test_unicycle_documented_defaults_are_the_library_defaults():
             got = files.value_text(getattr(objects[cls], field))
             assert got == files.value_text(schema._doc_default(cls, field)), (cls.__name__, field)
     assert seen == set(objects)
-    page = schema.render_docs()
+    page = schema_docs.render_docs()
     assert "| `wheel_base` | number | > 0, finite | m | 0.5 |" in page
     assert "| `dt` | number | > 0, finite | s | 0.002 |" in page  # the unicycle default, not 0.001
     assert '| `p` | number or "linear" | ≥ 1, finite |  | 1.0 |' in page

@@ -96,10 +96,32 @@ def _mark_fault(ax, result) -> None:
 
 
 def _agent_lines(ax, t, y, names, colors, key) -> None:
+    """One curve per agent; a curve equal to an earlier one (the pair's symmetric coupling error)
+    is drawn dashed on top of it and the panel says which ones are identical."""
     many = len(names) > LEGEND_MAX_AGENTS
+    same: list[str] = []
     for i, nm in enumerate(names):
+        twin = None if many else _identical_to(y, i)
         ax.plot(t, y[:, i], color=colors[i], lw=0.7 if many else 1.3, label=None if many else nm,
-                gid=f"{key}:{nm}")  # fmt: skip
+                ls=(0, (5, 4)) if twin is not None else "-", gid=f"{key}:{nm}")  # fmt: skip
+        if twin is not None:
+            same.append(f"{nm} = {names[twin]}")
+    if same:
+        ax.text(0.98, 0.55, "identical curves (dashed on top): " + ", ".join(same), transform=ax.transAxes,
+                ha="right", va="center", fontsize=8, color="0.25", gid="identical",
+                bbox={"facecolor": "white", "edgecolor": "0.8"})  # fmt: skip
+
+
+def _identical_to(y: np.ndarray, i: int) -> int | None:
+    """The first earlier column of ``y`` (time × agent) equal to column ``i`` to round-off."""
+    yi = y[:, i]
+    if not np.isfinite(yi).any():
+        return None
+    scale = float(np.nanmax(np.abs(yi))) or 1.0
+    for j in range(i):
+        if np.allclose(y[:, j], yi, rtol=0.0, atol=1e-9 * scale, equal_nan=True):
+            return j
+    return None
 
 
 def _agent_legend(ax, names) -> None:
@@ -247,16 +269,21 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     coupled = bool(pairs)
     if not coupled:
         pairs = [(i, i + 1) for i in range(n - 1)]
+    finite_e = np.concatenate([rho[..., 1].ravel(), rho_r[..., 1].ravel()])
+    finite_e = finite_e[np.isfinite(finite_e)]
+    span_e = float(np.ptp(finite_e)) if finite_e.size else 1.0
     if pairs:
         for k in snapshot_indices(len(t), snapshots):
             ax.plot(*enu(_segments(rho[k], pairs)), color="k", lw=0.9, alpha=0.7, ls="-" if coupled else ":",
                     gid=f"shape:{k}")  # fmt: skip
             ax.plot(*enu(_segments(rho_r[k], pairs)), color="0.5", lw=0.8, ls="--", gid=f"shape_r:{k}")
             ok = np.isfinite(rho[k]).all(axis=1)
-            if ok.any():
-                mid = rho[k, ok].mean(axis=0)
-                ax.text(mid[1], mid[0], float(np.max(-rho[k, ok, 2])), f" t = {t[k]:.3g} s", fontsize=7,
-                        color="0.25")  # fmt: skip
+            if ok.any():  # beside the snapshot, past its easternmost agent, on a white box over the curves
+                pts = rho[k, ok]
+                j = int(np.argmax(pts[:, 1]))
+                ax.text(pts[j, 1] + 0.04 * span_e, pts[j, 0], float(-pts[j, 2]), f"t = {t[k]:.3g} s", fontsize=7,
+                        color="0.2", ha="left", va="center", zorder=10, gid=f"t_label:{k}",
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.0})  # fmt: skip
     handles += [
         Line2D([], [], color="k", ls="-", lw=1.3, label=r"agent $\rho_i$ (○ start, × end)"),
         Line2D([], [], color="k", ls="--", lw=1.0, label=r"reference $\rho_{i,r}$ (□ start)"),
@@ -265,7 +292,7 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
         what = "coupled agents" if coupled else f"{NO_COUPLING}: agents in order"
         handles.append(Line2D([], [], color="k", ls="-" if coupled else ":", lw=0.9, label=f"shape ({what})"))
     ax.set_xlabel(r"east $\rho_y$ (m)")
-    ax.set_ylabel(r"north $\rho_x$ (m)")
+    ax.set_ylabel(r"north $\rho_x$ (m)", labelpad=10)
     ax.set_zlabel(r"altitude $-\rho_z$ (m)")
     _equal_box(ax, [rho, rho_r] + ([centre] if centre is not None else []))
     ax.legend(handles=handles, loc="upper left", fontsize=8)
@@ -302,8 +329,8 @@ def tracking_vs_coupling_figure(result) -> Figure:
     )
     _agent_lines(axes[1], t, np.linalg.norm(eps, axis=-1), names, colors, "rho_eps")
     axes[1].set_ylabel(r"$\|\rho_{i,\epsilon}\|$ (m)")
-    axes[1].set_title(r"coupling error $\rho_{i,\epsilon} = \sum_{j \in N_i} (\rho_{j,e} - \rho_{i,e})$ (4.89a)",
-                      fontsize=10)  # fmt: skip
+    axes[1].set_title(r"coupling error $\rho_{i,\epsilon} = \Sigma_{j \in N_i}\, (\rho_{j,e} - \rho_{i,e})$ (4.89a)",
+                      fontsize=10, pad=6)  # fmt: skip
     if not coupled:
         _note(axes[1], f"{NO_COUPLING} ({_why_uncoupled(result)}): " + r"$\rho_{i,\epsilon} = 0$")
     shape = shape_error_rms(np.asarray(result.rho, dtype=float), np.asarray(result.rho_r, dtype=float))
