@@ -45,7 +45,6 @@ tracker=None) -> CrossingStudy`` (per run and rule: swap events, mislabelled row
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,7 +53,7 @@ from scipy.stats import chi2
 
 from ..errors import ParameterError
 from ._checks import nonnegative, positive, probability
-from .localization import Camera, Detections, LocalizationConfig
+from .localization import Camera, Detections, LocalizationConfig, frames_of
 
 __all__ = [
     "CrossingStudy",
@@ -68,15 +67,6 @@ __all__ = [
 
 _F = "tracker"
 _GATED = 1e12  # cost of a pair outside the gate (never kept)
-
-
-def frames_of(detections: Detections) -> Iterator[Detections]:
-    """The rows grouped by capture time, oldest frame first."""
-    if not len(detections):
-        return
-    tc = detections.t_capture
-    for t in np.unique(tc):
-        yield detections[np.flatnonzero(tc == t)]
 
 
 def _positions(name: str, a, n: int | None = None) -> np.ndarray:

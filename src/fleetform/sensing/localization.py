@@ -61,7 +61,16 @@ import numpy as np
 from ..errors import ParameterError
 from ._checks import finite, nonnegative, positive, probability, vector3
 
-__all__ = ["ArrivalQueue", "Camera", "Detection", "Detections", "LocalizationConfig", "check_delay"]
+__all__ = [
+    "ArrivalQueue",
+    "Camera",
+    "Detection",
+    "Detections",
+    "LocalizationConfig",
+    "check_delay",
+    "frames_of",
+    "wrap_angle",
+]
 
 _F = "localization"
 _GRID_TOL = 1e-9  # relative slack when finding the ready time of a capture on the 1/rate grid
@@ -240,6 +249,16 @@ class Detections:
 
 
 _FIELDS = ("t_capture", "t_arrival", "position", "yaw", "id", "truth")
+_EMPTY = Detections.empty()
+
+
+def frames_of(detections: Detections) -> Iterator[Detections]:
+    """The rows grouped by capture time, oldest frame first."""
+    if not len(detections):
+        return
+    tc = detections.t_capture
+    for t in np.unique(tc):
+        yield detections[np.flatnonzero(tc == t)]
 
 
 def wrap_angle(a):
@@ -353,8 +372,8 @@ class ArrivalQueue:
 
     def pop(self, t: float) -> Detections:
         """The rows with ``t_arrival ≤ t``, ordered by arrival (then capture) time; they leave the queue."""
-        if not self._pending:
-            return Detections.empty()
+        if not self._pending or min(float(d.t_arrival.min()) for d in self._pending) > t:
+            return _EMPTY
         allrows = Detections.concatenate(self._pending)
         due = allrows.t_arrival <= t
         rest = allrows[~due]
