@@ -8,6 +8,9 @@ The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform
 __version__ = "0.1.0"
 
 _API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios")
+#: classes re-exported at the top level, imported on first use
+_CLASSES = {"Controller": "fleetform.control.controller", "FleetState": "fleetform.control.controller",
+            "Commands": "fleetform.control.controller"}  # fmt: skip
 
 
 def __getattr__(name: str):
@@ -15,8 +18,12 @@ def __getattr__(name: str):
         from . import api
 
         return getattr(api, name)
+    if name in _CLASSES:
+        import importlib
+
+        return getattr(importlib.import_module(_CLASSES[name]), name)
     raise AttributeError(f"module 'fleetform' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted([*globals(), *_API])
+    return sorted([*globals(), *_API, *_CLASSES])

@@ -86,10 +86,12 @@ FAULT_THRUST = 2
 FAULT_FD3 = 3
 FAULT_DIVERGED = 4
 FAULT_REFERENCE = 5
+FAULT_TRACK_LOST = 7  # measured runs (sim/measured.py): a localization track lost too long
 FAULT_NAMES = {
     FAULT_NAN: "non-finite value (NaN/Inf) in state or input",
     FAULT_THRUST: "thrust f at or below its minimum (f ≤ f_min)",
     FAULT_FD3: "desired thrust direction f_d3 near −1 (R_d singular, (4.26))",
     FAULT_DIVERGED: "position error beyond the divergence limit",
     FAULT_REFERENCE: "reference infeasible (f_r ≤ 0 or r3 near −1)",
+    FAULT_TRACK_LOST: "localization track lost for longer than sensing.track_timeout",
 }
