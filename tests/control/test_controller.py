@@ -183,3 +183,21 @@ def test_bad_state_shape_is_refused():
     ctl = _hover()
     with pytest.raises(errors.ParameterError, match="state"):
         ctl.update(0.0, np.zeros((2, L.NX)))
+
+
+def test_step_plant_matches_the_loop_of_run():
+    """Controller.update + step_plant over control periods reproduce run with the same hold bit for
+    bit (every column but the dissipation W, which step_plant does not accumulate)."""
+    from fleetform.sim.plant import step_plant
+    from fleetform.sim.run import pack
+
+    sc = _short(registry.get("thesis-4.3-pair-k1"), duration=0.3, hold=10, record_every=10)
+    res = run(sc)
+    ctl = Controller.from_scenario(sc)
+    X, P, _, _, dist = pack(sc)
+    dt = sc.integration.dt
+    for k in range(len(res.t) - 1):
+        np.testing.assert_array_equal(X[:, : L.WDISS], res.X[k][:, : L.WDISS])
+        cmd = ctl.update(k * 10 * dt, X)
+        assert step_plant(X, P, cmd.U, dist, k * 10 * dt, dt, 10) == (10, 0, -1)
+    np.testing.assert_array_equal(X[:, : L.WDISS], res.X[-1][:, : L.WDISS])
