@@ -43,7 +43,10 @@ from ..errors import (
 )
 from ..geometry.so3 import minimal_tilt
 from ..geometry.vec import cross, load3, load9, matmul, matTvec, store3, store9, sub
+from ..reference.external import E_PSI, E_RHO, E_YAW, NE, ExternalReference
+from ..sim.integrate import control, control_after_reference, make_workspace
 from ..vehicles import layout as L
+from .quadrotor import reference_errors
 
 __all__ = ["Commands", "Controller", "FleetState", "fault_error"]
 
@@ -179,6 +182,24 @@ def desired_frame(S, A, Rd_out, omd_out, omdd_out):
         store3(omdd_out[i], 0, (c[0] + wdd[0], c[1] + wdd[1], c[2] + wdd[2]))
 
 
+@njit
+def control_external(law_code, X, P, E, Rf_jet, wf_jet, law, S, U, A):
+    """:func:`fleetform.sim.integrate.control` with an external reference: the position jets and
+    yaw of rows E (n, NE) (:mod:`fleetform.reference.external`) instead of the formation; the
+    formation frame jets Rf_jet (identity), wf_jet (zero) are the caller's. Same returns."""
+    for i in range(X.shape[0]):
+        for k in range(15):
+            S[i, L.S_RHO_R + k] = E[i, E_RHO + k]
+        yaw = E[i, E_YAW] != 0.0
+        code = reference_errors(
+            i, X, P, load9(Rf_jet[0], 0), S, yaw, E[i, E_PSI], E[i, E_PSI + 1], E[i, E_PSI + 2]
+        )
+        if code != 0:
+            A[i, L.A_STATUS] = code
+            return code, i
+    return control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
+
+
 class Controller:
     """The controller of a fleet, evaluated on demand.
 
@@ -190,7 +211,6 @@ class Controller:
 
     def __init__(self, scenario, analysis: dict | None = None, nx: int | None = None):
         from ..coupling.pack import LAW_CODES
-        from ..sim.integrate import make_workspace
         from ..sim.run import law_tuple, pack
 
         self.scenario = scenario
@@ -209,6 +229,10 @@ class Controller:
         self._S = np.zeros((self.n, L.NS))
         self._U = np.zeros((self.n, L.NU_OUT))
         self._A = np.zeros((self.n, L.NA))
+        self._E = np.zeros((self.n, NE))
+        self._Rf_id = np.zeros((5, 9))  # the formation frame of an external reference: R_f = I
+        self._Rf_id[0] = np.eye(3).ravel()
+        self._wf_id = np.zeros((4, 3))
 
     # ---- construction ----
     @classmethod
@@ -264,17 +288,27 @@ class Controller:
         return Controller.from_scenario(dataclasses.replace(sc, agents=agents, coupling=coupling))
 
     # ---- evaluation ----
-    def evaluate(self, t: float, X: np.ndarray) -> tuple[int, int]:
+    def evaluate(
+        self, t: float, X: np.ndarray, reference: ExternalReference | None = None
+    ) -> tuple[int, int]:
         """Low-level: evaluate at packed rows X (n, nx) (not copied); the outputs stay in the
         scratch arrays ``S``, ``U``, ``A``. Returns (fault code, agent index) without raising."""
-        from ..sim.integrate import control
-
+        if reference is not None:
+            if reference.n != self.n:
+                raise ParameterError(f"reference: has {reference.n} agents, the controller {self.n}")
+            reference.pack_into(self._E)
+            return control_external(self.law_code, X, self.P, self._E, self._Rf_id, self._wf_id, self.law,
+                                    self._S, self._U, self._A)  # fmt: skip
         return control(self.law_code, float(t), X, self.P, self.form, self.shapes, self.law, self._ws,
                        self._S, self._U, self._A)  # fmt: skip
 
-    def update(self, t: float, state) -> Commands:
+    def update(self, t: float, state, reference: ExternalReference | None = None) -> Commands:
         """Commands of every agent at time t (s) from ``state`` (:class:`FleetState` or packed
-        rows (n, ≥ NX)). Raises a :class:`ControllerFault` subclass on a fault."""
+        rows (n, ≥ NX)). Raises a :class:`ControllerFault` subclass on a fault.
+
+        reference: an :class:`~fleetform.reference.external.ExternalReference` (position jets up
+        to snap per agent, optional yaw) replacing the scenario's formation at this call; the
+        errors are then taken in the inertial frame (R_f = I)."""
         X = self._X
         if isinstance(state, FleetState):
             if state.n != self.n:
@@ -287,7 +321,7 @@ class Controller:
                     f"state: packed rows must have shape ({self.n}, ≥{L.NX}), got {Xs.shape}"
                 )
             X[:, : min(self.nx, Xs.shape[1])] = Xs[:, : self.nx]
-        code, agent = self.evaluate(t, X)
+        code, agent = self.evaluate(t, X, reference)
         if code != 0:
             raise fault_error(code, self.names[agent] if agent >= 0 else None, t)
         return self.commands()

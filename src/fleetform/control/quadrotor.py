@@ -53,7 +53,7 @@ from ..geometry.vec import (
     store9,
     sub,
 )
-from ..reference.flatness import quadrotor_reference
+from ..reference.flatness import quadrotor_reference, quadrotor_reference_yaw
 from ..reference.formation import agent_reference_position
 from ..reference.signals import signal_jet
 from ..vehicles import layout as L
@@ -80,22 +80,39 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     signal_jet(shapes[i], t, 4, p_jet)
     for k in range(5):
         store3(S[i], L.S_RHO_R + 3 * k, agent_reference_position(rho_f_jet, Rf_jet, p_jet, k))
+    return reference_errors(i, X, P, load9(Rf_jet[0], 0), S, False, 0.0, 0.0, 0.0)
+
+
+@njit(inline="always")
+def reference_errors(i, X, P, Rf, S, yaw, psi, psid, psidd):
+    """From the position jet ρ_r … ρ_r⁽⁴⁾ already in S[i]: the reference quadrotor by flatness
+    (minimal tilt (4.49), or with ``yaw`` the heading ψ_r, ψ̇_r, ψ̈_r, reference/flatness.py) and
+    the errors (4.7) in F (R_f = Rf). Returns a fault code."""
     row = S[i]
     m = P[i, L.P_M]
     g = P[i, L.P_G]
     J = load9(P[i], L.P_J)
     rho_r = load3(row, L.S_RHO_R)
     rho_rd = load3(row, L.S_RHO_R + 3)
-    R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
-        rho_rd,
-        load3(row, L.S_RHO_R + 6),
-        load3(row, L.S_RHO_R + 9),
-        load3(row, L.S_RHO_R + 12),
-        m,
-        g,
-        J,
-        _printed(P, i, L.PRINTED_OMEGA_R_DOT),
-    )
+    if yaw:
+        R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference_yaw(
+            rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12),
+            psi, psid, psidd, m, g, J,
+        )  # fmt: skip
+        # singular where r is parallel to the heading normal (−sin ψ, cos ψ, 0)
+        bad = 1.0 - abs(-math.sin(psi) * r[0] + math.cos(psi) * r[1]) < FD3_EPS
+    else:
+        R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
+            rho_rd,
+            load3(row, L.S_RHO_R + 6),
+            load3(row, L.S_RHO_R + 9),
+            load3(row, L.S_RHO_R + 12),
+            m,
+            g,
+            J,
+            _printed(P, i, L.PRINTED_OMEGA_R_DOT),
+        )
+        bad = 1.0 + r[2] < FD3_EPS
     store9(row, L.S_R_R, R_r)
     store3(row, L.S_OM_R, om_r)
     store3(row, L.S_OMD_R, omd_r)
@@ -104,13 +121,12 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     row[L.S_F_R] = f_r
     row[L.S_F_R + 1] = fd_r
     row[L.S_F_R + 2] = fdd_r
-    Rf = load9(Rf_jet[0], 0)
     rho = load3(X[i], L.RHO)
     R = load9(X[i], L.ROT)
     nu = load3(X[i], L.NU)
     store3(row, L.S_RHO_E, matTvec(Rf, sub(rho_r, rho)))  # (4.7a)
     store3(row, L.S_NU_E, matTvec(Rf, sub(rho_rd, matvec(R, nu))))  # (4.7b)
-    if not (f_r > 0.0) or 1.0 + r[2] < FD3_EPS:
+    if not (f_r > 0.0) or bad:
         return L.FAULT_REFERENCE
     return L.FAULT_NONE
 

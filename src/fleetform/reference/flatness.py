@@ -11,6 +11,8 @@ The reference is feasible while f_r > 0 and r3 > −1 (the minimal-tilt singular
 
 from __future__ import annotations
 
+import math
+
 from .._jit import njit
 from ..geometry.so3 import (
     minimal_tilt,
@@ -19,7 +21,7 @@ from ..geometry.so3 import (
     minimal_tilt_rate,
     normalize_jet,
 )
-from ..geometry.vec import cross, matTvec, matvec, sub
+from ..geometry.vec import add, cross, dot, matTvec, matvec, scale, sub
 
 
 @njit(inline="always")
@@ -38,6 +40,57 @@ def quadrotor_reference(rho_d, rho_dd, rho_ddd, rho_dddd, m, g, J, printed_omd=F
     R_r = minimal_tilt(r)
     om_r = minimal_tilt_rate(r, rd)
     omd_r = minimal_tilt_acc_printed(r, rd, rdd) if printed_omd else minimal_tilt_acc(r, rd, rdd)
+    nu_r = matTvec(R_r, rho_d)
+    tau_r = sub(matvec(J, omd_r), cross(matvec(J, om_r), om_r))
+    return R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r
+
+
+@njit(inline="always")
+def heading_attitude(r, rd, rdd, psi, psid, psidd):
+    """R_r with thrust axis R_r e3 = r and ZYX yaw ψ, with its exact body rate and acceleration.
+
+    With the heading's normal y_c = (−sin ψ, cos ψ, 0): b1 = (y_c × r)/‖y_c × r‖, b2 = r × b1,
+    R_r = [b1 b2 r]. Then b1 ⟂ y_c, so the horizontal projection of R_r e1 points along
+    (cos ψ, sin ψ, 0): ψ is the yaw of R = R_z(ψ)R_y(θ)R_x(φ) ((2.2) corrected). Singular where
+    r ∥ y_c (the body x axis vertical), the caller's to avoid.
+
+    r, ṙ, r̈ (3-tuples, I); ψ, ψ̇, ψ̈ (rad, rad/s, rad/s²). Returns (R_r row-major 9-tuple, ω_r,
+    ω̇_r) with ω_r = vee(R_rᵀṘ_r) and ω̇_r = vee(skew part of R_rᵀR̈_r) (R̈ = R(S(ω)² + S(ω̇)) and
+    S(ω)² is symmetric), rad/s and rad/s² in the reference frame."""
+    s = math.sin(psi)
+    c = math.cos(psi)
+    y = (-s, c, 0.0)
+    yd = (-c * psid, -s * psid, 0.0)
+    ydd = (s * psid * psid - c * psidd, -c * psid * psid - s * psidd, 0.0)
+    # v = y × r and its derivatives (Leibniz)
+    v = cross(y, r)
+    vd = add(cross(yd, r), cross(y, rd))
+    vdd = add(add(cross(ydd, r), scale(2.0, cross(yd, rd))), cross(y, rdd))
+    b1, b1d, b1dd, _, _, _ = normalize_jet(v, vd, vdd)
+    b2 = cross(r, b1)
+    b2d = add(cross(rd, b1), cross(r, b1d))
+    b2dd = add(add(cross(rdd, b1), scale(2.0, cross(rd, b1d))), cross(r, b1dd))
+    R = (b1[0], b2[0], r[0], b1[1], b2[1], r[1], b1[2], b2[2], r[2])
+    # (RᵀṘ)_ij = b_i·ḃ_j: ω = ((RᵀṘ)_32, (RᵀṘ)_13, (RᵀṘ)_21)
+    om = (dot(r, b2d), dot(b1, rd), dot(b2, b1d))
+    omd = (
+        0.5 * (dot(r, b2dd) - dot(b2, rdd)),
+        0.5 * (dot(b1, rdd) - dot(r, b1dd)),
+        0.5 * (dot(b2, b1dd) - dot(b1, b2dd)),
+    )
+    return R, om, omd
+
+
+@njit(inline="always")
+def quadrotor_reference_yaw(rho_d, rho_dd, rho_ddd, rho_dddd, psi, psid, psidd, m, g, J):
+    """:func:`quadrotor_reference` with a yaw reference ψ_r(t) instead of the minimal-tilt choice
+    (4.49): R_r from the thrust direction r (4.43) and the heading (:func:`heading_attitude`).
+    Same returns; the caller checks f_r > 0 and that r stays away from the heading normal."""
+    h = (-m * rho_dd[0], -m * rho_dd[1], m * (g - rho_dd[2]))
+    hd = (-m * rho_ddd[0], -m * rho_ddd[1], -m * rho_ddd[2])
+    hdd = (-m * rho_dddd[0], -m * rho_dddd[1], -m * rho_dddd[2])
+    r, rd, rdd, f_r, fd_r, fdd_r = normalize_jet(h, hd, hdd)
+    R_r, om_r, omd_r = heading_attitude(r, rd, rdd, psi, psid, psidd)
     nu_r = matTvec(R_r, rho_d)
     tau_r = sub(matvec(J, omd_r), cross(matvec(J, om_r), om_r))
     return R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r

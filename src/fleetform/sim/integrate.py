@@ -50,15 +50,10 @@ def frame_at(form, ws, t):
 
 
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0."""
     n = X.shape[0]
     for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
         law_uncoupled(i, P, S, 0)
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 1)
@@ -71,17 +66,11 @@ def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
 
 
 @njit
-def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
-    agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
-    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+def controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """All agents with a coupling law (``thesis`` or ``consensus``), after sweep 0: every û_i
+    depends on other agents' errors, so each sweep runs over the whole fleet before the law maps
+    the errors of that order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
     n = X.shape[0]
-    for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
     coupled_law(law_code, law, P, S, 0)
     for i in range(n):
         sweep1(i, X, P, Rf_jet, wf_jet, S)
@@ -100,12 +89,26 @@ def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
 
 
 @njit
+def control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """The coupling law, position and attitude loops of every agent once sweep 0 (reference and
+    errors) is in S; shared by the formation reference (:func:`control`) and an external one
+    (:func:`fleetform.reference.external.control_external`)."""
+    if law_code == 0:
+        return controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A)
+    return controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
+
+
+@njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
     ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`."""
-    if law_code == 0:
-        return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
-    return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+    for i in range(X.shape[0]):
+        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        if code != 0:
+            A[i, L.A_STATUS] = code
+            return code, i
+    return control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
 
 
 @njit
