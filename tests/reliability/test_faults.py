@@ -78,3 +78,26 @@ def test_non_finite_state_stops_the_run():
     res = _run([_hover_agent("a", None), _hover_agent("b", kick)], e_max=1e300)
     assert res.fault["code"] in (L.FAULT_NAN, L.FAULT_THRUST, L.FAULT_FD3), res.fault
     _assert_partial(res, res.fault["code"], "b", 0.3)
+
+
+def test_divergence_is_noticed_at_the_step_it_happens_with_a_held_controller():
+    """With a controller period of 50 steps the state is still checked after every step: the run
+    stops at the first step whose position error exceeds e_max, not at the next controller step."""
+    push = Disturbance(force=(20.0, 0.0, 0.0), t_on=0.2)
+    res = _run([_hover_agent("calm", None), _hover_agent("pushed", push)], e_max=5.0, hold=50)
+    _assert_partial(res, L.FAULT_DIVERGED, "pushed", 0.2)
+    rho_r = reference_state(res.scenario, 0.0)[1, L.RHO : L.RHO + 3]  # constant reference (hover)
+    err = np.linalg.norm(res.X[:, 1, L.RHO : L.RHO + 3] - rho_r, axis=1)
+    # records every 10 steps plus the faulted sample: the last regular record is below the limit, the
+    # faulted sample is beyond it, and the fault is less than 10 steps after that record
+    assert err[-1] >= 5.0 > err[-2]
+    dt = res.scenario.integration.dt
+    assert res.fault["time"] - res.t[-2] < 10 * dt + 1e-12
+    step = res.fault["step"]
+    # the error one step before the fault was still below the limit: rerun up to that step
+    short = _run(
+        [_hover_agent("calm", None), _hover_agent("pushed", push)],
+        duration=(step - 1) * dt, e_max=5.0, hold=50,
+    )  # fmt: skip
+    assert short.ok
+    assert np.linalg.norm(short.X[-1, 1, L.RHO : L.RHO + 3] - rho_r) < 5.0

@@ -20,8 +20,9 @@ from .._jit import njit
 from ..control.coupling import coupled_law
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
-from ..geometry.vec import load9, store9
-from ..reference.formation import NPOS, formation_frame_jets
+from ..geometry.vec import load3, load9, matTvec, norm, store9, sub
+from ..reference.formation import NPOS, agent_reference_position, formation_frame_jets
+from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
@@ -109,6 +110,22 @@ def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
 
 
 @njit
+def diverged_between_controls(t, X, P, form, shapes, ws, A):
+    """Between two evaluations of a held controller: the first agent whose position error
+    ‖R_fᵀ(ρ_r − ρ)‖ at time t reaches its limit P_EMAX (its A_STATUS set to FAULT_DIVERGED), else −1.
+    The same test as the controller's, so a divergence is noticed at the step it happens."""
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+    Rf = load9(Rf_jet[0], 0)
+    for i in range(X.shape[0]):
+        signal_jet(shapes[i], t, 0, p_jet)
+        rho_r = agent_reference_position(rho_f_jet, Rf_jet, p_jet, 0)
+        if not (norm(matTvec(Rf, sub(rho_r, load3(X[i], L.RHO)))) < P[i, L.P_EMAX]):
+            A[i, L.A_STATUS] = L.FAULT_DIVERGED
+            return i
+    return -1
+
+
+@njit
 def _disturbance(dist, i, t):
     """External force (I) and torque (B) on agent i at time t: active on t_on ≤ t < t_off."""
     d = dist[i]
@@ -182,6 +199,11 @@ def simulate(
                 # keep the faulted sample: the state and what the controller computed from it
                 nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 return step, code, agent, t, nrec
+        elif step > first:  # a held controller: the state is still checked at every step
+            agent = diverged_between_controls(t, X, P, form, shapes, ws, A)
+            if agent >= 0:
+                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
+                return step, L.FAULT_DIVERGED, agent, t, nrec
         if step % record_every == 0 or step == nsteps:
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
