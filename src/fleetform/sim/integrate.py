@@ -70,7 +70,7 @@ def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
 def controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
     """All agents with a coupling law (``thesis`` or ``consensus``), after sweep 0: every û_i
     depends on other agents' errors, so each sweep runs over the whole fleet before the law maps
-    the errors of that order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
+    the errors of that order to û^(k) (docs/thesis-errata.md: all f, then all ḟ, then all jerks)."""
     n = X.shape[0]
     coupled_law(law_code, law, P, S, 0)
     for i in range(n):
