@@ -5,7 +5,7 @@ The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform
 ``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``.
 """
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__
 
 _API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios")
 

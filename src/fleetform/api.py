@@ -39,7 +39,8 @@ def save(scenario, path):
 
 
 def is_unicycle(scenario) -> bool:
-    """True for a :class:`~fleetform.unicycle.model.UnicycleScenario` (else a quadrotor scenario)."""
+    """True for a :class:`~fleetform.unicycle.model.UnicycleScenario` (else a quadrotor scenario);
+    in general :func:`fleetform.vehicles.kind.kind_of` names any scenario's vehicle kind."""
     from .unicycle.model import UnicycleScenario
 
     return isinstance(scenario, UnicycleScenario)
@@ -47,21 +48,18 @@ def is_unicycle(scenario) -> bool:
 
 def check(scenario) -> dict:
     """Validate without running; returns the analysis (agents, thrust or wheel-force margins, graph,
-    K̃ spectra), for quadrotor and unicycle scenarios alike. Raises
+    K̃ spectra), for every vehicle kind (:func:`fleetform.sim.loop.check`). Raises
     :class:`fleetform.errors.ParameterError` naming the field, the agent and the value."""
-    if is_unicycle(scenario):
-        from .unicycle.run import check as _check_unicycle
-
-        return _check_unicycle(scenario)
-    from .sim.run import check as _check
+    from .sim.loop import check as _check
 
     return _check(scenario)
 
 
 def run(scenario, overrides: Sequence[str] = (), progress=None):
     """Validate and simulate; ``scenario`` may also be a name or a file path (see :func:`load`).
-    Returns a SimResult (partial, with ``.fault`` set, if the run stopped on a fault)."""
-    from .sim.run import run as _run
+    Returns the kind's result — a SimResult or a UnicycleResult (partial, with ``.fault`` set, if
+    the run stopped on a fault)."""
+    from .sim.loop import run as _run
 
     if isinstance(scenario, str):
         scenario = load(scenario, overrides)
@@ -69,21 +67,13 @@ def run(scenario, overrides: Sequence[str] = (), progress=None):
         from .scenarios import registry
 
         scenario = registry.override(scenario, list(overrides))
-    if is_unicycle(scenario):
-        from .unicycle.run import run as _run_unicycle
-
-        return _run_unicycle(scenario)
     return _run(scenario, progress=progress)
 
 
 def load_result(path):
     """A result saved by ``fleetform run`` (or ``to_netcdf``), loaded back losslessly: a
-    :class:`~fleetform.sim.result.SimResult` or a :class:`~fleetform.unicycle.result.UnicycleResult`."""
-    from .sim.dataset import load_netcdf
-    from .sim.dataset import load_result as _load
+    :class:`~fleetform.sim.result.SimResult` or a :class:`~fleetform.unicycle.result.UnicycleResult`
+    (:func:`fleetform.vehicles.kind.load_result`)."""
+    from .vehicles.kind import load_result as _load
 
-    if load_netcdf(path).attrs.get("vehicle") == "unicycle":
-        from .unicycle.result import load_unicycle_result
-
-        return load_unicycle_result(path)
     return _load(path)

@@ -302,8 +302,8 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
     from .viz.html import write_html_report
 
     if _is_unicycle(sc):
-        from .unicycle.plots import plot_unicycle
         from .unicycle.run import run as run_unicycle
+        from .viz.unicycle import plot_unicycle
 
         result = run_unicycle(sc)
         out.mkdir(parents=True, exist_ok=True)
@@ -523,7 +523,8 @@ def _load_result(source: str, dataset_ok: bool = False):
     ``dataset_ok`` a unicycle file of an older fleetform (without the packed trace it is rebuilt
     from) comes back as its xarray Dataset (all that export needs)."""
     from .errors import ParameterError
-    from .sim.dataset import load_netcdf, load_result
+    from .sim.dataset import load_netcdf
+    from .sim.result import load_result
 
     path = _result_path(source)
     try:

@@ -21,9 +21,9 @@ from fleetform.unicycle.model import (
     UnicycleIntegration,
     UnicycleScenario,
 )
-from fleetform.unicycle.plots import plot_unicycle
 from fleetform.unicycle.result import VARIABLES
 from fleetform.unicycle.run import run
+from fleetform.viz.unicycle import plot_unicycle
 
 
 def _reversing(phi0: float, realisation: str) -> UnicycleScenario:

@@ -11,8 +11,8 @@ from fleetform import cli
 from fleetform.errors import ParameterError
 from fleetform.scenarios import registry
 from fleetform.scenarios.files import difference
-from fleetform.sim.dataset import load_result, save_netcdf
-from fleetform.sim.result import SimResult
+from fleetform.sim.dataset import save_netcdf
+from fleetform.sim.result import SimResult, load_result
 from fleetform.sim.run import run
 from fleetform.unicycle.result import load_unicycle_result
 

@@ -11,9 +11,13 @@ of ``component``; scalars per agent are ``time`` × ``agent``. Variables carry t
 Frames: I inertial NED (z down, gravity +g e3); B body (thrust along −e3 of B); F formation
 (R_f maps F to I); R reference body (R_r maps R to I); D desired (R_d maps D to R).
 
-Values are stored as float64 without loss (gzip is lossless, no fill value), so
+Values are stored as float64 without loss (deflate after byte shuffle, no fill value), so
 ``load_netcdf(p)[name].values`` equals the SimResult array bit for bit, NaNs of a faulted run
-included.
+included. The file holds each value once: the packed ``raw_*`` arrays that rebuild the
+SimResult are stored without the columns a variable repeats (:func:`compact`), and
+:func:`packed_arrays` restores them bit for bit.
+
+Adding a variable: a :class:`VariableGroup` in :data:`VARIABLE_GROUPS` (one place; see there).
 """
 
 from __future__ import annotations
@@ -22,25 +26,32 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import json
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
 from .._atomic import atomic_path
+from .._version import __version__
 from ..analysis.metrics import shape_error
+from ..vehicles import layout as L
+from .record import REC_OFFSETS
 
 __all__ = [
     "COMPONENTS",
     "COUPLED_VARIABLES",
     "VARIABLES",
+    "VARIABLE_GROUPS",
+    "VariableGroup",
     "load_netcdf",
-    "load_result",
+    "packed_arrays",
     "save_netcdf",
     "scenario_repr",
     "scenario_sha256",
     "shape_error",
     "to_dataset",
+    "write_dataset",
 ]
 
 COMPONENTS = ("x", "y", "z")
@@ -88,6 +99,56 @@ COUPLED_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "rho_eps": (VEC, "m", "coupling error rho_i,eps = sum_{j in N_i} (rho_je - rho_ie), in F (4.89a)"),
     "nu_eps": (VEC, "m s-1", "coupling error nu_i,eps = sum_{j in N_i} (nu_je - nu_ie), in F (4.89b)"),
     "u_cmd": (VEC, "m s-2", "commanded input before the solve: U~_i (4.66) (thesis law) or u_i (consensus), in F"),
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class VariableGroup:
+    """Result variables that a feature or a vehicle adds: the one place to change.
+
+    ``variables``: name → (dims, units, description), dims from ``time``, ``agent``,
+    ``component`` (x, y, z), ``row``/``col`` (3 × 3) or a new dimension of the group's own (its
+    size is read from the values, e.g. ``rotor``); ``when(result)``: whether a run has them
+    (e.g. ``result.X.shape[1] >= L.NX_HW``); ``value(result, name)``: the array (time, agent, …),
+    e.g. a slice of the packed state. The dataset, its netCDF file, CSV/MAT export and attribute
+    access on the result (``result.rotor_thrust``) then follow; variables computed from the
+    packed arrays need nothing else for the lossless reload (the packed arrays hold the run)."""
+
+    variables: dict[str, tuple[tuple[str, ...], str, str]]
+    when: Callable[[object], bool]
+    value: Callable[[object, str], np.ndarray] | None = None
+
+
+def _coupled(result) -> bool:
+    return str(getattr(result.scenario, "law", "none")) != "none"
+
+
+#: the optional variables of a quadrotor result, in dataset order (append a VariableGroup here)
+VARIABLE_GROUPS: list[VariableGroup] = [
+    VariableGroup(COUPLED_VARIABLES, when=_coupled),  # values: SimResult properties
+]
+
+
+def group_value(result, name: str) -> np.ndarray:
+    """The value of the group variable ``name`` of ``result``; AttributeError if none has it."""
+    for g in VARIABLE_GROUPS:
+        if name in g.variables and g.value is not None:
+            if not g.when(result):
+                raise AttributeError(
+                    f"{type(result).__name__}: this run has no {name!r} (its feature is off)"
+                )
+            return g.value(result, name)
+    raise AttributeError(f"{type(result).__name__} has no attribute {name!r}")
+
+
+#: packed-array columns that a dataset variable repeats exactly: raw name → (first column, variable)
+#: (the variable's values are these columns, reshaped). :func:`write_dataset` stores only the other
+#: columns and :func:`packed_arrays` puts the repeated ones back, bit for bit.
+RAW_COVERED: dict[str, tuple[tuple[int, str], ...]] = {
+    "raw_X": ((L.RHO, "rho"), (L.NU, "nu"), (L.ROT, "R"), (L.OMEGA, "omega"), (L.WDISS, "dissipated")),
+    "raw_U": ((L.U_F, "f"), (L.U_TAU, "tau")),
+    "raw_A": ((L.A_FD, "f_d"), (L.A_OMD, "omega_d"), (L.A_RE, "R_e"), (L.A_OME, "omega_e"), (L.A_VATT, "V_att")),
+    "raw_S": tuple((REC_OFFSETS[k][0], k) for k in ("rho_r", "R_r", "omega_r", "f_r", "rho_e", "nu_e", "u", "u_cmd")),
 }  # fmt: skip
 
 
@@ -140,14 +201,18 @@ def to_dataset(result):
     names = [a.name for a in agents] if agents else [f"agent{i}" for i in range(n)]
     data_vars = {}
     law = str(getattr(sc, "law", "none"))
-    variables = VARIABLES | (COUPLED_VARIABLES if law != "none" else {})
-    for name, (dims, units, desc) in variables.items():
+    sizes = {"time": nt, "agent": n, "component": 3, "row": 3, "col": 3}
+    items = [(name, spec, None) for name, spec in VARIABLES.items()]
+    for g in VARIABLE_GROUPS:
+        if g.when(result):
+            items += [(name, spec, g.value) for name, spec in g.variables.items()]
+    for name, (dims, units, desc), value in items:
         if name == "shape_err":
             values = shape_error(result.rho, result.rho_r)
         else:
-            values = getattr(result, name)
+            values = getattr(result, name) if value is None else value(result, name)
         values = np.ascontiguousarray(values, dtype=np.float64)
-        expect = {VEC: (nt, n, 3), MAT: (nt, n, 3, 3), SCA: (nt, n)}[dims]
+        expect = tuple(sizes.get(d, values.shape[k] if k < values.ndim else -1) for k, d in enumerate(dims))
         if values.shape != expect:
             raise ValueError(f"{name}: expected shape {expect}, got {values.shape}")
         data_vars[name] = (dims, values, {"units": units, "description": desc})
@@ -166,11 +231,11 @@ def to_dataset(result):
         "raw_P": (("agent", "p_col"), result.P, "packed parameters P"),
     }  # fmt: skip
     for name, (dims, values, desc) in raw.items():
-        data_vars[name] = (
-            dims,
-            np.ascontiguousarray(values, dtype=np.float64),
-            {"units": "mixed", "description": desc},
-        )
+        attrs = {"units": "mixed", "description": desc}
+        covered = [[c, v] for c, v in RAW_COVERED.get(name, ()) if v in data_vars]
+        if covered:
+            attrs["covered_by"] = json.dumps(covered)
+        data_vars[name] = (dims, np.ascontiguousarray(values, dtype=np.float64), attrs)
     integ = getattr(sc, "integration", None)
     attrs = {
         "title": f"fleetform simulation: {getattr(sc, 'name', 'custom')}",
@@ -193,6 +258,7 @@ def to_dataset(result):
             dt=float(integ.dt), duration=float(integ.duration), control=str(integ.control),
             hold=int(integ.hold), record_every=int(integ.record_every), integrator="RK4 (fixed step)",
         )  # fmt: skip
+    attrs["vehicle"] = "quadrotor"
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
 
 
@@ -206,52 +272,116 @@ def _scenario_toml(sc) -> str:
         return ""
 
 
-def load_result(path):
-    """The :class:`~fleetform.sim.result.SimResult` saved in ``path`` by :func:`save_netcdf`, rebuilt
-    losslessly: the packed arrays bit for bit, the scenario from its stored scenario file, the
-    fault and the analysis. Raises ParameterError for a file without them."""
-    from ..errors import ParameterError
-    from .result import SimResult
+def _width(ds, name: str) -> int:
+    return int(np.prod([ds.sizes[d] for d in ds[name].dims[2:]], dtype=int))
 
-    ds = load_netcdf(path)
+
+def _unpacked(ds, name: str) -> np.ndarray:
+    """The packed array ``name`` (time, agent, column), its repeated columns put back from the
+    variables that hold them (see :data:`RAW_COVERED`)."""
+    da = ds[name]
+    stored = np.asarray(da.values)
+    if "stored_columns" not in da.attrs:  # written whole (in memory, or by an older fleetform)
+        return stored.copy()
+    ncol = int(da.attrs["columns"])
+    out = np.empty((*stored.shape[:2], ncol), dtype=np.float64)
+    out[..., json.loads(da.attrs["stored_columns"])] = stored
+    for col, var in json.loads(da.attrs["covered_by"]):
+        v = np.asarray(ds[var].values, dtype=np.float64)
+        out[..., col : col + _width(ds, var)] = v.reshape(*v.shape[:2], -1)
+    return out
+
+
+def packed_arrays(ds, source: str = "dataset") -> dict:
+    """The fields of the :class:`~fleetform.sim.result.SimResult` stored in a dataset of
+    :func:`to_dataset` (or its netCDF file): the packed arrays bit for bit, the scenario from its
+    stored scenario file, the fault and the analysis. Raises ParameterError for a dataset without them."""
+    from ..errors import ParameterError
+
     missing = [k for k in ("raw_X", "raw_U", "raw_A", "raw_S", "raw_P") if k not in ds]
     if missing:
-        raise ParameterError(f"{path}: not a fleetform result file (missing {', '.join(missing)})")
+        raise ParameterError(f"{source}: not a fleetform result file (missing {', '.join(missing)})")
     text = str(ds.attrs.get("scenario_toml", ""))
     if text:
         from ..scenarios.files import loads
 
-        scenario = loads(text, source=f"{path} (stored scenario)")
+        scenario = loads(text, source=f"{source} (stored scenario)")
     else:
-        raise ParameterError(f"{path}: the scenario was not stored (it cannot be written as a scenario file)")
+        raise ParameterError(
+            f"{source}: the scenario was not stored (it cannot be written as a scenario file)"
+        )
     fault = ds.attrs.get("fault", "none")
-    return SimResult(
-        scenario=scenario,
-        t=ds["time"].values.copy(),
-        X=ds["raw_X"].values.copy(),
-        U=ds["raw_U"].values.copy(),
-        A=ds["raw_A"].values.copy(),
-        S=ds["raw_S"].values.copy(),
-        P=ds["raw_P"].values.copy(),
-        fault=None if fault == "none" else json.loads(fault),
-        analysis=json.loads(ds.attrs.get("analysis", "{}")),
-    )
+    return dict(
+        scenario=scenario, t=ds["time"].values.copy(), X=_unpacked(ds, "raw_X"), U=_unpacked(ds, "raw_U"),
+        A=_unpacked(ds, "raw_A"), S=_unpacked(ds, "raw_S"), P=ds["raw_P"].values.copy(),
+        fault=None if fault == "none" else json.loads(fault), analysis=json.loads(ds.attrs.get("analysis", "{}")),
+    )  # fmt: skip
 
 
-def save_netcdf(result, path) -> Path:
-    """Write the result's dataset to ``path`` (netCDF4/HDF5 via h5netcdf) atomically: a temporary
+def compact(ds):
+    """The dataset as :func:`write_dataset` stores it: each packed ``raw_*`` array without the
+    columns that a variable of the dataset repeats exactly (attribute ``covered_by``; their
+    indices are kept in ``stored_columns``, the total in ``columns``). Lossless:
+    :func:`packed_arrays` restores them bit for bit from those float64 variables."""
+    out = ds.copy()
+    for name in list(ds.data_vars):
+        da = ds[name]
+        if "covered_by" not in da.attrs or "stored_columns" in da.attrs:
+            continue
+        ncol = da.shape[-1]
+        keep = np.ones(ncol, dtype=bool)
+        for col, var in json.loads(da.attrs["covered_by"]):
+            keep[col : col + _width(ds, var)] = False
+        cols = np.flatnonzero(keep)
+        dim = da.dims[-1]
+        attrs = dict(da.attrs, stored_columns=json.dumps(cols.tolist()), columns=int(ncol))
+        out = out.drop_vars(name)
+        out[name] = (
+            (*da.dims[:-1], f"{dim}_stored"),
+            np.ascontiguousarray(da.values[..., cols]),
+            attrs,
+        )
+    return out
+
+
+#: HDF5 filters of every variable: deflate (zlib) after byte shuffle, both lossless
+COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+
+
+#: samples per HDF5 chunk along time (a chunk is one component's time series: smooth, so the
+#: shuffled bytes compress better than rows of mixed components)
+TIME_CHUNK = 8192
+
+
+def _chunks(da) -> dict:
+    if "time" not in da.dims or da.size == 0:
+        return {}
+    return {
+        "chunksizes": tuple(
+            min(n, TIME_CHUNK) if d == "time" else 1 for d, n in zip(da.dims, da.shape, strict=True)
+        )
+    }
+
+
+def write_dataset(ds, path) -> Path:
+    """Write a result's dataset to ``path`` (netCDF4/HDF5 via h5netcdf) atomically: a temporary
     file in the same directory, then :func:`os.replace`, so readers never see a partial file.
-    Creates the parent directory. Returns the path."""
+    Compressed (:data:`COMPRESSION`, chunks of one component's time series) and
+    :func:`compact`: lossless. Creates the parent directory.
+    Returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ds = to_dataset(result)
-    encoding = {
-        name: {"zlib": True, "complevel": 4, "shuffle": True, "_FillValue": None} for name in ds.data_vars
-    }
+    ds = compact(ds)
+    encoding = {name: {**COMPRESSION, "_FillValue": None, **_chunks(ds[name])} for name in ds.data_vars}
     encoding["time"] = {"_FillValue": None}
     with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
     return path
+
+
+def save_netcdf(result, path) -> Path:
+    """Write ``result.to_dataset()`` with :func:`write_dataset`; returns the path."""
+    return write_dataset(result.to_dataset(), path)
 
 
 def load_netcdf(path):

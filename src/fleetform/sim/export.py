@@ -66,16 +66,11 @@ _MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}\Z")
 
 
 def dataset_of(result_or_dataset):
-    """The :class:`xarray.Dataset` of a SimResult (:func:`~fleetform.sim.dataset.to_dataset`), or
+    """The :class:`xarray.Dataset` of a result (its ``to_dataset()``), or
     the Dataset itself, without the packed ``raw_*`` arrays (internal to the netCDF round trip)."""
     import xarray as xr
 
-    if isinstance(result_or_dataset, xr.Dataset):
-        ds = result_or_dataset
-    else:
-        from .dataset import to_dataset
-
-        ds = to_dataset(result_or_dataset)
+    ds = result_or_dataset if isinstance(result_or_dataset, xr.Dataset) else result_or_dataset.to_dataset()
     raw = [name for name in ds.data_vars if str(name).startswith("raw_")]
     ds = ds.drop_vars(raw)
     return ds.drop_dims([d for d in ("x_col", "u_col", "a_col", "s_col", "p_col") if d in ds.dims])

@@ -1,41 +1,34 @@
-"""SimResult: time, states, inputs, references, errors and diagnostics of a run, with the thesis
-names as properties (arrays time × agent × component)."""
+"""SimResult: time, states, inputs, references, errors and diagnostics of a quadrotor run, with the
+thesis names as properties (arrays time × agent × component).
+
+Results are data: this module and :mod:`fleetform.sim.dataset` import nothing from viz; figures,
+animation and report are outputs found by name (:mod:`fleetform.outputs`). The behaviour shared by
+every vehicle kind's result (``plot``, ``animate``, ``report``, ``to_netcdf``, ``to_csv``,
+``to_mat``, ``from_netcdf``) is in :class:`fleetform.sim.base.Result`.
+
+Adding a result variable is a one-place change: a :class:`~fleetform.sim.dataset.VariableGroup`
+appended to :data:`fleetform.sim.dataset.VARIABLE_GROUPS` names it, its dims, units and
+description, when a run has it and how its values are read from the result; the dataset, the
+netCDF file, CSV/MAT export and attribute access (``result.rotor_thrust``) then follow."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
 from ..analysis.metrics import agent_coupling_errors, generalized_coordinates, shape_error
 from ..geometry.rotations import angle_so3
 from ..vehicles import layout as L
-
-#: scratch columns of the controller that a run records, by name (offset, width)
-REC_S = {
-    "rho_r": (L.S_RHO_R, 3),
-    "rho_r_dot": (L.S_RHO_R + 3, 3),
-    "R_r": (L.S_R_R, 9),
-    "omega_r": (L.S_OM_R, 3),
-    "f_r": (L.S_F_R, 1),
-    "rho_e": (L.S_RHO_E, 3),
-    "nu_e": (L.S_NU_E, 3),
-    "u": (L.S_U, 3),
-    "u_cmd": (L.S_UT, 3),
-    "a": (L.S_A, 3),
-}
-REC_S_COLS = np.concatenate([np.arange(o, o + w) for o, w in REC_S.values()]).astype(np.int64)
-_OFF = {}
-_c = 0
-for _k, (_o, _w) in REC_S.items():
-    _OFF[_k] = (_c, _w)
-    _c += _w
+from .base import Result
+from .record import _OFF, REC_S, REC_S_COLS  # noqa: F401  (REC_S*: re-exported for sim.run)
 
 
 @dataclass
-class SimResult:
-    """Recorded run. Arrays have shape (time, agent, …). ``fault`` is None for a complete run, else
+class SimResult(Result):
+    """Recorded quadrotor run. Arrays have shape (time, agent, …). ``fault`` is None for a complete run, else
     a dict with code, what, agent, time and step; the arrays then hold everything up to the fault."""
 
     scenario: object
@@ -47,6 +40,8 @@ class SimResult:
     P: np.ndarray
     fault: dict | None = None
     analysis: dict = field(default_factory=dict)
+
+    vehicle: ClassVar[str] = "quadrotor"
 
     def _s(self, name):
         o, w = _OFF[name]
@@ -183,10 +178,6 @@ class SimResult:
         """Attitude Lyapunov function V = ½ω_eᵀJω_e + κΣk_s(1 − e_sᵀR_e e_s) (2.65)."""
         return self.A[:, :, L.A_VATT]
 
-    @property
-    def ok(self) -> bool:
-        return self.fault is None
-
     def error_norms(self) -> dict:
         """‖ρ_e‖, ‖ν_e‖, angle(R_e), ‖ω_e‖ per time and agent."""
         return {
@@ -196,22 +187,15 @@ class SimResult:
             "omega_e": np.linalg.norm(self.omega_e, axis=-1),
         }
 
-    # --- output (python-control style: the result plots and exports itself) ---
-    def plot(self, outdir) -> list:
-        """Write the figures of this run into ``outdir`` (PNG + PDF; atomic): error norms and paths,
-        and for a fleet the thesis's Figures 4.3–4.7 (error magnitudes with the generalized
-        coordinates, spatial paths, tracking vs coupling errors). Returns the paths."""
-        from pathlib import Path
+    # --- extension variables (fleetform.sim.dataset.VARIABLE_GROUPS) ---
+    def __getattr__(self, name):
+        # variables added by a feature or a vehicle kind in one place (a VariableGroup) read as
+        # attributes too; dataclass fields and the properties above are found before this
+        if name.startswith("_"):
+            raise AttributeError(name)
+        from .dataset import group_value
 
-        from ..viz.fleet import fleet_figures
-        from ..viz.plots import plot_errors, plot_paths
-
-        out = Path(outdir)
-        out.mkdir(parents=True, exist_ok=True)
-        files = plot_errors(self, out / "errors") + plot_paths(self, out / "paths")
-        if self.X.shape[1] > 1:
-            files += fleet_figures(self, out, prefix="fleet")
-        return files
+        return group_value(self, name)
 
     def to_dataset(self):
         """The run as an xarray Dataset (time × agent × component), :func:`fleetform.sim.dataset.to_dataset`."""
@@ -219,33 +203,18 @@ class SimResult:
 
         return to_dataset(self)
 
-    def to_netcdf(self, path):
-        """Write the run to a netCDF file atomically (:func:`fleetform.sim.dataset.save_netcdf`)."""
-        from .dataset import save_netcdf
-
-        return save_netcdf(self, path)
-
     @classmethod
-    def from_netcdf(cls, path) -> SimResult:
-        """Load a result written by :meth:`to_netcdf` back, losslessly (:func:`fleetform.sim.dataset.load_result`)."""
-        from .dataset import load_result
+    def from_dataset(cls, ds, source: str = "dataset") -> SimResult:
+        """The SimResult of a dataset of :func:`fleetform.sim.dataset.to_dataset` (e.g. read back
+        from its netCDF file), rebuilt losslessly (:func:`fleetform.sim.dataset.packed_arrays`)."""
+        from .dataset import packed_arrays
 
-        return load_result(path)
+        return cls(**packed_arrays(ds, source))
 
-    def to_csv(self, path):
-        """Write the run as one long CSV table (:func:`fleetform.sim.export.to_csv`)."""
-        from .export import to_csv
 
-        return to_csv(self, path)
+def load_result(path) -> SimResult:
+    """The :class:`SimResult` saved in ``path`` by :meth:`SimResult.to_netcdf` (or ``fleetform
+    run``), rebuilt losslessly; any vehicle kind's file: :func:`fleetform.vehicles.kind.load_result`."""
+    from .dataset import load_netcdf
 
-    def to_mat(self, path):
-        """Write the run as a MATLAB .mat file (:func:`fleetform.sim.export.to_mat`)."""
-        from .export import to_mat
-
-        return to_mat(self, path)
-
-    def animate(self, path, **kw):
-        """Write a 3D animation (GIF, or MP4 with ffmpeg) (:func:`fleetform.viz.animate.animate`)."""
-        from ..viz.animate import animate
-
-        return animate(self, path, **kw)
+    return SimResult.from_dataset(load_netcdf(path), str(path))

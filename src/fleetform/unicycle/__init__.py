@@ -7,7 +7,8 @@ per ERRATA.md; design and stability argument in docs/unicycle.md).
   of the virtual input (backstepping R1 with the SO(2) heading law (3.59), or off-axle R2) and the
   differential drive (3.10)–(3.11);
 - :mod:`.simulate` — fixed-step RK4; :mod:`.run` — ``check`` and ``run``; :mod:`.result` — the
-  result and its dataset; :mod:`.plots` — Figure 3.2-like figures.
+  result and its dataset; :mod:`.kind` — the vehicle kind (:mod:`fleetform.vehicles.kind`). Figure
+  3.2-like figures: :mod:`fleetform.viz.unicycle`.
 """
 
 from .model import (

@@ -26,13 +26,13 @@ import datetime as _dt
 import importlib
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from .. import __version__
-from .._atomic import atomic_path
+from .._version import __version__
 from ..analysis import metrics
+from ..sim.base import Result
 from ..sim.dataset import json_text, scenario_sha256
 from .control import X_OMEGA, X_PHI, X_RHO, X_THD, X_V, X_W
 from .flatness import as_real
@@ -184,7 +184,7 @@ def _scenario_toml(sc) -> str:
 
 
 @dataclass
-class UnicycleResult:
+class UnicycleResult(Result):
     """A recorded unicycle run: arrays (time, agent, …) under thesis names (see :data:`VARIABLES`).
 
     ``fault`` is None for a complete run, else a dict with code, what, agent, time, step, value;
@@ -196,9 +196,7 @@ class UnicycleResult:
     fault: dict | None = None
     analysis: dict = field(default_factory=dict)
 
-    @property
-    def ok(self) -> bool:
-        return self.fault is None
+    vehicle: ClassVar[str] = "unicycle"
 
     @property
     def t(self) -> np.ndarray:
@@ -412,56 +410,10 @@ class UnicycleResult:
 
         return [(i, j) for i, j, *_ in plan(self.scenario).edges]
 
-    def to_netcdf(self, path) -> Path:
-        """Write :meth:`to_dataset` to ``path`` (netCDF4/HDF5 via h5netcdf) atomically (a temporary file
-        in the same directory, then os.replace: readers never see a partial file). Creates the parent
-        directory; returns the path."""
-        path = Path(path)
-        ds = self.to_dataset()
-        enc = {
-            name: {"zlib": True, "complevel": 4, "shuffle": True, "_FillValue": None} for name in ds.data_vars
-        }
-        enc["time"] = {"_FillValue": None}
-        with atomic_path(path) as tmp:  # fleetform._atomic: temporary file beside it, fsync, os.replace
-            ds.to_netcdf(tmp, engine="h5netcdf", encoding=enc)
-        return path
-
     @classmethod
-    def from_netcdf(cls, path) -> UnicycleResult:
-        """The result saved by :meth:`to_netcdf`, rebuilt losslessly (:func:`load_unicycle_result`)."""
-        return load_unicycle_result(path)
-
-    def to_csv(self, path) -> Path:
-        """Write the run as one long CSV table (:func:`fleetform.sim.export.to_csv`)."""
-        from ..sim.export import to_csv
-
-        return to_csv(self.to_dataset(), path)
-
-    def to_mat(self, path) -> Path:
-        """Write the run as a MATLAB .mat file (:func:`fleetform.sim.export.to_mat`)."""
-        from ..sim.export import to_mat
-
-        return to_mat(self.to_dataset(), path)
-
-    def plot(self, outdir) -> list[Path]:
-        """Write the figures errors, paths and wheels (PNG + PDF, atomic) into ``outdir``
-        (:func:`fleetform.unicycle.plots.plot_unicycle`); returns the paths."""
-        from .plots import plot_unicycle
-
-        return plot_unicycle(self, outdir)
-
-    def animate(self, path, **kw) -> Path:
-        """Write an animation of the robots in the plane (GIF, or MP4 with ffmpeg)
-        (:func:`fleetform.viz.animate.animate`)."""
-        from ..viz.animate import animate
-
-        return animate(self, path, **kw)
-
-    def report(self, path, **kw) -> Path:
-        """Write the interactive HTML report (:func:`fleetform.viz.html.write_html_report`)."""
-        from ..viz.html import write_html_report
-
-        return write_html_report(self, path, **kw)
+    def from_dataset(cls, ds, source: str = "dataset") -> UnicycleResult:
+        """The result of a dataset of :meth:`to_dataset` (:func:`unicycle_result_from_dataset`)."""
+        return unicycle_result_from_dataset(ds, source)
 
 
 def _ri(z) -> np.ndarray:
@@ -578,6 +530,4 @@ def unicycle_result_from_dataset(ds, source: str = "dataset") -> UnicycleResult:
 def load_unicycle_result(path) -> UnicycleResult:
     """The :class:`UnicycleResult` saved in ``path`` by :meth:`UnicycleResult.to_netcdf`, rebuilt
     losslessly (see :func:`unicycle_result_from_dataset`)."""
-    from ..sim.dataset import load_netcdf
-
-    return unicycle_result_from_dataset(load_netcdf(path), str(path))
+    return UnicycleResult.from_netcdf(path)

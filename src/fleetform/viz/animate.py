@@ -143,9 +143,7 @@ def _seg(p: np.ndarray, q: np.ndarray):
 
 
 def _is_unicycle(result) -> bool:
-    from ..unicycle.result import UnicycleResult
-
-    return isinstance(result, UnicycleResult)
+    return getattr(result, "vehicle", "quadrotor") == "unicycle"
 
 
 def _planar_box(ax, refs: list[np.ndarray], robots: np.ndarray, pad: float) -> None:

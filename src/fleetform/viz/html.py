@@ -187,9 +187,7 @@ def _quiet(fn, *args):
 
 
 def _is_unicycle_result(result) -> bool:
-    from ..unicycle.result import UnicycleResult
-
-    return isinstance(result, UnicycleResult)
+    return getattr(result, "vehicle", "quadrotor") == "unicycle"
 
 
 def _run_from_unicycle(result, source: str = "simulation result") -> _Run:
@@ -1150,7 +1148,7 @@ PLOT_NOTES = {"quadrotor": "Log scale", "unicycle": "Errors on log scales, wheel
 
 def _build_html(run: _Run, title: str | None = None, max_frames: int = 600) -> str:
     """The report page as text (see the module doc)."""
-    from .. import __version__
+    from .._version import __version__
 
     if not isinstance(max_frames, int | np.integer) or isinstance(max_frames, bool) or max_frames < 2:
         raise ValueError(f"max_frames: must be an integer ≥ 2, got {max_frames!r}")

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..viz.plots import agent_colors, figure_title, positive_for_log, save_figure
+from .plots import agent_colors, figure_title, positive_for_log, save_figure
 
 __all__ = ["plot_unicycle"]
 
