@@ -833,7 +833,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     write_text(report, text)
     page = write_demo_html(text, out, out / "report.html")
     if not args.quiet:
-        print(f"wrote {report} and {page} (self-contained)")
+        print(f"wrote {report} and {page} (figures linked from the study folders)")
     return EXIT_FAILURE if failed else EXIT_OK
 
 

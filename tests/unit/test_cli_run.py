@@ -313,7 +313,8 @@ def test_demo(short_registry, tmp_path, capsys):
     assert "| uav3 |" in report
     assert {p.name for p in out.iterdir()} == {*short_registry, "report.md", "report.html"}
     page = (out / "report.html").read_text(encoding="utf-8")
-    assert page.count("data:image/png;base64,") >= 2 * len(short_registry) and 'src="fleet-3/' not in page
+    # figures are linked from the study folders, not embedded (the page stays small)
+    assert "data:image" not in page and page.count('src="fleet-3/') >= 2 and len(page) < 100_000
     assert (
         page.count("<table>") == len(short_registry) + 1 and "fleet-3/report.html" in page
     )  # summary + each

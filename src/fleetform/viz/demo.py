@@ -1,10 +1,11 @@
-"""The demo's report as one self-contained HTML file (works offline): the Markdown report that
-``fleetform demo`` writes, rendered by Python-Markdown (tables extension), with every figure it
-shows embedded as a data URI and a link to each study's interactive ``report.html``."""
+"""The demo's report as one HTML page: the Markdown report that ``fleetform demo`` writes, rendered
+by Python-Markdown (tables extension). Figures are not embedded: each image is shown from its
+study's folder by a relative link (``NAME/errors.png``, loaded lazily) and every study links its
+interactive ``NAME/report.html``, so the page stays a few tens of kB however many studies the demo
+holds; keep it inside the demo folder (it works offline there)."""
 
 from __future__ import annotations
 
-import base64
 import html
 import re
 from pathlib import Path
@@ -22,25 +23,26 @@ code { background: #f3f5f9; padding: 0 3px; border-radius: 3px; }
 """
 
 
-def _embed_images(body: str, base: Path) -> str:
+def _link_images(body: str) -> str:
+    """Images by relative link, loaded lazily, each wrapped in a link to the full-size file."""
+
     def repl(m: re.Match) -> str:
         src = html.unescape(m.group(2))
-        path = base / src
-        if not re.match(r"^[\w\-./%]+\.png$", src) or not path.is_file():
+        if not re.match(r"^[\w\-./%]+\.png$", src):
             return m.group(0)
-        data = base64.b64encode(path.read_bytes()).decode("ascii")
-        return f'{m.group(1)}"data:image/png;base64,{data}"'
+        tag = m.group(0).replace("<img ", '<img loading="lazy" ', 1)
+        return f'<a href="{html.escape(src)}">{tag}</a>'
 
-    return re.sub(r'(<img[^>]*?\ssrc=)"([^"]+)"', repl, body)
+    return re.sub(r'<img[^>]*?\ssrc=("([^"]+)")[^>]*>', repl, body)
 
 
 def write_demo_html(markdown_text: str, out_dir, path) -> Path:
-    """Render ``markdown_text`` (image paths relative to ``out_dir``) to the HTML file ``path``,
-    atomically; PNG figures are embedded, links to files stay relative."""
+    """Render ``markdown_text`` (paths relative to ``out_dir``, where ``path`` is written) to the
+    HTML file ``path``, atomically; PNG figures are linked, not embedded (see the module doc)."""
     import markdown
 
     body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
-    body = _embed_images(body, Path(out_dir))
+    body = _link_images(body)
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'

@@ -54,7 +54,12 @@ def figure_title(result, what: str) -> str:
     return title
 
 
-def save_figure(fig: Figure, path_stem, dpi: int = 150) -> list[Path]:
+#: resolution of the PNG figures (the PDF is vector): 100 dpi gives 1000 × 700 px for a 10 × 7 in
+#: figure, sharp on screen at a third of the bytes of 150 dpi
+PNG_DPI = 100
+
+
+def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
     """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
