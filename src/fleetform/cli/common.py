@@ -136,8 +136,8 @@ def run_and_write(sc, out: Path, quiet: bool = False):
     from ..viz.summary import is_unicycle
 
     if is_unicycle(sc):
-        from ..unicycle.plots import plot_unicycle
         from ..unicycle.run import run as run_unicycle
+        from ..viz.unicycle import plot_unicycle
 
         result = run_unicycle(sc)
         out.mkdir(parents=True, exist_ok=True)
@@ -174,7 +174,7 @@ def load_result(source: str, dataset_ok: bool = False):
     from) comes back as its xarray Dataset (all that export needs)."""
     from ..errors import ParameterError
     from ..sim.dataset import load_netcdf
-    from ..sim.dataset import load_result as load_sim_result
+    from ..sim.result import load_result as load_sim_result
 
     path = _result_path(source)
     try:
