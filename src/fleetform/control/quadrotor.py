@@ -1,7 +1,7 @@
-"""The cascaded quadrotor tracking controller of thesis Section 4.1 / 4.2, corrected per ERRATA.md
+"""The cascaded quadrotor tracking controller of thesis Section 4.1 / 4.2, corrected per docs/thesis-errata.md
 ("The corrected quadrotor controller, in order").
 
-The controller is split into the sweeps of ERRATA.md so that a coupling law can sit between
+The controller is split into the sweeps of docs/thesis-errata.md so that a coupling law can sit between
 them: each sweep is a per-agent function reading and writing one row of the scratch array S
 (layout in :mod:`fleetform.vehicles.layout`), and a coupling law maps every agent's errors to
 the virtual inputs û, û̇, û̈ between the sweeps.
@@ -53,7 +53,7 @@ from ..geometry.vec import (
     store9,
     sub,
 )
-from ..reference.flatness import quadrotor_reference
+from ..reference.flatness import quadrotor_reference, quadrotor_reference_yaw
 from ..reference.formation import agent_reference_position
 from ..reference.signals import signal_jet
 from ..vehicles import layout as L
@@ -80,22 +80,39 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     signal_jet(shapes[i], t, 4, p_jet)
     for k in range(5):
         store3(S[i], L.S_RHO_R + 3 * k, agent_reference_position(rho_f_jet, Rf_jet, p_jet, k))
+    return reference_errors(i, X, P, load9(Rf_jet[0], 0), S, False, 0.0, 0.0, 0.0)
+
+
+@njit(inline="always")
+def reference_errors(i, X, P, Rf, S, yaw, psi, psid, psidd):
+    """From the position jet ρ_r … ρ_r⁽⁴⁾ already in S[i]: the reference quadrotor by flatness
+    (minimal tilt (4.49), or with ``yaw`` the heading ψ_r, ψ̇_r, ψ̈_r, reference/flatness.py) and
+    the errors (4.7) in F (R_f = Rf). Returns a fault code."""
     row = S[i]
     m = P[i, L.P_M]
     g = P[i, L.P_G]
     J = load9(P[i], L.P_J)
     rho_r = load3(row, L.S_RHO_R)
     rho_rd = load3(row, L.S_RHO_R + 3)
-    R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
-        rho_rd,
-        load3(row, L.S_RHO_R + 6),
-        load3(row, L.S_RHO_R + 9),
-        load3(row, L.S_RHO_R + 12),
-        m,
-        g,
-        J,
-        _printed(P, i, L.PRINTED_OMEGA_R_DOT),
-    )
+    if yaw:
+        R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference_yaw(
+            rho_rd, load3(row, L.S_RHO_R + 6), load3(row, L.S_RHO_R + 9), load3(row, L.S_RHO_R + 12),
+            psi, psid, psidd, m, g, J,
+        )  # fmt: skip
+        # singular where r is parallel to the heading normal (−sin ψ, cos ψ, 0)
+        bad = 1.0 - abs(-math.sin(psi) * r[0] + math.cos(psi) * r[1]) < FD3_EPS
+    else:
+        R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
+            rho_rd,
+            load3(row, L.S_RHO_R + 6),
+            load3(row, L.S_RHO_R + 9),
+            load3(row, L.S_RHO_R + 12),
+            m,
+            g,
+            J,
+            _printed(P, i, L.PRINTED_OMEGA_R_DOT),
+        )
+        bad = 1.0 + r[2] < FD3_EPS
     store9(row, L.S_R_R, R_r)
     store3(row, L.S_OM_R, om_r)
     store3(row, L.S_OMD_R, omd_r)
@@ -104,13 +121,12 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     row[L.S_F_R] = f_r
     row[L.S_F_R + 1] = fd_r
     row[L.S_F_R + 2] = fdd_r
-    Rf = load9(Rf_jet[0], 0)
     rho = load3(X[i], L.RHO)
     R = load9(X[i], L.ROT)
     nu = load3(X[i], L.NU)
     store3(row, L.S_RHO_E, matTvec(Rf, sub(rho_r, rho)))  # (4.7a)
     store3(row, L.S_NU_E, matTvec(Rf, sub(rho_rd, matvec(R, nu))))  # (4.7b)
-    if not (f_r > 0.0) or 1.0 + r[2] < FD3_EPS:
+    if not (f_r > 0.0) or bad:
         return L.FAULT_REFERENCE
     return L.FAULT_NONE
 
@@ -118,7 +134,7 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
 @njit(inline="always")
 def sweep1(i, X, P, Rf_jet, wf_jet, S):
     """Thrust magnitude f = ‖h‖ from û and the first derivatives of the errors along the actual
-    closed loop (ERRATA.md, sweep 1: the actual acceleration, never the designed u)."""
+    closed loop (docs/thesis-errata.md, sweep 1: the actual acceleration, never the designed u)."""
     row = S[i]
     m = P[i, L.P_M]
     g = P[i, L.P_G]
@@ -144,7 +160,7 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
 
 @njit(inline="always")
 def sweep2(i, X, P, Rf_jet, wf_jet, S):
-    """ḣ, ḟ, the actual jerk and the second derivatives of the errors (ERRATA.md, sweep 2)."""
+    """ḣ, ḟ, the actual jerk and the second derivatives of the errors (docs/thesis-errata.md, sweep 2)."""
     row = S[i]
     m = P[i, L.P_M]
     Rf = load9(Rf_jet[0], 0)
@@ -228,7 +244,7 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     # bracket of (4.30b) corrected: S(ω)RᵀR_rω_r − RᵀR_rω̇_r + S(ω_e)R_eᵀω_d − R_eᵀω̇_d
     br = add(sub(cross(om, om_rB), matTvec(Rt, omd_r)), sub(cross(om_e, om_dB), matTvec(R_e, omd_d)))
     Jom = matvec(J, om)
-    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, ERRATA.md)
+    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, docs/thesis-errata.md)
     tau = sub(
         sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
         br if _printed(P, i, L.PRINTED_NO_J) else matvec(J, br),

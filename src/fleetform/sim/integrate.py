@@ -20,8 +20,9 @@ from .._jit import njit
 from ..control.coupling import coupled_law
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
-from ..geometry.vec import load9, store9
-from ..reference.formation import NPOS, formation_frame_jets
+from ..geometry.vec import load3, load9, matTvec, norm, store9, sub
+from ..reference.formation import NPOS, agent_reference_position, formation_frame_jets
+from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
@@ -50,15 +51,10 @@ def frame_at(form, ws, t):
 
 
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0."""
     n = X.shape[0]
     for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
         law_uncoupled(i, P, S, 0)
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 1)
@@ -71,17 +67,11 @@ def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
 
 
 @njit
-def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
-    agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
-    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+def controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """All agents with a coupling law (``thesis`` or ``consensus``), after sweep 0: every û_i
+    depends on other agents' errors, so each sweep runs over the whole fleet before the law maps
+    the errors of that order to û^(k) (docs/thesis-errata.md: all f, then all ḟ, then all jerks)."""
     n = X.shape[0]
-    for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
     coupled_law(law_code, law, P, S, 0)
     for i in range(n):
         sweep1(i, X, P, Rf_jet, wf_jet, S)
@@ -100,12 +90,42 @@ def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
 
 
 @njit
+def control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """The coupling law, position and attitude loops of every agent once sweep 0 (reference and
+    errors) is in S; shared by the formation reference (:func:`control`) and an external one
+    (:func:`fleetform.reference.external.control_external`)."""
+    if law_code == 0:
+        return controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A)
+    return controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
+
+
+@njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
     ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`."""
-    if law_code == 0:
-        return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
-    return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+    for i in range(X.shape[0]):
+        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        if code != 0:
+            A[i, L.A_STATUS] = code
+            return code, i
+    return control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
+
+
+@njit
+def diverged_between_controls(t, X, P, form, shapes, ws, A):
+    """Between two evaluations of a held controller: the first agent whose position error
+    ‖R_fᵀ(ρ_r − ρ)‖ at time t reaches its limit P_EMAX (its A_STATUS set to FAULT_DIVERGED), else −1.
+    The same test as the controller's, so a divergence is noticed at the step it happens."""
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+    Rf = load9(Rf_jet[0], 0)
+    for i in range(X.shape[0]):
+        signal_jet(shapes[i], t, 0, p_jet)
+        rho_r = agent_reference_position(rho_f_jet, Rf_jet, p_jet, 0)
+        if not (norm(matTvec(Rf, sub(rho_r, load3(X[i], L.RHO)))) < P[i, L.P_EMAX]):
+            A[i, L.A_STATUS] = L.FAULT_DIVERGED
+            return i
+    return -1
 
 
 @njit
@@ -182,6 +202,11 @@ def simulate(
                 # keep the faulted sample: the state and what the controller computed from it
                 nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 return step, code, agent, t, nrec
+        elif step > first:  # a held controller: the state is still checked at every step
+            agent = diverged_between_controls(t, X, P, form, shapes, ws, A)
+            if agent >= 0:
+                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
+                return step, L.FAULT_DIVERGED, agent, t, nrec
         if step % record_every == 0 or step == nsteps:
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
