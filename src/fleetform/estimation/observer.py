@@ -70,7 +70,7 @@ from ..geometry.rotations import exp_so3, log_so3
 from ..sensing._checks import nonnegative, positive, vector3
 from ..sensing.imu import ImuConfig
 from ..sensing.localization import Detections, LocalizationConfig, frames_of, wrap_angle
-from ._eskf import NDX, NXO, X_BA, X_BG, X_P, X_R, X_UG, X_V, propagate
+from ._eskf import NDX, NXO, X_BA, X_BG, X_P, X_R, X_UG, X_V, propagate, repropagate
 
 __all__ = ["Observer", "ObserverConfig", "check_buffer", "nees"]
 
@@ -332,14 +332,13 @@ class Observer:
             uc = u0 + alpha * (u1 - u0)  # the input at t_c, interpolated
             self._step(x, P, 0.5 * (u0 + uc), tc - times[j])
             ok = self._update(x, P, f.position, f.yaw)
-            u_prev, t_prev = uc, tc
-            for k in range(j + 1, buf.count):  # re-propagate through the buffered inputs
-                s = buf.slot(k)
-                uk = buf.x[s, idx, X_UG:]
-                self._step(x, P, 0.5 * (u_prev + uk), times[k] - t_prev)
-                x[:, X_UG:] = uk
-                buf.x[s, idx], buf.P[s, idx] = x, P
-                u_prev, t_prev = uk, times[k]
+            later = np.arange(j + 1, buf.count)
+            if later.size:  # re-propagate through the buffered inputs (compiled loop)
+                imu = self.config.imu
+                r = imu.rate_hz
+                repropagate(buf.x, buf.P, (buf.start + later) % buf.cap, times[later], tc, idx, x, P, uc.copy(),
+                            self.config.g, imu.accel_noise_density**2 * r, imu.gyro_noise_density**2 * r,
+                            imu.gyro_bias_rw**2, imu.accel_bias_rw**2)  # fmt: skip
             self._x[idx], self._P[idx] = x, P
         self.applied += int(ok.sum())
         self.rejected += int((~ok).sum())
