@@ -21,11 +21,12 @@ from .vec import dot
 @njit(inline="always")
 def _phi_derivs(s, p):
     """φ(s), φ'(s), φ''(s) for φ(s) = (1 + s^p)^(−1/(2p)); s ≥ 0."""
-    sp = s**p
+    unit = p == 1.0  # s**1 = s and s**0 = 1 exactly: the same values without two pow calls
+    sp = s if unit else s**p
     base = 1.0 + sp
     phi = base ** (-0.5 / p)
     g = base ** (-0.5 / p - 1.0)  # (1 + s^p)^(−(2p+1)/(2p))
-    sp1 = s ** (p - 1.0)  # s^(p−1); 0**0 = 1 for p = 1
+    sp1 = 1.0 if unit else s ** (p - 1.0)  # s^(p−1); 0**0 = 1 for p = 1
     dphi = -0.5 * sp1 * g
     # φ'' = −½[(p−1) s^(p−2) g + s^(p−1) g'],  g' = −(2p+1)/2 · s^(p−1) (1+s^p)^(−(2p+1)/(2p) − 1)
     if p == 1.0 or s == 0.0:
@@ -43,7 +44,7 @@ def _phi_derivs(s, p):
 def sigma(x, p):
     """σ_p(x) of (2.55) for a 3-tuple x."""
     s = dot(x, x)
-    phi = (1.0 + s**p) ** (-0.5 / p)
+    phi = (1.0 + (s if p == 1.0 else s**p)) ** (-0.5 / p)  # s**1 = s exactly
     return (phi * x[0], phi * x[1], phi * x[2])
 
 

@@ -34,16 +34,17 @@ NPOS = 5
 @njit
 def leibniz_matmat(A, B, k, out):
     """out[:] = d^k/dt^k (A B) = Σ_j C(k, j) A^(j) B^(k−j) for matrix jets A, B (≥k+1, 9)."""
-    for e in range(9):
-        out[e] = 0.0
-    for j in range(k + 1):
-        c = BINOM[k, j]
-        for r in range(3):
-            for s in range(3):
+    # accumulated in registers and stored once (out may be a row of A: no aliasing through memory);
+    # the same sums in the same order as Σ_j over out[e] += c acc
+    for r in range(3):
+        for s in range(3):
+            tot = 0.0
+            for j in range(k + 1):
                 acc = 0.0
                 for q in range(3):
                     acc += A[j, 3 * r + q] * B[k - j, 3 * q + s]
-                out[3 * r + s] += c * acc
+                tot += BINOM[k, j] * acc
+            out[3 * r + s] = tot
 
 
 @njit

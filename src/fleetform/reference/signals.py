@@ -222,20 +222,21 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
         inv_duration_j = 1.0  # (t1 − t0)^−j
         for j in range(order + 1):
             value = _poly_derivative(params, c, POLY0, npoly, j, t)
-            quarter = j % 4
-            if quarter == 0:
-                value += amp * omega_j * sin_arg
-            elif quarter == 1:
-                value += amp * omega_j * cos_arg
-            elif quarter == 2:
-                value -= amp * omega_j * sin_arg
-            else:
-                value -= amp * omega_j * cos_arg
-            if has_segment:
+            if amp != 0.0:  # an absent term adds nothing (hot path)
+                quarter = j % 4
+                if quarter == 0:
+                    value += amp * omega_j * sin_arg
+                elif quarter == 1:
+                    value += amp * omega_j * cos_arg
+                elif quarter == 2:
+                    value -= amp * omega_j * sin_arg
+                else:
+                    value -= amp * omega_j * cos_arg
+                omega_j *= omega
+            if has_segment:  # (the chain of divisions only where a segment is present)
                 value += delta * inv_duration_j * smoothstep_derivative(k, tau, j)
+                inv_duration_j /= duration
             out[j, c] = value
-            omega_j *= omega
-            inv_duration_j /= duration
 
 
 @njit

@@ -15,6 +15,7 @@ the uncoupled and the coupled laws share this loop and the compiled loop is cach
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
 from .._jit import njit
 from ..control.coupling import coupled_law
@@ -27,9 +28,16 @@ from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
 
+#: fleets at least this large run the per-agent loops on all threads (numba prange); smaller
+#: fleets run them serially (a parallel region costs microseconds). Both give the same bits: each
+#: agent's arithmetic is the same, only the order in which agents are visited differs.
+PARALLEL_MIN_AGENTS = 64
+
+
 @njit
-def make_workspace():
-    """Scratch arrays of the formation frame jets (shared by all agents at one time)."""
+def make_workspace(n=1):
+    """Scratch arrays of the formation frame jets (shared by all agents at one time) and a p_i jet
+    buffer per agent (n of them, so that agents can be evaluated in parallel)."""
     return (
         np.zeros((NPOS, 3)),  # ρ_f jet
         np.zeros((NPOS, 1)),  # ψ jet
@@ -37,6 +45,7 @@ def make_workspace():
         np.zeros((NPOS - 1, 3)),  # ω_f jet
         np.zeros((NPOS - 1, 9)),  # S(ω_f) jet
         np.zeros((NPOS, 3)),  # p_i jet (per agent, reused)
+        np.zeros((max(n, 1), NPOS, 3)),  # p_i jet of agent i (parallel sweeps)
     )
 
 
@@ -45,30 +54,77 @@ def frame_at(form, ws, t):
     """Evaluate the formation frame jets at time t into the workspace ``ws``; returns the jets the
     sweeps read: (ρ_f jet, R_f jet, ω_f jet, the per-agent p_i jet buffer)."""
     rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
     formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
     return rho_f_jet, Rf_jet, wf_jet, p_jet
 
 
+#: which part of the controller :func:`agent_sweep` evaluates for one agent
+SWEEP_ALL = -1  # the whole single-agent controller (law none): sweeps and law (4.11) in turn
+SWEEP_FINAL = 3  # 0, 1, 2: sweeps 0–2 of a coupled law; 3: the final sweep
+
+
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
-    n = X.shape[0]
-    for i in range(n):
+def agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, p_jet, S, U, A):
+    """One agent's share of a controller evaluation (``part``: SWEEP_ALL or a sweep 0–3); returns
+    its fault code (A_STATUS is set for every fault)."""
+    if part == SWEEP_ALL or part == 0:
         code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
         if code != 0:
             A[i, L.A_STATUS] = code
-            return code, i
+            return code
+        if part == 0:
+            return 0
         law_uncoupled(i, P, S, 0)
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 1)
         sweep2(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 2)
-        code = final_sweep(i, X, P, Rf_jet, S, U, A)
-        if code != 0:
-            return code, i
+    elif part == 1:
+        sweep1(i, X, P, Rf_jet, wf_jet, S)
+        return 0
+    elif part == 2:
+        sweep2(i, X, P, Rf_jet, wf_jet, S)
+        return 0
+    return final_sweep(i, X, P, Rf_jet, S, U, A)
+
+
+@njit
+def _sweep_rows(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes):
+    for i in range(X.shape[0]):
+        codes[i] = agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj[i], S, U, A)
+
+
+@njit(parallel=True)
+def _sweep_rows_parallel(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes):
+    for i in prange(X.shape[0]):
+        codes[i] = agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj[i], S, U, A)
+
+
+@njit
+def sweep_fleet(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A):
+    """``part`` of the controller for every agent, on all threads for a large fleet; returns
+    (first fault code, its agent) or (0, −1). Every agent is evaluated even if one faults."""
+    n = X.shape[0]
+    pj = ws[6]
+    if pj.shape[0] < n:
+        pj = np.zeros((n, NPOS, 3))
+    codes = np.zeros(n, dtype=np.int64)
+    if n >= PARALLEL_MIN_AGENTS:
+        _sweep_rows_parallel(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes)
+    else:
+        _sweep_rows(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes)
+    for i in range(n):
+        if codes[i] != 0:
+            return codes[i], i
     return 0, -1
+
+
+@njit
+def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
+    return sweep_fleet(SWEEP_ALL, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
 
 
 @njit
@@ -76,34 +132,23 @@ def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
     agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
     order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
-    n = X.shape[0]
-    for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
+    code, agent = sweep_fleet(0, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
+    if code != 0:
+        return code, agent
     coupled_law(law_code, law, P, S, 0)
-    for i in range(n):
-        sweep1(i, X, P, Rf_jet, wf_jet, S)
+    sweep_fleet(1, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
     coupled_law(law_code, law, P, S, 1)
-    for i in range(n):
-        sweep2(i, X, P, Rf_jet, wf_jet, S)
+    sweep_fleet(2, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
     coupled_law(law_code, law, P, S, 2)
-    first = 0
-    agent = -1
-    for i in range(n):
-        code = final_sweep(i, X, P, Rf_jet, S, U, A)
-        if code != 0 and first == 0:
-            first = code
-            agent = i
-    return first, agent
+    return sweep_fleet(SWEEP_FINAL, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
 
 
 @njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
-    ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`."""
+    ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`. Returns (fault code, agent)
+    of the first faulting agent (every agent is evaluated), or (0, −1)."""
     if law_code == 0:
         return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
     return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
@@ -145,6 +190,66 @@ def _derivative_all(t, X, P, U, A, dist, dX):
 
 
 @njit
+def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
+    """One RK4 step of agent i with its inputs U[i] held (zero-order hold), re-projected onto SO(3);
+    returns False if the new state is not finite. The arithmetic of the fleet-wide stages."""
+    nx = X.shape[1]
+    F_ext, tau_ext = _disturbance(dist, i, t)
+    f = U[i, L.U_F]
+    tau = (U[i, 1], U[i, 2], U[i, 3])
+    diss = A[i, L.A_DISS]
+    x = X[i]
+    xs = Xs[i]
+    quadrotor_derivative(x, P[i], f, tau, F_ext, tau_ext, diss, k1[i])
+    for j in range(nx):
+        xs[j] = x[j] + 0.5 * dt * k1[i, j]
+    F_ext, tau_ext = _disturbance(dist, i, t + 0.5 * dt)
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k2[i])
+    for j in range(nx):
+        xs[j] = x[j] + 0.5 * dt * k2[i, j]
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k3[i])
+    for j in range(nx):
+        xs[j] = x[j] + dt * k3[i, j]
+    F_ext, tau_ext = _disturbance(dist, i, t + dt)
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k4[i])
+    for j in range(nx):
+        x[j] += dt / 6.0 * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
+    store9(x, L.ROT, orthonormalize(load9(x, L.ROT)))
+    s = 0.0
+    for j in range(nx):
+        s += x[j]
+    return np.isfinite(s)
+
+
+@njit
+def _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    for i in range(X.shape[0]):
+        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
+
+
+@njit(parallel=True)
+def _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    for i in prange(X.shape[0]):
+        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
+
+
+@njit
+def rk4_fleet(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    """One RK4 step of every agent with held inputs (agents are independent in the dynamics, so
+    each agent's four stages run back to back); returns the first agent with a non-finite state
+    or −1."""
+    n = X.shape[0]
+    if n >= PARALLEL_MIN_AGENTS:
+        _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+    else:
+        _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+    for i in range(n):
+        if not ok[i]:
+            return i
+    return -1
+
+
+@njit
 def _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec):
     """Append one sample to the record arrays (if there is room); returns the new count."""
     if nrec < trec.shape[0] and (nrec == 0 or trec[nrec - 1] != t):
@@ -179,10 +284,11 @@ def simulate(
         last = nsteps
     n = X.shape[0]
     nx = X.shape[1]
-    ws = make_workspace()
+    ws = make_workspace(n)
     S = np.zeros((n, L.NS))
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
+    ok = np.ones(n, dtype=np.bool_)
     k1 = np.empty((n, nx))
     k2 = np.empty((n, nx))
     k3 = np.empty((n, nx))
@@ -208,7 +314,12 @@ def simulate(
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
             break
-        # --- RK4 ---
+        if not continuous:  # --- RK4 with the inputs held: agent by agent ---
+            bad = rk4_fleet(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+            if bad >= 0:
+                return step + 1, L.FAULT_NAN, bad, t + dt, nrec
+            continue
+        # --- RK4 with the controller at every stage ---
         _derivative_all(t, X, P, U, A, dist, k1)
         for i in range(n):
             for j in range(nx):

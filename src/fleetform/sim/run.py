@@ -9,7 +9,16 @@ import numpy as np
 
 from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
-from ..coupling.graph import components, condition_number, edge_pairs, input_bounds, k_tilde, spectrum
+from ..coupling.graph import (
+    DENSE_MAX,
+    components,
+    condition_number,
+    edge_pairs,
+    extreme_eigenvalues,
+    input_bounds,
+    k_tilde,
+    spectrum,
+)
 from ..coupling.graph import validate as validate_coupling
 from ..coupling.pack import LAW_CODES, pack_law
 from ..geometry.so3 import minimal_tilt
@@ -101,7 +110,8 @@ def check(scenario: Scenario) -> dict:
     for nm in names:
         if not isinstance(nm, str) or not nm:
             raise ParameterError(f"agents.name: must be a non-empty string, got {nm!r}")
-    dup = sorted({x for x in names if names.count(x) > 1})
+    seen: set = set()
+    dup = sorted({x for x in names if x in seen or seen.add(x)})  # linear time
     if dup:
         raise ParameterError(f"agents.name: duplicate agent names {dup}")
     validate_coupling(scenario.coupling, names)
@@ -173,10 +183,12 @@ def coupling_analysis(scenario: Scenario) -> dict:
     if c.law == "none":
         return out
     Kr, Kn = k_tilde(c, names)
+    complete = len(names) <= DENSE_MAX  # larger fleets: the extreme eigenvalues only (sparse)
     for key, K in (("rho", Kr), ("nu", Kn)):
-        eig = spectrum(K)
+        eig = spectrum(K) if complete else extreme_eigenvalues(K)
         cond = condition_number(eig)
         out[f"K_tilde_{key}_spectrum"] = eig.tolist()
+        out[f"K_tilde_{key}_spectrum_complete"] = complete
         out[f"K_tilde_{key}_condition"] = cond
         if c.law == "thesis" and key == "nu" and not cond <= c.max_condition:
             k = int(np.argmin(np.abs(eig)))
