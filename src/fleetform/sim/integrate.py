@@ -59,99 +59,139 @@ def frame_at(form, ws, t):
     return rho_f_jet, Rf_jet, wf_jet, p_jet
 
 
-#: which part of the controller :func:`agent_sweep` evaluates for one agent
-SWEEP_ALL = -1  # the whole single-agent controller (law none): sweeps and law (4.11) in turn
-SWEEP_FINAL = 3  # 0, 1, 2: sweeps 0–2 of a coupled law; 3: the final sweep
+#: what :func:`agent_after_reference` evaluates for one agent once sweep 0 is in S
+PART_SWEEP1 = 1  # sweep 1 of a coupled law
+PART_SWEEP2 = 2  # sweep 2 of a coupled law
+PART_FINAL = 3  # the final sweep (attitude loop)
+PART_UNCOUPLED = 4  # law (4.11), sweeps 1, 2 and the final sweep in turn (law none)
 
 
 @njit
-def agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, p_jet, S, U, A):
-    """One agent's share of a controller evaluation (``part``: SWEEP_ALL or a sweep 0–3); returns
-    its fault code (A_STATUS is set for every fault)."""
-    if part == SWEEP_ALL or part == 0:
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code
-        if part == 0:
-            return 0
+def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
+    """Sweep 0 of agent i (reference and errors); returns its fault code, also set in A_STATUS."""
+    code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+    if code != 0:
+        A[i, L.A_STATUS] = code
+    return code
+
+
+@njit
+def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
+    """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code."""
+    if part == PART_UNCOUPLED:
         law_uncoupled(i, P, S, 0)
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 1)
         sweep2(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 2)
-    elif part == 1:
+    elif part == PART_SWEEP1:
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         return 0
-    elif part == 2:
+    elif part == PART_SWEEP2:
         sweep2(i, X, P, Rf_jet, wf_jet, S)
         return 0
     return final_sweep(i, X, P, Rf_jet, S, U, A)
 
 
 @njit
-def _sweep_rows(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes):
+def _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
     for i in range(X.shape[0]):
-        codes[i] = agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj[i], S, U, A)
+        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
 
 
 @njit(parallel=True)
-def _sweep_rows_parallel(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes):
+def _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
     for i in prange(X.shape[0]):
-        codes[i] = agent_sweep(part, i, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj[i], S, U, A)
+        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
 
 
 @njit
-def sweep_fleet(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A):
-    """``part`` of the controller for every agent, on all threads for a large fleet; returns
-    (first fault code, its agent) or (0, −1). Every agent is evaluated even if one faults."""
-    n = X.shape[0]
-    pj = ws[6]
-    if pj.shape[0] < n:
-        pj = np.zeros((n, NPOS, 3))
-    codes = np.zeros(n, dtype=np.int64)
-    if n >= PARALLEL_MIN_AGENTS:
-        _sweep_rows_parallel(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes)
-    else:
-        _sweep_rows(part, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, pj, S, U, A, codes)
-    for i in range(n):
+def _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
+    for i in range(X.shape[0]):
+        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit(parallel=True)
+def _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
+    for i in prange(X.shape[0]):
+        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def _first_fault(codes):
+    for i in range(codes.shape[0]):
         if codes[i] != 0:
             return codes[i], i
     return 0, -1
 
 
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
-    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
-    return sweep_fleet(SWEEP_ALL, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
+def reference_fleet(t, X, P, shapes, rho_f_jet, Rf_jet, ws, S, A):
+    """Sweep 0 of every agent (on all threads for a large fleet); returns (first fault code, its
+    agent) or (0, −1). Every agent is evaluated even if one faults."""
+    n = X.shape[0]
+    pj = ws[6] if ws[6].shape[0] >= n else np.zeros((n, NPOS, 3))
+    codes = np.zeros(n, dtype=np.int64)
+    if n >= PARALLEL_MIN_AGENTS:
+        _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
+    else:
+        _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
+    return _first_fault(codes)
 
 
 @njit
-def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
-    agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
-    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
-    code, agent = sweep_fleet(0, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
-    if code != 0:
-        return code, agent
+def after_reference_fleet(part, X, P, Rf_jet, wf_jet, S, U, A):
+    """``part`` (PART_*) of the controller for every agent, on all threads for a large fleet; returns
+    (first fault code, its agent) or (0, −1). Every agent is evaluated even if one faults."""
+    n = X.shape[0]
+    codes = np.zeros(n, dtype=np.int64)
+    if n >= PARALLEL_MIN_AGENTS:
+        _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
+    else:
+        _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
+    return _first_fault(codes)
+
+
+@njit
+def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0."""
+    return after_reference_fleet(PART_UNCOUPLED, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """All agents with a coupling law (``thesis`` or ``consensus``), after sweep 0: every û_i
+    depends on other agents' errors, so each sweep runs over the whole fleet before the law maps
+    the errors of that order to û^(k) (docs/thesis-errata.md: all f, then all ḟ, then all jerks)."""
     coupled_law(law_code, law, P, S, 0)
-    sweep_fleet(1, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
+    after_reference_fleet(PART_SWEEP1, X, P, Rf_jet, wf_jet, S, U, A)
     coupled_law(law_code, law, P, S, 1)
-    sweep_fleet(2, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
+    after_reference_fleet(PART_SWEEP2, X, P, Rf_jet, wf_jet, S, U, A)
     coupled_law(law_code, law, P, S, 2)
-    return sweep_fleet(SWEEP_FINAL, t, X, P, shapes, rho_f_jet, Rf_jet, wf_jet, ws, S, U, A)
+    return after_reference_fleet(PART_FINAL, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """The coupling law, position and attitude loops of every agent once sweep 0 (reference and
+    errors) is in S; shared by the formation reference (:func:`control`) and an external one
+    (:func:`fleetform.reference.external.control_external`)."""
+    if law_code == 0:
+        return controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A)
+    return controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
 
 
 @njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
     ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`. Returns (fault code, agent)
-    of the first faulting agent (every agent is evaluated), or (0, −1)."""
-    if law_code == 0:
-        return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
-    return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
+    of the first faulting agent, or (0, −1); every agent of a stage is evaluated even if one faults
+    (a fault in sweep 0 stops before the law)."""
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
+    code, agent = reference_fleet(t, X, P, shapes, rho_f_jet, Rf_jet, ws, S, A)
+    if code != 0:
+        return code, agent
+    return control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
 
 
 @njit
