@@ -27,7 +27,6 @@ from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
-
 #: fleets at least this large run the per-agent loops on all threads (numba prange); smaller
 #: fleets run them serially (a parallel region costs microseconds). Both give the same bits: each
 #: agent's arithmetic is the same, only the order in which agents are visited differs.
