@@ -225,3 +225,39 @@ def test_bad_initial_state():
         Observer(2, ObserverConfig(), init)
     with pytest.raises(ParameterError, match=r"observer\.n: .*got 0"):
         Observer(0, ObserverConfig(), init)
+
+
+def test_compiled_step_equals_the_documented_equations():
+    """The kernel's sparse F P Fᵀ + Q and nominal step against a dense numpy build of the module's equations."""
+    from fleetform.estimation._eskf import NXO, propagate
+    from fleetform.geometry.rotations import hat
+
+    rng = np.random.default_rng(4)
+    m, dt, g = 5, 0.01, 9.81
+    R = Rotation.random(m, random_state=2).as_matrix()
+    x = np.zeros((m, NXO))
+    x[:, 0:6] = rng.normal(size=(m, 6))
+    x[:, 6:15] = R.reshape(m, 9)
+    x[:, 15:21] = 0.1 * rng.normal(size=(m, 6))
+    A = rng.normal(size=(m, 15, 15))
+    P = A @ np.swapaxes(A, 1, 2)
+    u = rng.normal(size=(m, 6)) + [0, 0, 0, 0, 0, -9.81]
+    q = (1e-4, 2e-4, 3e-5, 4e-5)
+    x1, P1 = x.copy(), P.copy()
+    propagate(x1, P1, u, dt, g, *q, True)
+    for i in range(m):
+        w, a = u[i, :3] - x[i, 15:18], u[i, 3:] - x[i, 18:21]
+        aI = R[i] @ a + [0, 0, g]
+        np.testing.assert_allclose(x1[i, 0:3], x[i, 0:3] + x[i, 3:6] * dt + 0.5 * aI * dt**2, atol=1e-13)
+        np.testing.assert_allclose(x1[i, 3:6], x[i, 3:6] + aI * dt, atol=1e-13)
+        np.testing.assert_allclose(x1[i, 6:15].reshape(3, 3), R[i] @ exp_so3(w * dt), atol=1e-13)
+        F = np.eye(15)
+        F[0:3, 3:6] = dt * np.eye(3)
+        F[0:3, 6:9] = -0.5 * dt**2 * R[i] @ hat(a)
+        F[0:3, 12:15] = -0.5 * dt**2 * R[i]
+        F[3:6, 6:9] = -dt * R[i] @ hat(a)
+        F[3:6, 12:15] = -dt * R[i]
+        F[6:9, 6:9] = exp_so3(-w * dt)
+        F[6:9, 9:12] = -dt * np.eye(3)
+        Q = np.diag(np.repeat([0.0, *q], 3))
+        np.testing.assert_allclose(P1[i], F @ P[i] @ F.T + Q, rtol=1e-12, atol=1e-12)
