@@ -40,3 +40,12 @@ class ReferenceFault(ControllerFault):
 
 class TrackLostFault(ControllerFault):
     """An agent's localization track was lost for longer than allowed (FAULT_TRACK_LOST)."""
+
+
+class OutputLockedError(RuntimeError):
+    """Another fleetform process is writing into the same output folder (it holds the folder's
+    lock, :func:`fleetform._atomic.locked_folder`); exit code 1 on the command line."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) during a command; the message says what was written before it stopped."""

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_path
+from .._atomic import write_netcdf
 from .._version import __version__
 from ..analysis.metrics import shape_error
 from ..vehicles import layout as L
@@ -374,9 +374,7 @@ def write_dataset(ds, path) -> Path:
     ds = compact(ds)
     encoding = {name: {**COMPRESSION, "_FillValue": None, **_chunks(ds[name])} for name in ds.data_vars}
     encoding["time"] = {"_FillValue": None}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-    return path
+    return write_netcdf(path, ds, encoding=encoding)  # in memory, then an atomic write (fleetform._atomic)
 
 
 def save_netcdf(result, path) -> Path:
