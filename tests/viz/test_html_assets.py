@@ -30,8 +30,8 @@ def test_no_script_or_style_inside_python():
     # the script's public object and the page's stylesheet live only in the asset files
     for p in (ROOT / "viz").glob("*.py"):
         text = p.read_text(encoding="utf-8")
-        assert "window.fleetformReport =" not in text and "grid-template-columns" not in text, p.name
-    assert "window.fleetformReport =" in (ASSETS / "report.js").read_text(encoding="utf-8")
+        assert "use strict" not in text and "grid-template-columns" not in text, p.name
+    assert '"use strict"' in (ASSETS / "report.js").read_text(encoding="utf-8")
 
 
 def test_the_page_holds_the_assets(tmp_path):
