@@ -23,8 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..sim.run import THRUST_FORMULA
-    from ..viz.summary import is_unicycle
+    from ..vehicles.kind import kind_of
 
     sc = load_scenario(args.name, args.set)
     with naming_file(args.name):
@@ -33,49 +32,8 @@ def handler(args: argparse.Namespace) -> int:
         doc = {"scenario": sc.name, "valid": True, **analysis}
         print(json.dumps(doc, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
         return EXIT_OK
-    if is_unicycle(sc):
-        return _print_unicycle_check(sc, analysis)
-    cfg = sc.integration
-    n = len(sc.agents)
-    print(
-        f"{sc.name}: valid; {n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s, "
-        f"dt = {cfg.dt:g} s, control {cfg.control}"
-    )
-    names = analysis["agents"]
-    width = max(5, *(len(a) for a in names))
-    print(f"  {'agent':<{width}}  {'f_r_min (N)':>12}  {'thrust bound (N)':>17}  {'margin (N)':>11}")
-    for a, fmin, need in zip(names, analysis["f_r_min"], analysis["thrust_bound"], strict=True):
-        print(f"  {a:<{width}}  {fmin:>12.6g}  {need:>17.6g}  {fmin - need:>11.6g}")
-    print(
-        f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[sc.law]}; f > 0 is "
-        "guaranteed where bound <= f_r_min ((4.19), docs/thesis-errata.md)"
-    )
-    for line in coupling_lines(analysis):
-        print(f"  {line}")
-    return EXIT_OK
-
-
-def _print_unicycle_check(sc, analysis: dict) -> int:
-    cfg = sc.integration
-    n = len(sc.agents)
-    print(
-        f"{sc.name}: valid; {n} unicycle{'s' if n != 1 else ''}, law {sc.coupling.law}, realisation "
-        f"{analysis['realisation']}, {cfg.duration:g} s, dt = {cfg.dt:g} s"
-    )
-    names = analysis["agents"]
-    width = max(5, *(len(a) for a in names))
-    print(f"  {'agent':<{width}}  {'v_r min (m/s)':>13}  {'v_r max (m/s)':>13}  {'force bound (N)':>15}  "
-          f"{'wheel limit (N)':>15}")  # fmt: skip
-    bounds = analysis["force_bound"]  # None for offaxle: no a-priori bound
-    for i, a in enumerate(names):
-        bound = f"{bounds[i]:>15.6g}" if bounds is not None else f"{'-':>15}"
-        print(
-            f"  {a:<{width}}  {analysis['v_r_min'][i]:>13.6g}  {analysis['v_r_max'][i]:>13.6g}  "
-            f"{bound}  {analysis['wheel_force_limit'][i]:>15.6g}"
-        )
-    print(
-        "  v_r: reference speed over the run (must stay > 0, (3.13)); force bound: the largest force the law can ask"
-    )
+    for line in kind_of(sc).check_text(sc, analysis):
+        print(line)
     for line in coupling_lines(analysis):
         print(f"  {line}")
     return EXIT_OK

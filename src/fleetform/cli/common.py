@@ -130,28 +130,15 @@ def run_and_write(sc, out: Path, quiet: bool = False):
 
     A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
     progress bar is shown on a terminal."""
-    from ..sim.dataset import save_netcdf
-    from ..sim.run import run
-    from ..viz.html import write_html_report
-    from ..viz.summary import is_unicycle
+    from ..sim.loop import run
 
-    if is_unicycle(sc):
-        from ..unicycle.run import run as run_unicycle
-        from ..viz.unicycle import plot_unicycle
-
-        result = run_unicycle(sc)
-        out.mkdir(parents=True, exist_ok=True)
-        files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
-        return result, [*files, write_html_report(result, out / "report.html")]
     bar = Progress(sc.name, quiet)
     try:
         result = run(sc, progress=bar)
     finally:
         bar.close()
     out.mkdir(parents=True, exist_ok=True)
-    files = [save_netcdf(result, out / "result.nc")]
-    files += result.plot(out)
-    files.append(write_html_report(result, out / "report.html"))
+    files = [result.to_netcdf(out / "result.nc"), *result.plot(out), result.report(out / "report.html")]
     return result, files
 
 
@@ -174,18 +161,15 @@ def load_result(source: str, dataset_ok: bool = False):
     from) comes back as its xarray Dataset (all that export needs)."""
     from ..errors import ParameterError
     from ..sim.dataset import load_netcdf
-    from ..sim.result import load_result as load_sim_result
+    from ..vehicles.kind import kind
 
     path = _result_path(source)
     try:
         ds = load_netcdf(path)
-        if ds.attrs.get("vehicle") == "unicycle":
-            from ..unicycle.result import unicycle_result_from_dataset
-
-            if dataset_ok and "raw_X" not in ds:
-                return path, ds
-            return path, unicycle_result_from_dataset(ds, f"result: {str(path)!r}")
-        return path, load_sim_result(path)
+        if dataset_ok and "raw_X" not in ds:  # an older file without the packed arrays: export reads it
+            return path, ds
+        vehicle = kind(str(ds.attrs.get("vehicle", "quadrotor")))
+        return path, vehicle.result_type.from_dataset(ds, f"result: {str(path)!r}")
     except ParameterError:
         raise
     except (OSError, ValueError, KeyError) as exc:

@@ -24,15 +24,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     from ..errors import ParameterError
-    from ..viz.summary import is_unicycle
 
     if not (args.csv or args.mat):
         raise ParameterError("export: give --csv FILE and/or --mat FILE")
     from ..sim.export import to_csv, to_mat
 
     path, result = load_result(args.result, dataset_ok=True)
-    if is_unicycle(getattr(result, "scenario", None)):
-        result = result.to_dataset()
     files = ([to_csv(result, args.csv)] if args.csv else []) + (
         [to_mat(result, args.mat)] if args.mat else []
     )

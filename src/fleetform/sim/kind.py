@@ -13,7 +13,7 @@ from ..vehicles.quadrotor import quadrotor_derivative
 from .integrate import control
 from .model import Scenario
 from .result import SimResult
-from .run import check, run
+from .run import THRUST_FORMULA, check, run
 
 __all__ = ["QUADROTOR", "Quadrotor"]
 
@@ -60,6 +60,40 @@ class Quadrotor:
     @staticmethod
     def run(scenario, progress=None) -> SimResult:
         return run(scenario, progress=progress)
+
+    view_label: str = "Interactive 3D view"
+
+    @staticmethod
+    def figures(scenario) -> list[tuple[str, str]]:
+        """(stem, caption) of the figures beyond ``errors`` and ``paths`` (viz/figures.py)."""
+        if len(scenario.agents) < 2:
+            return []
+        return [
+            ("fleet-error-magnitudes", "Generalized coordinates and tracking errors (cf. thesis Fig. 4.3)"),
+            ("fleet-paths", "Formation, references and vehicles (cf. thesis Figs 4.4, 4.6, 4.7)"),
+            (
+                "fleet-tracking-coupling",
+                "Tracking vs coupling errors and the shape error (cf. thesis Fig. 4.5)",
+            ),
+        ]
+
+    @staticmethod
+    def check_text(scenario, analysis: dict) -> list[str]:
+        """What ``fleetform check`` prints of the analysis (before the coupling lines)."""
+        cfg, n, names = scenario.integration, len(scenario.agents), analysis["agents"]
+        w = max(5, *(len(a) for a in names))
+        lines = [
+            f"{scenario.name}: valid; {n} agent{'s' if n != 1 else ''}, law {scenario.law}, {cfg.duration:g} s, "
+            f"dt = {cfg.dt:g} s, control {cfg.control}",
+            f"  {'agent':<{w}}  {'f_r_min (N)':>12}  {'thrust bound (N)':>17}  {'margin (N)':>11}",
+        ]
+        for a, fmin, need in zip(names, analysis["f_r_min"], analysis["thrust_bound"], strict=True):
+            lines.append(f"  {a:<{w}}  {fmin:>12.6g}  {need:>17.6g}  {fmin - need:>11.6g}")
+        lines.append(
+            f"  f_r_min: least reference thrust over the run; thrust bound: {THRUST_FORMULA[scenario.law]}; f > 0 "
+            "is guaranteed where bound <= f_r_min ((4.19), docs/thesis-errata.md)"
+        )
+        return lines
 
     @staticmethod
     def summary(scenario, nt: int) -> str:

@@ -55,6 +55,37 @@ class Unicycle:
     def run(scenario, progress=None) -> UnicycleResult:
         return run(scenario)  # one loop call; the unicycle loop reports no progress
 
+    view_label: str = "Interactive view of the robots in the plane"
+
+    @staticmethod
+    def figures(scenario) -> list[tuple[str, str]]:
+        """(stem, caption) of the figures beyond ``errors`` and ``paths`` (viz/unicycle.py)."""
+        return [("wheels", "Wheel forces of the differential drive (3.10)–(3.11) against their limits")]
+
+    @staticmethod
+    def check_text(scenario, analysis: dict) -> list[str]:
+        """What ``fleetform check`` prints of the analysis (before the coupling lines)."""
+        cfg, n, names = scenario.integration, len(scenario.agents), analysis["agents"]
+        w = max(5, *(len(a) for a in names))
+        lines = [
+            f"{scenario.name}: valid; {n} unicycle{'s' if n != 1 else ''}, law {scenario.coupling.law}, "
+            f"realisation {analysis['realisation']}, {cfg.duration:g} s, dt = {cfg.dt:g} s",
+            f"  {'agent':<{w}}  {'v_r min (m/s)':>13}  {'v_r max (m/s)':>13}  {'force bound (N)':>15}  "
+            f"{'wheel limit (N)':>15}",
+        ]
+        bounds = analysis["force_bound"]  # None for offaxle: no a-priori bound
+        for i, a in enumerate(names):
+            bound = f"{bounds[i]:>15.6g}" if bounds is not None else f"{'-':>15}"
+            lines.append(
+                f"  {a:<{w}}  {analysis['v_r_min'][i]:>13.6g}  {analysis['v_r_max'][i]:>13.6g}  "
+                f"{bound}  {analysis['wheel_force_limit'][i]:>15.6g}"
+            )
+        lines.append(
+            "  v_r: reference speed over the run (must stay > 0, (3.13)); force bound: the largest force the law "
+            "can ask"
+        )
+        return lines
+
     @staticmethod
     def summary(scenario, nt: int) -> str:
         cfg, n = scenario.integration, len(scenario.agents)

@@ -18,6 +18,9 @@ entry :mod:`fleetform.sim.loop`, the command line, the result files — reaches 
 ``check(sc)``       validate before any work (ParameterError naming field, agent, value) → analysis
 ``run(sc, progress)``  validate and simulate → result (partial, with ``fault``, after a fault)
 ``summary(sc, nt)``  one line describing the fleet and the run of ``nt`` samples (the CLI prints it)
+``check_text(sc, analysis)``  the lines ``fleetform check`` prints of the analysis
+``figures(sc)``     (stem, caption) of the figures beyond ``errors`` and ``paths`` (demo report)
+``view_label``      how the demo report names the kind's interactive view
 ==================  ==========================================================================
 
 Figures, animation and the HTML report read results by their variables and ``vehicle``
@@ -51,12 +54,17 @@ class VehicleKind(Protocol):
     reference: Callable
     controller: Callable
     error_labels: dict[str, tuple[str, str]]
+    view_label: str
 
     def check(self, scenario) -> dict: ...
 
     def run(self, scenario, progress=None): ...
 
     def summary(self, scenario, nt: int) -> str: ...
+
+    def check_text(self, scenario, analysis: dict) -> list[str]: ...
+
+    def figures(self, scenario) -> list[tuple[str, str]]: ...
 
 
 #: the registry: kind name → kind (add one line per kind)

@@ -13,7 +13,8 @@ from urllib.parse import quote
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
+from ..vehicles.kind import kind_of
 from .summary import (
     ERROR_LABELS,
     UNICYCLE_LABELS,
@@ -21,7 +22,6 @@ from .summary import (
     fault_text,
     final_errors,
     fmt,
-    is_unicycle,
     labels,
     setup_text,
 )
@@ -85,21 +85,10 @@ def report_section(name: str, desc: str, entry: dict) -> list[str]:
         *_figure(d, "errors", "Error magnitudes", f"error magnitudes of {name}"),
         *_figure(d, "paths", "Spatial paths", f"spatial paths of {name}"),
     ]
-    if is_unicycle(sc):
-        lines += _figure(
-            d, "wheels", "Wheel forces of the differential drive (3.10)–(3.11) against their limits"
-        )
-    elif len(sc.agents) > 1:
-        for stem, what in (
-            ("fleet-error-magnitudes", "Generalized coordinates and tracking errors (cf. thesis Fig. 4.3)"),
-            ("fleet-paths", "Formation, references and vehicles (cf. thesis Figs 4.4, 4.6, 4.7)"),
-            (
-                "fleet-tracking-coupling",
-                "Tracking vs coupling errors and the shape error (cf. thesis Fig. 4.5)",
-            ),
-        ):
-            lines += _figure(d, stem, what)
-    view = "Interactive view of the robots in the plane" if is_unicycle(sc) else "Interactive 3D view"
+    vehicle = kind_of(sc)
+    for stem, what in vehicle.figures(sc):
+        lines += _figure(d, stem, what)
+    view = vehicle.view_label
     lines += [f"{view}: [{name}/report.html]({d}/report.html)", ""]
     return lines
 

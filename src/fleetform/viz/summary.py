@@ -66,8 +66,10 @@ def final_errors(result) -> dict[str, np.ndarray]:
 
 
 def labels(result) -> dict[str, tuple[str, str]]:
-    """The error labels of the result's vehicle kind."""
-    return UNICYCLE_LABELS if is_unicycle(result.scenario) else ERROR_LABELS
+    """The error labels of the result's vehicle kind (:mod:`fleetform.vehicles.kind`)."""
+    from ..vehicles.kind import kind_of
+
+    return kind_of(result.scenario).error_labels
 
 
 def agent_names(result) -> list[str]:
@@ -82,18 +84,9 @@ def fault_text(fault: dict) -> str:
 
 def setup_text(sc, result) -> str:
     """One line: fleet size, law, duration, integrator, number of samples."""
-    cfg = sc.integration
-    n = len(sc.agents)
-    if is_unicycle(sc):
-        return (
-            f"{n} unicycle{'s' if n != 1 else ''}, law {sc.coupling.law}, {sc.controller.realisation}, "
-            f"{cfg.duration:g} s (RK4, dt = {cfg.dt:g} s, continuous), {result.t.shape[0]} samples"
-        )
-    return (
-        f"{n} agent{'s' if n != 1 else ''}, law {sc.law}, {cfg.duration:g} s (RK4, dt = {cfg.dt:g} s, "
-        f"{cfg.control}{f' hold {cfg.hold}' if cfg.control == 'zoh' and cfg.hold > 1 else ''}), "
-        f"{result.t.shape[0]} samples"
-    )
+    from ..vehicles.kind import kind_of
+
+    return kind_of(sc).summary(sc, result.t.shape[0])
 
 
 def errors_text(result) -> str:
