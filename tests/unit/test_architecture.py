@@ -105,3 +105,68 @@ def test_no_file_over_800_lines():
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES
     }
     assert not long, f"files over {MAX_LINES} lines: {long}"
+
+
+# --- the vehicle interface and the one-way results ---------------------------------------------
+
+
+def test_every_vehicle_kind_implements_the_protocol():
+    from fleetform.sim.base import Result
+    from fleetform.vehicles.kind import VEHICLES, VehicleKind, kind, kind_of
+
+    assert set(VEHICLES) == {"quadrotor", "unicycle"}
+    for name, k in VEHICLES.items():
+        assert isinstance(k, VehicleKind), name
+        assert k.name == name and issubclass(k.result_type, Result) and k.result_type.vehicle == name
+        assert len(k.state_names) == len(set(k.state_names)) > 0
+        assert set(k.error_labels) == {"rho_e", "nu_e", "att_err", "omega_e"}
+    assert kind_of(fleetform.load("thesis-3.4-unicycles")) is VEHICLES["unicycle"]
+    assert kind_of(fleetform.load("thesis-4.3-single")) is VEHICLES["quadrotor"]
+    import pytest
+
+    from fleetform.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="unknown vehicle kind 'boat'"):
+        kind("boat")
+    with pytest.raises(ParameterError, match="got str"):
+        kind_of("not a scenario")
+
+
+def test_results_find_their_outputs_by_name(tmp_path):
+    from fleetform import outputs
+
+    res = fleetform.run("thesis-4.3-single", ["integration.duration=0.05"])
+    calls = []
+    outputs.register("plot", lambda result, outdir: calls.append((result, outdir)) or ["x"])
+    try:
+        assert res.plot(tmp_path) == ["x"] and calls == [(res, tmp_path)]
+    finally:
+        outputs._REGISTERED.pop("plot")
+    files = res.plot(tmp_path / "figs")  # the package's default: fleetform.viz.figures.plot_result
+    assert {p.name for p in files} == {"errors.png", "errors.pdf", "paths.png", "paths.pdf"}
+
+
+def test_a_variable_group_is_a_one_place_change(tmp_path):
+    """A feature's variable, added by one VariableGroup, reaches the dataset, the file, the export
+    and attribute access; absent where its feature is off."""
+    import numpy as np
+
+    from fleetform.sim import dataset
+    from fleetform.sim.export import mat_dict
+
+    group = dataset.VariableGroup(
+        {"speed": (("time", "agent"), "m s-1", "speed |nu|")},
+        when=lambda r: r.X.shape[1] > 0,
+        value=lambda r, name: np.linalg.norm(r.nu, axis=-1),
+    )
+    res = fleetform.run("thesis-4.3-single", ["integration.duration=0.05"])
+    dataset.VARIABLE_GROUPS.append(group)
+    try:
+        np.testing.assert_array_equal(res.speed, np.linalg.norm(res.nu, axis=-1))
+        back = dataset.load_netcdf(res.to_netcdf(tmp_path / "r.nc"))
+        assert back["speed"].attrs["units"] == "m s-1"
+        assert back["speed"].values.tobytes() == res.speed.tobytes()
+        assert "speed" in mat_dict(res)
+    finally:
+        dataset.VARIABLE_GROUPS.remove(group)
+    assert "speed" not in res.to_dataset()
