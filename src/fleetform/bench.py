@@ -1,6 +1,7 @@
 """Throughput of the closed loop: agent-steps per second of controller + RK4 for n agents.
 
-Every step evaluates the controller of every agent (zero-order hold, ``hold = 1``) and takes one
+Every step evaluates the controller of every agent (zero-order hold, ``hold = 1``; or, with
+``control="continuous"``, at each of the four RK4 stages) and takes one
 RK4 step of the whole fleet; recording is switched off (``record_every`` larger than the step
 count), so the numbers measure the compiled loop and nothing else. The agents are independent
 (coupling law ``none``) and track the thesis path (4.87a) ρ_f(t) = [cos t, sin t, sin t]ᵀ with
@@ -68,11 +69,21 @@ def machine_info() -> dict:
         "numba": numba.__version__,
         "numpy": np.__version__,
         "cpu_count": os.cpu_count(),
+        "numba_threads": numba.get_num_threads(),
+        "numba_threading_layer": _threading_layer(),
     }
 
 
+def _threading_layer() -> str | None:
+    """numba's threading layer once a parallel function has run (else None)."""
+    try:
+        return numba.threading_layer()
+    except ValueError:
+        return None
+
+
 def bench_scenario(
-    n: int, steps: int, dt: float = 1e-3, law: str = "none", graph: str | None = None
+    n: int, steps: int, dt: float = 1e-3, law: str = "none", graph: str | None = None, control: str = "zoh"
 ) -> Scenario:
     """n agents tracking (4.87a) with ψ = t for ``steps`` steps of ``dt``, unrecorded.
 
@@ -93,7 +104,9 @@ def bench_scenario(
         agents.append(
             Agent(name=f"q{i}", shape=sig.constant(p), initial=InitialState(rho=rho0, omega=INITIAL_OMEGA))
         )
-    integration = Integration(dt=dt, duration=steps * dt, control="zoh", hold=1, record_every=steps + 1)
+    if control not in CONTROLS:
+        raise ParameterError(f"bench.control: unknown mode {control!r}, expected one of {list(CONTROLS)}")
+    integration = Integration(dt=dt, duration=steps * dt, control=control, hold=1, record_every=steps + 1)
     names = [a.name for a in agents]
     coupling = Coupling(law=law) if graph is None else _bench_coupling(names, graph, law)
     return Scenario(
@@ -135,6 +148,7 @@ def bench(
     graph: str | None = None,
     *,
     target_s: float = TARGET_S,
+    control: str = "zoh",
 ) -> list[dict]:
     """Closed-loop agent-steps per second for each fleet size in ``ns``.
 
@@ -151,29 +165,32 @@ def bench(
         raise ParameterError(f"bench.repeats: must be an integer ≥ 1, got {repeats!r}")
     if not (isinstance(target_s, int | float) and math.isfinite(target_s) and target_s > 0):
         raise ParameterError(f"bench.target_s: must be finite and > 0, got {target_s!r}")
+    if control not in CONTROLS:
+        raise ParameterError(f"bench.control: unknown mode {control!r}, expected one of {list(CONTROLS)}")
     for n in ns:
         _check_inputs(n, MIN_STEPS if steps is None else steps, dt, law)
         _graph_name(law, graph, int(n))
-    machine = machine_info()
     records = []
     for n in ns:
         n = int(n)
-        warm = bench_scenario(n, 10, dt, law, graph)
+        warm = bench_scenario(n, 10, dt, law, graph, control)
         check(warm)
         warmup_s = _timed_run(warm)
         if steps is None:
             probe_steps = max(MIN_STEPS, 20_000 // n)
-            probe = _timed_run(bench_scenario(n, probe_steps, dt, law, graph))
+            probe = _timed_run(bench_scenario(n, probe_steps, dt, law, graph, control))
             k = choose_steps(probe / probe_steps, target_s)
         else:
             k = int(steps)
-        scenario = bench_scenario(n, k, dt, law, graph)
+        scenario = bench_scenario(n, k, dt, law, graph, control)
         check(scenario)
         seconds = min(_timed_run(scenario) for _ in range(repeats))
+        machine = machine_info()  # after a run: the threading layer is known
         records.append(
             {
                 "n": n,
                 "law": law,
+                "control": control,
                 "graph": _graph_name(law, graph, n),
                 "dt": float(dt),
                 "steps": k,
@@ -201,6 +218,8 @@ def _check_inputs(n, steps, dt, law):
 
 
 BENCH_K = 0.1
+#: controller modes: held over each step ("zoh") or evaluated at every RK4 stage ("continuous")
+CONTROLS = ("zoh", "continuous")
 GRAPHS = ("ring", "grid", "path", "complete")
 
 

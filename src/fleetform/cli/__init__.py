@@ -43,7 +43,7 @@ import traceback
 from collections.abc import Sequence
 
 from .. import __version__
-from . import bench, check, demo, export, plot, report, run, scenarios, version
+from . import bench, check, compile, demo, export, plot, report, run, scenarios, version
 from .common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command, one_line
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
@@ -59,6 +59,7 @@ COMMANDS: tuple[Command, ...] = (
     Command("export", export.HELP, export.add_arguments, export.handler, export.DESCRIPTION),
     Command("demo", demo.HELP, demo.add_arguments, demo.handler, demo.DESCRIPTION),
     Command("bench", bench.HELP, bench.add_arguments, bench.handler, bench.DESCRIPTION),
+    Command("compile", compile.HELP, compile.add_arguments, compile.handler, compile.DESCRIPTION),
     Command("version", version.HELP, version.add_arguments, version.handler, version.DESCRIPTION),
 )
 

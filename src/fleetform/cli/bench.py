@@ -39,6 +39,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="coupling graph for coupled laws: ring, grid, path, complete (default: ring)",
     )
     p.add_argument(
+        "--control", nargs="+", default=["zoh"], metavar="MODE",
+        help="controller modes: zoh (held over each step), continuous (every RK4 stage) (default: zoh)",
+    )  # fmt: skip
+    p.add_argument(
+        "--attitude", action="store_true",
+        help="instead: compare a rotation-matrix and a unit-quaternion attitude over 10^6 RK4 steps",
+    )  # fmt: skip
+    p.add_argument(
         "--json", action="store_true", help="print the records as one JSON document and nothing else"
     )
 
@@ -48,17 +56,17 @@ def table(records: list[dict]) -> str:
     r0 = records[0]
     m = r0["machine"]
     lines = [
-        f"fleetform bench: dt = {r0['dt']:g} s, controller (ZOH) + one RK4 step per step, "
+        f"fleetform bench: dt = {r0['dt']:g} s, controller + one RK4 step per step, "
         f"no recording, best of {r0['repeats']}",
-        f"machine: {m.get('cpu_model') or m['processor']} ({m['machine']}, {m['cpu_count']} CPUs), Python {m['python']}, "
-        f"numba {m['numba']}, numpy {m['numpy']}",
+        f"machine: {m.get('cpu_model') or m['processor']} ({m['machine']}, {m['cpu_count']} CPUs, "
+        f"{m.get('numba_threads')} numba threads), Python {m['python']}, numba {m['numba']}, numpy {m['numpy']}",
         "",
-        f"{'law':>9}  {'graph':>8}  {'n':>6}  {'steps':>10}  {'seconds':>8}  {'agent-steps/s':>14}  "
+        f"{'law':>9}  {'control':>10}  {'graph':>8}  {'n':>6}  {'steps':>10}  {'seconds':>8}  {'agent-steps/s':>14}  "
         f"{'real-time x':>12}  {'warm-up s':>9}",
     ]
     for r in records:
         lines.append(
-            f"{r['law']:>9}  {r['graph'] or '-':>8}  {r['n']:>6}  {r['steps']:>10,}  {r['seconds']:>8.3f}  {r['agent_steps_per_s']:>14,.0f}  "
+            f"{r['law']:>9}  {r.get('control', 'zoh'):>10}  {r['graph'] or '-':>8}  {r['n']:>6}  {r['steps']:>10,}  {r['seconds']:>8.3f}  {r['agent_steps_per_s']:>14,.0f}  "
             f"{r['real_time_factor']:>12,.1f}  {r['warmup_s']:>9.2f}"
         )
     return "\n".join(lines)
@@ -67,10 +75,18 @@ def table(records: list[dict]) -> str:
 def handler(args: argparse.Namespace) -> int:
     from ..bench import bench
 
+    if args.attitude:
+        from ..bench_attitude import compare
+
+        print(json.dumps(compare(), indent=2))
+        return EXIT_OK
+
     records = []
-    for law in args.law:
-        records += bench(
-            ns=args.n, dt=args.dt, steps=args.steps, repeats=args.repeats, law=law, graph=args.graph
-        )
+    for control in args.control:
+        for law in args.law:
+            records += bench(
+                ns=args.n, dt=args.dt, steps=args.steps, repeats=args.repeats, law=law, graph=args.graph,
+                control=control,
+            )  # fmt: skip
     print(json.dumps(records, indent=2) if args.json else table(records))
     return EXIT_OK

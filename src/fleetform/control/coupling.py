@@ -23,6 +23,8 @@ term added to both ends with opposite signs (σ is odd).
 
 from __future__ import annotations
 
+from numba import prange
+
 from .._jit import njit
 from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.vec import load3, load9, store3
@@ -80,25 +82,76 @@ def solve_factored(law, S, src, dst, P, printed_mass):
             S[k, dst + c] = s * w[perm_c[k], c]
 
 
+#: fleets at least this large evaluate the per-agent parts of a law on all threads (prange); the
+#: sparse solve and the edge sums stay serial. Same bits either way (each agent's arithmetic is fixed).
+PARALLEL_MIN_AGENTS = 64
+
+
+@njit
+def _thesis_agent(law, P, S, order, i):
+    """Agent i's generalized coordinates ρ̃_i^(k) = [K̃_ρ ρ_e^(k)]_i, ν̃_i^(k) = [K̃_ν ν_e^(k)]_i (4.62)
+    and Ũ_i^(k) = d^k/dt^k [−k_ρ σ(ρ̃_i) − K_ν σ(ν̃_i)] (4.66); reads other agents' errors only."""
+    Kr_p, Kr_i, Kr_v = law[1], law[2], law[3]
+    Kn_p, Kn_i, Kn_v = law[4], law[5], law[6]
+    o3 = 3 * order
+    store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
+    store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
+    row = S[i]
+    Ut = saturated_pd(
+        P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
+        load3(row, L.S_GEN), load3(row, L.S_GEN + 3), load3(row, L.S_GEN + 6),
+        load3(row, L.S_GEN + 9), load3(row, L.S_GEN + 12), load3(row, L.S_GEN + 15),
+        order,
+    )  # fmt: skip
+    store3(row, L.S_UT + o3, Ut)
+
+
+@njit
+def _consensus_own(P, S, order, i, w):
+    """w[i] = the agent's own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i), order-th derivative."""
+    row = S[i]
+    u = saturated_pd(
+        P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
+        load3(row, L.S_RHO_E), load3(row, L.S_RHO_E + 3), load3(row, L.S_RHO_E + 6),
+        load3(row, L.S_NU_E), load3(row, L.S_NU_E + 3), load3(row, L.S_NU_E + 6),
+        order,
+    )  # fmt: skip
+    for c in range(3):
+        w[i, c] = u[c]
+
+
+@njit
+def _agent_rows(code, law, P, S, order, w):
+    for i in range(S.shape[0]):
+        if code == LAW_THESIS:
+            _thesis_agent(law, P, S, order, i)
+        else:
+            _consensus_own(P, S, order, i, w)
+
+
+@njit(parallel=True)
+def _agent_rows_parallel(code, law, P, S, order, w):
+    for i in prange(S.shape[0]):
+        if code == LAW_THESIS:
+            _thesis_agent(law, P, S, order, i)
+        else:
+            _consensus_own(P, S, order, i, w)
+
+
+@njit
+def agent_terms(code, law, P, S, order, w):
+    """The per-agent part of law ``code`` for every agent, on all threads for a large fleet."""
+    if S.shape[0] >= PARALLEL_MIN_AGENTS:
+        _agent_rows_parallel(code, law, P, S, order, w)
+    else:
+        _agent_rows(code, law, P, S, order, w)
+
+
 @njit
 def law_thesis(law, P, S, order):
     """Order-th derivative of û for all agents under the thesis law (see the module docstring)."""
-    Kr_p, Kr_i, Kr_v = law[1], law[2], law[3]
-    Kn_p, Kn_i, Kn_v = law[4], law[5], law[6]
-    n = S.shape[0]
     o3 = 3 * order
-    for i in range(n):  # ρ̃^(k) = K̃_ρ ρ_e^(k), ν̃^(k) = K̃_ν ν_e^(k)   (4.62)
-        store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
-        store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
-    for i in range(n):  # Ũ^(k) = d^k/dt^k [−k_ρ σ(ρ̃) − K_ν σ(ν̃)]   (4.66)
-        row = S[i]
-        Ut = saturated_pd(
-            P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
-            load3(row, L.S_GEN), load3(row, L.S_GEN + 3), load3(row, L.S_GEN + 6),
-            load3(row, L.S_GEN + 9), load3(row, L.S_GEN + 12), load3(row, L.S_GEN + 15),
-            order,
-        )  # fmt: skip
-        store3(row, L.S_UT + o3, Ut)
+    agent_terms(LAW_THESIS, law, P, S, order, law[17])  # ρ̃^(k), ν̃^(k) (4.62) and Ũ^(k) (4.66)
     # û^(k) = K̃_ν⁻¹ Ũ^(k)   ((4.70)–(4.73) corrected: M K̃⁻¹, docs/thesis-errata.md)
     solve_factored(law, S, L.S_UT + o3, L.S_U + o3, P, law[0][1] != 0.0)
 
@@ -144,16 +197,7 @@ def law_consensus(law, P, S, order):
     w = law[17]
     n = S.shape[0]
     o3 = 3 * order
-    for i in range(n):  # own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i)
-        row = S[i]
-        u = saturated_pd(
-            P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
-            load3(row, L.S_RHO_E), load3(row, L.S_RHO_E + 3), load3(row, L.S_RHO_E + 6),
-            load3(row, L.S_NU_E), load3(row, L.S_NU_E + 3), load3(row, L.S_NU_E + 6),
-            order,
-        )  # fmt: skip
-        for c in range(3):
-            w[i, c] = u[c]
+    agent_terms(LAW_CONSENSUS, law, P, S, order, w)  # own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i)
     _edge_terms(law[1], law[2], law[3], S, P, L.S_RHO_E, order, w)  # − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j)
     _edge_terms(law[4], law[5], law[6], S, P, L.S_NU_E, order, w)  # − Σ_j k̃_ν,ij σ(ν_i − ν_j)
     for i in range(n):

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import announce_if_cold, njit
 from ..control.quadrotor import FD3_EPS, sweep0
 from ..coupling.graph import (
     DENSE_MAX,
@@ -134,6 +134,7 @@ def check(scenario: Scenario) -> dict:
     X0, P, form, shapes, dist = pack(scenario)
     T = scenario.integration.duration
     times = np.linspace(0.0, T, scenario.integration.check_samples)
+    announce_if_cold(reference_scan)
     fmin, tf, r3min, tr, rho_r = reference_scan(times, P, form, shapes, make_workspace())
     analysis = {"agents": names, "f_r_min": fmin.tolist(), "thrust_bound": []}
     for i, a in enumerate(scenario.agents):
@@ -264,6 +265,7 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     if progress is not None:
         chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
         progress(0, nsteps)
+    announce_if_cold(simulate)
     first, k = 0, 0
     while True:
         last = min(nsteps, first + chunk)

@@ -1,0 +1,55 @@
+"""A cold on-disk cache (an empty NUMBA_CACHE_DIR: everything compiled in the process) and a warm
+one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
+fleet large enough for the parallel path, and the continuous mode."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SCRIPT = """
+import sys, numpy as np
+from fleetform._jit import cache_is_cold
+from fleetform.bench import bench_scenario
+from fleetform.scenarios.thesis import thesis_line5, thesis_single
+from fleetform.sim.integrate import simulate
+from fleetform.sim.run import reference_scan, run
+cold = cache_is_cold(simulate, reference_scan)
+cases = [("single", thesis_single(duration=0.05, record_every=5, check_samples=11)),
+         ("thesis", thesis_line5("complete", duration=0.05, record_every=5, check_samples=11)),
+         ("consensus_cont", thesis_line5("path", law="consensus", duration=0.02, record_every=3,
+                                         check_samples=11, control="continuous")),
+         ("parallel", bench_scenario(80, 20, law="thesis"))]
+arrays = {}
+for key, sc in cases:
+    r = run(sc)
+    for name in ("X", "U", "A", "S"):
+        arrays[f"{key}_{name}"] = getattr(r, name)
+np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **arrays)
+"""
+
+
+def _run(cache, out):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    res = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, capture_output=True, text=True,
+                         timeout=1800)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return np.load(out)
+
+
+def test_cold_and_warm_cache_give_identical_results(tmp_path):
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    cold = _run(cache, tmp_path / "cold.npz")
+    assert bool(cold["cold"]) and not bool(cold["loaded"])  # compiled in the process
+    assert any(cache.rglob("*.nbi"))  # and written to the cache
+    warm = _run(cache, tmp_path / "warm.npz")
+    assert not bool(warm["cold"]) and bool(warm["loaded"])  # loaded from the cache
+    keys = [k for k in cold.files if k not in ("cold", "loaded")]
+    assert len(keys) == 16
+    for k in keys:
+        assert np.array_equal(cold[k], warm[k], equal_nan=True), k
