@@ -20,7 +20,6 @@ import platform
 import time
 from collections.abc import Iterable
 
-import networkx as nx
 import numba
 import numpy as np
 
@@ -235,6 +234,8 @@ def _graph_name(law: str, graph: str | None, n: int) -> str | None:
 def _bench_coupling(names, graph: str, law: str) -> Coupling:
     if graph != "grid":
         return Coupling.uniform(names, graph, BENCH_K, law=law)
+    import networkx as nx
+
     n = len(names)
     w = max(1, int(math.isqrt(n)))
     G = nx.Graph()

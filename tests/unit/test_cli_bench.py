@@ -112,7 +112,27 @@ def test_cli_bench_table(capsys):
     assert cli.main(["bench", "--n", "2", "--repeats", "1", "--steps", "20"]) == 0
     out = capsys.readouterr().out
     assert "agent-steps/s" in out and "real-time" in out
-    assert out.strip().splitlines()[-1].split()[:3] == ["none", "-", "2"]
+    assert out.strip().splitlines()[-1].split()[:4] == ["none", "zoh", "-", "2"]
+
+
+def test_cli_bench_json_coupled_continuous_and_machine():
+    """The coupled laws on a ring, the continuous (per-stage) mode and the machine (threads) in one
+    JSON document."""
+    p = _cli("bench", "--n", "3", "--repeats", "1", "--steps", "20", "--law", "none", "thesis", "consensus",
+             "--control", "zoh", "continuous", "--json")  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    records = json.loads(p.stdout)
+    got = [(r["control"], r["law"], r["graph"]) for r in records]
+    assert got == [(c, law, None if law == "none" else "ring") for c in ("zoh", "continuous")
+                   for law in ("none", "thesis", "consensus")]  # fmt: skip
+    for r in records:
+        _check_record(r, 3, steps=20, law=r["law"], graph=r["graph"])
+        assert r["machine"]["numba_threads"] >= 1 and r["machine"]["cpu_count"] >= 1
+
+
+def test_bench_rejects_an_unknown_control_mode():
+    with pytest.raises(ParameterError, match="bench.control"):
+        bench(ns=(1,), control="sometimes")
 
 
 @pytest.mark.parametrize("command", [None, *(c.name for c in cli.COMMANDS)])

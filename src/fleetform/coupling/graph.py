@@ -16,12 +16,15 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterError
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 #: coupling laws: "none" (independent agents), "thesis" ((4.62), (4.66), (4.70)–(4.73) corrected),
 #: "consensus" (the saturated edge-potential law of docs/thesis-errata.md, Findings)
@@ -90,6 +93,8 @@ class Coupling:
 
     def graph(self, names: Sequence[str]) -> nx.Graph:
         """The (validated) graph as networkx, nodes in agent order, edge attributes k_rho, k_nu."""
+        import networkx as nx  # imported on use: it takes a second or more to import
+
         G = nx.Graph()
         G.add_nodes_from(names)
         for e, (kr, kn) in zip(self.edges, _validated_gains(self, names), strict=True):
@@ -184,15 +189,23 @@ def k_tilde(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp
 
 
 def components(coupling: Coupling, names: Sequence[str]) -> list[list[str]]:
-    """Connected components (edges with k̃_ρ = k̃_ν = 0 do not connect), in agent order."""
-    G = nx.Graph()
-    G.add_nodes_from(names)
+    """Connected components (edges with k̃_ρ = k̃_ν = 0 do not connect), in agent order
+    (scipy.sparse.csgraph, O(n + edges))."""
+    from scipy.sparse.csgraph import connected_components
+
+    index = {nm: i for i, nm in enumerate(names)}
+    n = len(names)
+    rows, cols = [], []
     for e, (kr, kn) in zip(coupling.edges, _validated_gains(coupling, names), strict=True):
         if kr > 0.0 or kn > 0.0:
-            G.add_edge(e.a, e.b)
-    order = {nm: i for i, nm in enumerate(names)}
-    comps = [sorted(c, key=order.__getitem__) for c in nx.connected_components(G)]
-    return sorted(comps, key=lambda c: order[c[0]])
+            rows.append(index[e.a])
+            cols.append(index[e.b])
+    A = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(A, directed=False)
+    comps: dict[int, list[str]] = {}
+    for i, lab in enumerate(labels):  # agents in order: each component sorted, first-seen order
+        comps.setdefault(int(lab), []).append(names[i])
+    return list(comps.values())
 
 
 #: up to this many agents the analysis computes dense quantities (every eigenvalue of K̃, K̃⁻¹);

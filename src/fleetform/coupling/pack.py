@@ -24,7 +24,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from .graph import Coupling, k_tilde, laplacians
 
@@ -46,6 +45,8 @@ def _split(M: sp.spmatrix, lower: bool):
 
 def factor(K: sp.spmatrix):
     """SuperLU factors of K as the tuple (L strict CSR, L diag, U strict CSR, U diag, perm_r, perm_c)."""
+    from scipy.sparse.linalg import splu  # imported on use (slow to import)
+
     lu = splu(sp.csc_matrix(K), permc_spec="COLAMD")
     return (*_split(lu.L, True), *_split(lu.U, False), lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
 

@@ -12,7 +12,6 @@ Along a curve x(t): ṡ = 2xᵀẋ, s̈ = 2(ẋᵀẋ + xᵀẍ),
 from __future__ import annotations
 
 import numpy as np
-from scipy import special
 
 from .._jit import njit
 from .vec import dot
@@ -72,6 +71,8 @@ def sigma_potential(x: np.ndarray, p: float) -> np.ndarray:
 
     Closed form: ½ S ₂F₁(1/(2p), 1/p; 1 + 1/p; −S^p) with S = xᵀx. x: (..., 3) → (...).
     """
+    from scipy import special  # imported on use (slow to import; not needed by the hot path)
+
     S = np.sum(np.asarray(x, dtype=float) ** 2, axis=-1)
     return 0.5 * S * special.hyp2f1(0.5 / p, 1.0 / p, 1.0 + 1.0 / p, -(S**p))
 
