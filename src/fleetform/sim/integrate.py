@@ -23,6 +23,7 @@ from ..geometry.so3 import orthonormalize
 from ..geometry.vec import load9, store9
 from ..reference.formation import NPOS, formation_frame_jets
 from ..vehicles import layout as L
+from ..vehicles.mixer import rotor_dynamics
 from ..vehicles.quadrotor import quadrotor_derivative
 
 
@@ -122,12 +123,17 @@ def _disturbance(dist, i, t):
 
 @njit
 def _derivative_all(t, X, P, U, A, dist, dX):
-    n = X.shape[0]
+    n, nx = X.shape
     for i in range(n):
         F_ext, tau_ext = _disturbance(dist, i, t)
-        quadrotor_derivative(
-            X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i, L.A_DISS], dX[i]
-        )
+        f = U[i, L.U_F]
+        tau = (U[i, 1], U[i, 2], U[i, 3])
+        if nx > L.NX:  # appended state blocks: zero unless their feature writes them
+            for j in range(L.NX, nx):
+                dX[i, j] = 0.0
+            if nx >= L.NX_HW and P[i, L.P_HW] != 0.0:  # rotors, mixer, saturation, motor lag
+                f, tau = rotor_dynamics(X[i], P[i], f, tau, dX[i])
+        quadrotor_derivative(X[i], P[i], f, tau, F_ext, tau_ext, A[i, L.A_DISS], dX[i])
 
 
 @njit

@@ -38,6 +38,20 @@ P_EMAX = 45  # position error norm above which the run is declared divergent (m)
 P_PRINTED = 46  # bit flags reproducing printed (wrong) thesis forms — negative-control tests only
 NP = 47
 
+# --- optional appended blocks (present only when some agent needs them; docs in CONTRACTS) ---
+# state: rotor thrusts (N) of the first-order motor model (vehicles/hardware.py)
+X_ROTOR = 23
+NX_HW = 27
+# parameters of the vehicle hardware (vehicles/hardware.py; P_HW = 0: ideal f, τ as (4.1))
+P_HW = 63  # 1: rotors, mixer and on-board saturation on
+P_HW_SAT = 64  # saturation: 0 none, 1 clip (each motor to its limit), 2 keep-torque
+P_HW_TAU = 65  # motor time constant τ_m (s); 0: the rotor thrust follows the command at once
+P_HW_TMIN = 66  # per-rotor thrust limits (N)
+P_HW_TMAX = 67
+P_HW_MIX = 68  # M (4×4, row-major): (f, τ) = M T, T the rotor thrusts
+P_HW_ALLOC = 84  # M⁻¹ (4×4): T = M⁻¹ (f, τ)
+NP_HW = 100
+
 # --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
 PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
 PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
