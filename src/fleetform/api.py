@@ -61,7 +61,7 @@ def check(scenario) -> dict:
 def run(scenario, overrides: Sequence[str] = (), progress=None):
     """Validate and simulate; ``scenario`` may also be a name or a file path (see :func:`load`).
     Returns a SimResult (partial, with ``.fault`` set, if the run stopped on a fault)."""
-    from .sim.run import run as _run
+    from .sim.measured import run_any as _run
 
     if isinstance(scenario, str):
         scenario = load(scenario, overrides)

@@ -298,7 +298,7 @@ def _run_and_write(sc, out: Path, quiet: bool = False):
     A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
     progress bar is shown on a terminal."""
     from .sim.dataset import save_netcdf
-    from .sim.run import run
+    from .sim.measured import run_any as run
     from .viz.html import write_html_report
 
     if _is_unicycle(sc):

@@ -67,6 +67,11 @@ for _law, _sfx in (("thesis", ""), ("consensus", "-consensus")):
     )
 
 
+# Appendix A in simulation: sensing, observer, rotor saturation, identification
+from .appendix_a import SCENARIOS as _APPENDIX_A  # noqa: E402
+
+SCENARIOS.update(_APPENDIX_A)
+
 # Section 3.4 (unicycles): the builders return a fleetform.unicycle.model.UnicycleScenario
 SCENARIOS["thesis-3.4-unicycles"] = (
     lambda: thesis_34(coupled=True),

@@ -151,6 +151,8 @@ def to_dataset(result):
         if values.shape != expect:
             raise ValueError(f"{name}: expected shape {expect}, got {values.shape}")
         data_vars[name] = (dims, values, {"units": units, "description": desc})
+    for name, (dims, values, units, desc) in getattr(result, "extra", {}).items():
+        data_vars[name] = (dims, np.asarray(values), {"units": units, "description": desc, "extra": 1})
     coords = {
         "time": ("time", t.copy(), {"units": "s", "description": "simulation time t"}),
         "agent": ("agent", np.array(names, dtype=object), {"description": "agent name"}),
@@ -235,7 +237,9 @@ def load_result(path):
         P=ds["raw_P"].values.copy(),
         fault=None if fault == "none" else json.loads(fault),
         analysis=json.loads(ds.attrs.get("analysis", "{}")),
-    )
+        extra={k: (v.dims, v.values.copy(), v.attrs["units"], v.attrs["description"])
+               for k, v in ds.data_vars.items() if v.attrs.get("extra")},
+    )  # fmt: skip
 
 
 def save_netcdf(result, path) -> Path:

@@ -68,6 +68,8 @@ class Agent:
     disturbance: Disturbance | None = None
     #: layout.PRINTED_* bit flags: reproduce printed (wrong) thesis forms. Negative-control tests only.
     printed_forms: int = 0
+    #: rotors, mixer and on-board saturation (vehicles/hardware.HardwareConfig); None: ideal f, τ (4.1)
+    hardware: object | None = None
 
 
 @dataclass(frozen=True)
@@ -139,3 +141,5 @@ class Scenario(FleetScenario):
     name: str = "custom"
     description: str = ""
     seed: int = 0
+    #: a measured run (sim/measured.SensingConfig): the controller acts on estimates; None: perfect state
+    sensing: object | None = None

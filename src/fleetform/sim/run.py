@@ -75,6 +75,14 @@ def pack(scenario: Scenario):
         [a.params for a in agents], [a.gains for a in agents], scenario.integration.e_max,
         [a.printed_forms for a in agents],
     )  # fmt: skip
+    if any(a.hardware is not None for a in agents):  # rotor states and the hardware P block
+        from ..vehicles.hardware import hover_rotor_state, pack_hardware
+
+        P = pack_hardware(P, [a.hardware for a in agents])
+        X0 = np.hstack([X0, np.zeros((n, L.NX_HW - L.NX))])
+        for i, a in enumerate(agents):
+            if a.hardware is not None:
+                X0[i, L.X_ROTOR : L.X_ROTOR + 4] = hover_rotor_state(a.hardware, a.params.mass, a.params.g)
     f = scenario.formation
     axis = np.asarray(f.axis, dtype=float)
     form = (
@@ -138,6 +146,10 @@ def check(scenario: Scenario) -> dict:
                 f"r3 = −1 (1 + r3 = {r3min[i]:.3g}) at t = {tr[i]:.4g} s"
             )
     check_separation(scenario, times, rho_r)
+    if any(a.hardware is not None for a in scenario.agents):
+        from ..vehicles.hardware import hardware_analysis
+
+        analysis.update(hardware_analysis(scenario))
     analysis.update(coupling_analysis(scenario))
     need = thrust_bounds(scenario, analysis)
     analysis["thrust_bound"] = need.tolist()
@@ -241,7 +253,7 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     nsteps = int(round(cfg.duration / cfg.dt))
     nrec = nsteps // cfg.record_every + 2
     n = X0.shape[0]
-    Xrec = np.zeros((nrec, n, L.NX))
+    Xrec = np.zeros((nrec, n, X0.shape[1]))
     Urec = np.zeros((nrec, n, L.NU_OUT))
     Arec = np.zeros((nrec, n, L.NA))
     Srec = np.zeros((nrec, n, REC_S_COLS.size))
@@ -274,9 +286,21 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
             "time": float(t_fault),
             "step": int(steps),
         }
+    extra = {}
+    if P.shape[1] >= L.NP_HW:
+        from ..vehicles.mixer import rotor_thrust_record
+
+        T = np.zeros((k, n, 4))
+        rotor_thrust_record(Xrec[:k], P, Urec[:k], T)
+        extra["rotor_thrust"] = (
+            ("time", "agent", "rotor"),
+            T,
+            "N",
+            "thrust of each rotor (NaN: agent without hardware)",
+        )
     return SimResult(
         scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
-        fault=fault, analysis=analysis,
+        fault=fault, analysis=analysis, extra=extra,
     )  # fmt: skip
 
 

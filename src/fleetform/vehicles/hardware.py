@@ -59,18 +59,24 @@ class HardwareConfig:
         if self.layout not in ("x", "+"):
             raise ParameterError(f"{_w(a, 'layout')}: must be 'x' or '+', got {self.layout!r}")
         if self.saturation not in SATURATIONS:
-            raise ParameterError(f"{_w(a, 'saturation')}: must be one of {list(SATURATIONS)}, got {self.saturation!r}")
+            raise ParameterError(
+                f"{_w(a, 'saturation')}: must be one of {list(SATURATIONS)}, got {self.saturation!r}"
+            )
         for name, lo_ok in (("arm", False), ("c_tau", False), ("thrust_max", False), ("thrust_min", True),
                             ("motor_time_constant", True)):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and (v >= 0 if lo_ok else v > 0)):
-                raise ParameterError(f"{_w(a, name)}: must be finite and {'≥' if lo_ok else '>'} 0, got {v!r}")
+                raise ParameterError(
+                    f"{_w(a, name)}: must be finite and {'≥' if lo_ok else '>'} 0, got {v!r}"
+                )
         for name in ("k_thrust", "omega_min", "omega_max"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{_w(a, name)}: must be finite and ≥ 0, got {v!r}")
         if (self.omega_max is not None or self.omega_min is not None) and not self.k_thrust:
-            raise ParameterError(f"{_w(a, 'k_thrust')}: rotor-speed limits need k_thrust > 0, got {self.k_thrust!r}")
+            raise ParameterError(
+                f"{_w(a, 'k_thrust')}: rotor-speed limits need k_thrust > 0, got {self.k_thrust!r}"
+            )
         s = np.asarray(self.spin, dtype=float)
         if s.shape != (4,) or not np.all(np.abs(s) == 1) or s.sum() != 0:
             raise ParameterError(f"{_w(a, 'spin')}: four ±1 with two of each sign, got {self.spin!r}")
@@ -79,7 +85,13 @@ class HardwareConfig:
         if self.pwm is not None:
             p = np.asarray(self.pwm, dtype=float)
             T = np.asarray(self.pwm_thrust, dtype=float)
-            if p.ndim != 1 or p.shape != T.shape or p.size < 2 or not np.all(np.isfinite(p)) or not np.all(np.isfinite(T)):
+            if (
+                p.ndim != 1
+                or p.shape != T.shape
+                or p.size < 2
+                or not np.all(np.isfinite(p))
+                or not np.all(np.isfinite(T))
+            ):
                 raise ParameterError(f"{_w(a, 'pwm')}: pwm and pwm_thrust must be two finite lists of the same length ≥ 2, got {self.pwm!r}, {self.pwm_thrust!r}")  # fmt: skip
             for name, v in (("pwm", p), ("pwm_thrust", T)):
                 k = np.flatnonzero(np.diff(v) <= 0)
@@ -90,7 +102,9 @@ class HardwareConfig:
                     )
         lo, hi = self.limits()
         if not lo < hi:
-            raise ParameterError(f"{_w(a, 'thrust_max')}: the rotor thrust range is empty: [{lo:.6g}, {hi:.6g}] N")
+            raise ParameterError(
+                f"{_w(a, 'thrust_max')}: the rotor thrust range is empty: [{lo:.6g}, {hi:.6g}] N"
+            )
 
     def limits(self) -> tuple[float, float]:
         """Per-rotor thrust limits (N) from thrust_min/max, rotor speed limits and the PWM range."""
@@ -210,3 +224,36 @@ def attitude_margin(J_axis: float, stiffness: float, damping: float, tau_m: floa
 
 def with_agent(hw: HardwareConfig, agent: str) -> HardwareConfig:
     return dataclasses.replace(hw, agent=agent)
+
+
+def hardware_analysis(scenario) -> dict:
+    """Checks of every agent's hardware before a run: the rotors must hover the vehicle
+    (ParameterError otherwise), and the attitude loop linearised at hover with the motor lag and
+    the control period's hold (:func:`attitude_margin`) must keep a gain margin of 2; a warning
+    per axis otherwise. Returns {"warnings": [...], "attitude_margin": {agent: [per axis]}}."""
+    warnings: list[str] = []
+    margins: dict = {}
+    integ = scenario.integration
+    T = integ.dt * integ.hold if integ.control == "zoh" else integ.dt
+    for a in scenario.agents:
+        hw = a.hardware
+        if hw is None:
+            continue
+        hw.check_hover(a.params.mass, a.params.g)
+        J = np.asarray(a.params.inertia)
+        Kw = np.asarray(a.gains.K_omega)
+        ks = a.gains.k_s
+        rows = []
+        for ax in range(3):
+            k = a.gains.kappa * (sum(ks) - ks[ax])
+            r = attitude_margin(float(J[ax, ax]), k, float(Kw[ax, ax]), hw.motor_time_constant, T)
+            rows.append(r)
+            if not r["gain_margin"] >= 2.0:
+                what = "unstable" if r["rho"] >= 1.0 else f"gain margin {r['gain_margin']:.3g} < 2"
+                warnings.append(
+                    f"agent '{a.name}': gains.K_omega/kappa: the attitude loop about axis {'xyz'[ax]} is {what} with "
+                    f"the motor lag hardware.motor_time_constant = {hw.motor_time_constant:g} s and the control period "
+                    f"{T:g} s (linearised at hover: spectral radius {r['rho']:.4f}); lower the attitude gains"
+                )
+        margins[a.name] = rows
+    return {"warnings": warnings, "attitude_margin": margins} if margins else {}

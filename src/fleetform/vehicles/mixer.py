@@ -86,7 +86,11 @@ def _collective_interval(P_i, t0, t1, t2, lo_T, hi_T):
     hi = np.inf
     for j in range(4):
         a = P_i[L.P_HW_ALLOC + 4 * j]
-        b = P_i[L.P_HW_ALLOC + 4 * j + 1] * t0 + P_i[L.P_HW_ALLOC + 4 * j + 2] * t1 + P_i[L.P_HW_ALLOC + 4 * j + 3] * t2
+        b = (
+            P_i[L.P_HW_ALLOC + 4 * j + 1] * t0
+            + P_i[L.P_HW_ALLOC + 4 * j + 2] * t1
+            + P_i[L.P_HW_ALLOC + 4 * j + 3] * t2
+        )
         # a > 0 for every physical layout (each rotor carries a share of the collective thrust)
         lo = max(lo, (lo_T - b) / a)
         hi = min(hi, (hi_T - b) / a)
