@@ -7,7 +7,7 @@ State ``X`` (n, NX) per agent, thesis (4.1): ρ (m, NED, in I), ν (m/s, in B), 
 row-major), ω (rad/s, in B), and W, the accumulated attitude dissipation ∫ ω_eᵀ K_ω ω_e dt (J),
 integrated alongside so that V(t) − V(0) + W(t) can be checked at round-off.
 
-Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, ERRATA),
+Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, docs/thesis-errata.md),
 saturation order p, k_s (3), J (kg m², 3×3), J⁻¹, K_ν (3×3), K_ω (3×3), and the agent's
 per-agent fault limits.
 """
@@ -52,7 +52,7 @@ P_HW_MIX = 68  # M (4×4, row-major): (f, τ) = M T, T the rotor thrusts
 P_HW_ALLOC = 84  # M⁻¹ (4×4): T = M⁻¹ (f, τ)
 NP_HW = 100
 
-# --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
+# --- P_PRINTED bits: each reproduces one form marked C in docs/thesis-errata.md ---
 PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
 PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
 PRINTED_NO_J = 4  # (4.32): the J factor missing on the bracket
