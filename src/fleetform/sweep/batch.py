@@ -1,0 +1,155 @@
+"""One batch of a sweep: many runs as the agents of one compiled call of
+:func:`fleetform.sim.integrate.simulate`, with the summaries reduced between chunks of steps.
+
+Runs that share the batch key (:func:`batch_key`: the coupling law, the formation and the
+integration settings dt, duration, control, hold) are packed side by side: their agents are the
+rows of one X, P, shapes, dist (so every per-agent field may differ: parameters, gains, shape,
+disturbance, initial state), and a coupled run's graph becomes one connected component of the
+batch's graph (its agents renamed ``r<run>:<name>``), so K̃ is block diagonal and factored once.
+Without coupling an agent's arithmetic does not depend on the other rows, so a run's summaries
+are bitwise those of the run alone.
+
+A fault stops only its run: the compiled loop returns the faulted agent, its run is recorded
+(code, time) and removed from the arrays, and the loop continues from the fault step with the
+others (from the chunk's start when a held control period would otherwise be cut).
+"""
+
+from __future__ import annotations
+
+import pickle
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..coupling.graph import Coupling, Edge
+from ..coupling.pack import LAW_CODES, pack_law
+from ..sim.integrate import simulate
+from ..sim.run import pack
+from ..vehicles import layout as L
+from .summary import Accumulator, SummarySettings
+
+#: scratch columns sampled for the summaries: ρ_e (F) and ρ_r (I)
+S_COLS = np.r_[np.arange(L.S_RHO_E, L.S_RHO_E + 3), np.arange(L.S_RHO_R, L.S_RHO_R + 3)].astype(np.int64)
+#: about this many float64 values of samples are held per chunk (bounded memory per batch)
+CHUNK_VALUES = 4_000_000
+
+
+def batch_key(scenario) -> bytes:
+    """What runs of one batch must share: the coupling law (one compiled law per call), the
+    formation (one reference frame per call) and the integration settings that fix the steps
+    (dt, duration, control, hold). Everything else is per agent."""
+    c = scenario.integration
+    return pickle.dumps((scenario.coupling.law, scenario.formation, c.dt, c.duration, c.control, c.hold))
+
+
+class _Fleet:
+    """The packed arrays of the runs still active in a batch."""
+
+    def __init__(self, scenarios: Sequence):
+        parts = [pack(sc) for sc in scenarios]
+        self.scenarios = list(scenarios)
+        self.form = parts[0][2]
+        self.X = np.concatenate([p[0] for p in parts])
+        self.P = np.concatenate([p[1] for p in parts])
+        self.shapes = np.concatenate([p[3] for p in parts])
+        self.dist = np.concatenate([p[4] for p in parts])
+        self.runs = np.concatenate(
+            [np.full(len(sc.agents), r, dtype=np.int64) for r, sc in enumerate(scenarios)]
+        )
+        self.law_name = scenarios[0].coupling.law
+        self._law()
+
+    def _law(self) -> None:
+        alive = sorted(set(self.runs.tolist()))
+        names, edges, pairs = [], [], ([], [], [])
+        base = 0
+        for r in alive:
+            sc = self.scenarios[r]
+            own = [f"r{r}:{a.name}" for a in sc.agents]
+            names += own
+            edges += [Edge(f"r{r}:{e.a}", f"r{r}:{e.b}", e.k_rho, e.k_nu) for e in sc.coupling.edges]
+            m = len(own)
+            for i in range(m):
+                for j in range(i + 1, m):
+                    pairs[0].append(base + i)
+                    pairs[1].append(base + j)
+                    pairs[2].append(r)
+            base += m
+        printed = any(
+            a.printed_forms & L.PRINTED_MASS_MATRIX for r in alive for a in self.scenarios[r].agents
+        )
+        self.law = pack_law(Coupling(law=self.law_name, edges=tuple(edges)), names, printed)
+        self.pairs = tuple(np.asarray(p, dtype=np.int64) for p in pairs)
+
+    def drop(self, run: int) -> None:
+        keep = self.runs != run
+        self.X = np.ascontiguousarray(self.X[keep])
+        self.P = np.ascontiguousarray(self.P[keep])
+        self.shapes = np.ascontiguousarray(self.shapes[keep])
+        self.dist = np.ascontiguousarray(self.dist[keep])
+        self.runs = self.runs[keep]
+        self._law()
+
+
+def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, np.ndarray]:
+    """Simulate the validated runs ``scenarios`` (sharing :func:`batch_key`) as one batch; returns
+    every summary of :data:`fleetform.sweep.summary.SUMMARIES`, arrays (runs,)."""
+    fleet = _Fleet(scenarios)
+    cfg = scenarios[0].integration
+    nsteps = int(round(cfg.duration / cfg.dt))
+    every = settings.every
+    acc = Accumulator(len(scenarios), nsteps * cfg.dt, every * cfg.dt, settings)
+    n0 = fleet.X.shape[0]
+    per_record = L.NX + L.NU_OUT + L.NA + S_COLS.size
+    nrec_chunk = int(np.clip(CHUNK_VALUES // (n0 * per_record), 1, 1000))
+    chunk = -(-nrec_chunk * every // cfg.hold) * cfg.hold
+    nrec = chunk // every + 2
+    trec = np.zeros(nrec)
+    bufs = None
+    continuous = cfg.control == "continuous"
+    code_law = LAW_CODES[fleet.law_name]
+    s = 0
+    while s < nsteps and fleet.X.shape[0]:
+        n = fleet.X.shape[0]
+        last = min(nsteps, s + chunk)
+        Xsave = fleet.X.copy()
+        if bufs is None or bufs[0].shape[1] != n:
+            bufs = tuple(np.zeros((nrec, n, w)) for w in (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size))
+        xr, ur, ar, sr = bufs
+        steps, code, agent, t_fault, k = simulate(
+            code_law, fleet.X, fleet.P, fleet.form, fleet.shapes, fleet.law, fleet.dist, 0.0, cfg.dt, nsteps,
+            cfg.hold, continuous, every, S_COLS, xr, ur, ar, sr, trec, s, last, 0,
+        )  # fmt: skip
+        valid = slice(0, k) if code == 0 else slice(0, int(np.searchsorted(trec[:k], t_fault)))
+        if code == 0:
+            acc.update(trec[valid], xr[valid], ur[valid], ar[valid], sr[valid, :, :3], sr[valid, :, 3:],
+                       fleet.runs, fleet.pairs)  # fmt: skip
+            s = last
+            continue
+        run = int(fleet.runs[agent])
+        acc.fault(run, int(code), float(t_fault))
+        cut = code == L.FAULT_NAN and not continuous and steps % cfg.hold != 0
+        if cut:  # a held control period would be cut: redo the chunk without the run
+            fleet.X = Xsave
+        else:
+            acc.update(trec[valid], xr[valid], ur[valid], ar[valid], sr[valid, :, :3], sr[valid, :, 3:],
+                       fleet.runs, fleet.pairs)  # fmt: skip
+            s = int(steps)
+        fleet.drop(run)
+    return acc.result()
+
+
+def run_batch(base, assignments: Sequence[Sequence[str]], settings: SummarySettings) -> dict:
+    """The Dask task: build the runs (``base`` with each run's ``--set`` assignments, validated
+    by the client before any work) and simulate them as one batch. Returns the summaries and the
+    batch's wall time (s) and agent-steps."""
+    from ..scenarios.registry import override
+
+    t0 = time.perf_counter()
+    scenarios = [override(base, list(a)) for a in assignments]
+    out = simulate_batch(scenarios, settings)
+    cfg = scenarios[0].integration
+    out["_seconds"] = time.perf_counter() - t0
+    out["_agent_steps"] = sum(len(sc.agents) for sc in scenarios) * int(round(cfg.duration / cfg.dt))
+    return out

@@ -1,0 +1,133 @@
+"""A sweep spec expanded into runs and batches, validated as a whole before any work.
+
+Runs are numbered in C order over the dimensions (the last dimension varies fastest). Each run is
+its list of ``--set`` assignments. :func:`make_plan` applies them to the base scenario, one at a
+time (so an error names the assignment), and validates every run with
+:func:`fleetform.sim.run.check`; runs that differ only in their agents' initial states share one
+full check (the check does not read initial states besides validating them, which is done per
+run). The first invalid run stops the sweep before any simulation with one line naming the axis,
+the index and the field.
+"""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..scenarios.registry import override
+from ..sim.model import Scenario
+from ..sim.run import check
+from .batch import batch_key
+from .spec import SweepSpec, axis_values, literal, value_of
+
+#: assignments to these keys can change the batch key (batch.batch_key)
+_KEYED = ("formation", "integration", "coupling.law", "coupling")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """runs: each run's assignments (fixed set first); values[j]: the values of axis j;
+    batches: run indices per batch, in the order the sweep submits them."""
+
+    spec: SweepSpec
+    base: Scenario
+    dims: tuple[tuple[str, int], ...]
+    values: tuple[tuple, ...]
+    runs: tuple[tuple[str, ...], ...]
+    batches: tuple[np.ndarray, ...]
+
+    @property
+    def nruns(self) -> int:
+        return len(self.runs)
+
+    def index(self, run: int) -> tuple[int, ...]:
+        """The run's index along every dimension."""
+        return tuple(int(i) for i in np.unravel_index(run, [s for _, s in self.dims]))
+
+    def coordinates(self, run: int) -> str:
+        """``axis DIM index I field F=VALUE, …`` of a run, for messages."""
+        return describe_run(self.spec, self.dims, self.values, self.index(run))
+
+    def command(self, run: int) -> str:
+        """The exact command that re-runs a run as a normal scenario."""
+        sets = " ".join(f"--set {shlex.quote(a)}" for a in self.runs[run])
+        return f"fleetform run {shlex.quote(self.spec.base)} {sets}"
+
+
+def load_base(spec: SweepSpec) -> Scenario:
+    """The base scenario with the spec's fixed assignments (each error names ``sweep.set[i]``)."""
+    from ..scenarios.files import resolve
+
+    sc = resolve(spec.base)
+    if not isinstance(sc, Scenario):
+        raise ParameterError(
+            f"sweep.base: {spec.base!r} is a {type(sc).__name__}; sweeps take quadrotor scenarios"
+        )
+    for i, a in enumerate(spec.fixed):
+        try:
+            sc = override(sc, [a])
+        except ParameterError as exc:
+            raise ParameterError(f"sweep.set[{i}] ({a}): {exc}") from None
+    return sc
+
+
+def make_plan(spec: SweepSpec, progress=None) -> Plan:
+    """Expand and validate ``spec``; ``progress(done, total)`` is called while validating."""
+    base = load_base(spec)
+    dims = tuple(spec.dims())
+    dim_pos = {d: i for i, (d, _) in enumerate(dims)}
+    values, strings = [], []
+    for j, a in enumerate(spec.axes):
+        try:
+            centre = value_of(base, a.field) if a.kind == "ball" else None
+        except ParameterError as exc:
+            raise ParameterError(f"sweep: axis {a.dim} (axis[{j}]) field {a.field}: {exc}") from None
+        vals = axis_values(spec, j, centre)
+        values.append(tuple(vals))
+        strings.append([f"{a.field}={literal(v)}" for v in vals])
+    nruns = int(np.prod([s for _, s in dims]))
+    idx = np.unravel_index(np.arange(nruns), [s for _, s in dims])
+    runs = []
+    for r in range(nruns):
+        runs.append(spec.fixed + tuple(strings[j][idx[dim_pos[a.dim]][r]] for j, a in enumerate(spec.axes)))
+    keyed = any(a.field == k or a.field.startswith(k + ".") for a in spec.axes for k in _KEYED)
+    base_key = batch_key(base)
+    checked: dict[tuple, None] = {}
+    groups: dict[bytes, list[int]] = {}
+    for r in range(nruns):
+        sc = base
+        for j, a in enumerate(spec.axes):
+            i = int(idx[dim_pos[a.dim]][r])
+            try:
+                sc = override(sc, [strings[j][i]])
+            except ParameterError as exc:
+                raise ParameterError(f"sweep: axis {a.dim}[{i}] (axis[{j}]) field {a.field}: {exc}") from None
+        key = tuple(s for s in runs[r] if ".initial." not in s)
+        try:
+            if key not in checked:
+                check(sc)
+                checked[key] = None
+            else:
+                for ag in sc.agents:
+                    ag.initial.validate(ag.name)
+        except ParameterError as exc:
+            where = describe_run(spec, dims, values, tuple(int(i[r]) for i in idx))
+            raise ParameterError(f"sweep: run {r} ({where}): {exc}") from None
+        groups.setdefault(batch_key(sc) if keyed else base_key, []).append(r)
+        if progress is not None and (r % 1000 == 999 or r == nruns - 1):
+            progress(r + 1, nruns)
+    batches = []
+    for members in groups.values():
+        m = np.asarray(members, dtype=np.int64)
+        batches += [m[i : i + spec.batch_runs] for i in range(0, m.size, spec.batch_runs)]
+    return Plan(spec, base, dims, tuple(values), tuple(runs), tuple(batches))
+
+
+def describe_run(spec: SweepSpec, dims, values, index: tuple[int, ...]) -> str:
+    """``axis DIM index I field F=VALUE, …`` of the run at ``index`` (one entry per axis)."""
+    at = dict(zip([d for d, _ in dims], index, strict=True))
+    return ", ".join(f"axis {a.dim} index {at[a.dim]} field {a.field}={literal(values[j][at[a.dim]])}"
+                     for j, a in enumerate(spec.axes))  # fmt: skip
