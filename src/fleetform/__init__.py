@@ -2,12 +2,13 @@
 
 The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform.scenarios()``,
 ``fleetform.load(name_or_file, overrides)``, ``fleetform.check(scenario)``,
-``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``.
+``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``,
+``fleetform.sweep(spec, out)``.
 """
 
 __version__ = "0.1.0"
 
-_API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios")
+_API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios", "sweep")
 
 
 def __getattr__(name: str):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["check", "is_unicycle", "load", "load_result", "run", "save", "scenarios"]
+__all__ = ["check", "is_unicycle", "load", "load_result", "run", "save", "scenarios", "sweep"]
 
 
 def scenarios() -> dict[str, str]:
@@ -87,3 +87,11 @@ def load_result(path):
 
         return load_unicycle_result(path)
     return _load(path)
+
+
+def sweep(spec, out=None, **kw):
+    """Run a sweep (``fleetform sweep``) and return its dataset:
+    :func:`fleetform.sweep.engine.sweep` (docs/sweeps.md)."""
+    from .sweep.engine import sweep as _sweep
+
+    return _sweep(spec, out, **kw)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .sweep import command as _sweep
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
@@ -906,6 +907,10 @@ COMMANDS: tuple[Command, ...] = (
         description="Closed-loop throughput (controller + one RK4 step per step) of n independent agents "
         "tracking the thesis path (4.87a); compilation is excluded and reported as warm-up.",
     ),
+    Command(
+        "sweep", _sweep.SWEEP_HELP, _sweep.add_arguments, _sweep.handler, description=_sweep.SWEEP_DESCRIPTION
+    ),
+    Command("sweeps", _sweep.SWEEPS_HELP, _sweep.add_list_arguments, _sweep.list_handler),
     Command("version", "print the fleetform version", _version_arguments, cmd_version),
 )
 

@@ -6,3 +6,20 @@
 (per-run reductions), :mod:`~fleetform.sweep.store` (zarr store, resume),
 :mod:`~fleetform.sweep.engine` (Dask), :mod:`~fleetform.sweep.report` (figures, worst runs).
 """
+
+import sys
+import types
+
+
+class _CallableModule(types.ModuleType):
+    """``fleetform.sweep`` is this package once it is imported, and the API function before: the
+    package calls through to :func:`fleetform.sweep.engine.sweep`, so ``fleetform.sweep(...)``
+    works either way."""
+
+    def __call__(self, spec, out=None, **kw):
+        from .engine import sweep
+
+        return sweep(spec, out, **kw)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -59,6 +59,19 @@ def _client(workers: int | None, scheduler: str | None, client, nbatches: int):
         yield c
 
 
+def sweep(
+    spec, out=None, *, workers=None, scheduler=None, client=None, resume=False, quiet=True, **overrides
+):
+    """Run a sweep: a shipped sweep's name, a spec file or a spec dict (docs/sweeps.md); ``out``:
+    the output directory (None: nothing written); ``workers``: local worker processes (0: in this
+    process), or ``scheduler`` / ``client`` for an existing Dask cluster; ``overrides``: top-level
+    or summary keys of the spec (``num`` sets every random axis's). Returns the xarray Dataset of
+    the per-run summaries indexed by the sweep axes; its attributes count the batches computed now
+    (``batches_computed``) and those already stored (``batches_stored_before``)."""
+    return run_sweep(spec, out, workers=workers, scheduler=scheduler, client=client, resume=resume, quiet=quiet,
+                     overrides=overrides)[1]  # fmt: skip
+
+
 def run_sweep(spec, out=None, *, workers: int | None = None, scheduler: str | None = None, client=None,
               resume: bool = False, quiet: bool = True, overrides: dict | None = None, figures: bool = True):  # fmt: skip
     """Run a sweep; returns ``(plan, dataset, info)``.

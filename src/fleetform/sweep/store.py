@@ -138,22 +138,24 @@ def to_dataset(plan: Plan, summaries: dict[str, np.ndarray], attrs: dict | None 
             v = v.astype(bool)
         data[name] = xr.Variable(dims, np.asarray(v).reshape(shape), attrs={"units": UNITS[name]})
     coords = {}
-    for d in dims:
-        on = [j for j, a in enumerate(plan.spec.axes) if a.dim == d]
-        vals = np.asarray(plan.values[on[0]])
-        coords[d] = vals if len(on) == 1 and vals.ndim == 1 else np.arange(len(vals))
-    for j, a in enumerate(plan.spec.axes):
+    index_axis = {}
+    for j, a in enumerate(plan.spec.axes):  # a dimension is indexed by its first axis when scalar
         vals = np.asarray(plan.values[j])
-        if vals.ndim == 1 and len([x for x in plan.spec.axes if x.dim == a.dim]) == 1:
-            continue  # already the index of its dimension
+        if vals.dtype.kind == "U":
+            vals = vals.astype(object)  # variable-length strings (zarr v3 has no fixed-width UTF-32)
+        if a.dim not in coords:
+            scalar = vals.ndim == 1
+            coords[a.dim] = vals if scalar else np.arange(len(vals))
+            index_axis[a.dim] = a if scalar else None
+            if scalar:
+                continue
         name = a.field if a.field != a.dim else f"{a.field}:value"
         coords[name] = ([a.dim, *[f"{name}[{k}]" for k in range(1, vals.ndim)]], vals)
     ds = xr.Dataset(data, coords=coords)
     for d in dims:
-        on = [a for a in plan.spec.axes if a.dim == d]
-        ds[d].attrs.update(
-            {"fields": ", ".join(a.field for a in on), "kind": on[0].kind if len(on) == 1 else "zip"}
-        )
+        first = index_axis[d]
+        ds[d].attrs.update({"field": first.field if first else "", "kind": first.kind if first else "index",
+                            "fields": ", ".join(a.field for a in plan.spec.axes if a.dim == d)})  # fmt: skip
     ds.attrs.update({"sweep": plan.spec.name, "spec": json.dumps(plan.spec.canonical(), sort_keys=True),
                      "digest": digest(plan.spec), "fleetform": __version__, "runs": plan.nruns,
                      "batches": len(plan.batches), **(attrs or {})})  # fmt: skip
