@@ -58,7 +58,8 @@ class Plan:
 
 
 def load_base(spec: SweepSpec) -> Scenario:
-    """The base scenario with the spec's fixed assignments (each error names ``sweep.set[i]``)."""
+    """The base scenario with the spec's fixed assignments (each error names ``sweep.set[i]``);
+    it must itself be a valid scenario."""
     from ..scenarios.files import resolve
 
     sc = resolve(spec.base)
@@ -71,6 +72,12 @@ def load_base(spec: SweepSpec) -> Scenario:
             sc = override(sc, [a])
         except ParameterError as exc:
             raise ParameterError(f"sweep.set[{i}] ({a}): {exc}") from None
+    try:
+        check(sc)
+    except ParameterError as exc:
+        raise ParameterError(
+            f"sweep.set (the base {spec.base!r} with the fixed assignments): {exc}"
+        ) from None
     return sc
 
 
@@ -104,7 +111,9 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
             try:
                 sc = override(sc, [strings[j][i]])
             except ParameterError as exc:
-                raise ParameterError(f"sweep: axis {a.dim}[{i}] (axis[{j}]) field {a.field}: {exc}") from None
+                raise ParameterError(
+                    f"sweep: axis {a.dim} index {i} (axis[{j}]) field {a.field}: {exc}"
+                ) from None
         key = tuple(s for s in runs[r] if ".initial." not in s)
         try:
             if key not in checked:
