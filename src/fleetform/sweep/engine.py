@@ -119,9 +119,8 @@ def run_sweep(spec, out=None, *, workers: int | None = None, scheduler: str | No
                              pure=False, retries=2): b
                     for b, assignments in zip(todo, payload, strict=True)
                 }  # fmt: skip
-                for fut in as_completed(futures):
-                    keep(futures[fut], fut.result())
-                    fut.release()
+                for fut in as_completed(list(futures), loop=c.loop):
+                    keep(futures.pop(fut), fut.result())
     finally:
         bar.close()
     seconds = time.perf_counter() - t0

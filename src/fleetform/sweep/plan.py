@@ -88,8 +88,9 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
     dim_pos = {d: i for i, (d, _) in enumerate(dims)}
     values, strings = [], []
     for j, a in enumerate(spec.axes):
-        try:
-            centre = value_of(base, a.field) if a.kind == "ball" else None
+        try:  # the base value: the centre of a ball, the shape of a uniform or normal draw
+            probe = ".".join("0" if p == "*" else p for p in a.field.split("."))
+            centre = value_of(base, probe) if a.kind in ("ball", "uniform", "normal") else None
         except ParameterError as exc:
             raise ParameterError(f"sweep: axis {a.dim} (axis[{j}]) field {a.field}: {exc}") from None
         vals = axis_values(spec, j, centre)

@@ -274,20 +274,22 @@ def _tuple(v):
 def axis_values(spec: SweepSpec, j: int, base_value=None) -> list:
     """The values of axis j (a list of Python scalars, strings or nested tuples), drawn with the
     per-sample generators of the module docstring for a random axis; ``base_value`` is the base
-    scenario's value of the field (the centre of a ball)."""
+    scenario's value of the field: the centre of a ball, and the shape of a uniform or normal
+    draw (scalar bounds then apply to every component)."""
     a = spec.axes[j]
     if a.kind == "values":
         return list(a.values)
     p = dict(a.params)
+    shape = () if base_value is None else np.shape(base_value)
     out = []
     for k in range(a.num):
         rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(j, k)))
         if a.kind == "uniform":
             lo, hi = np.asarray(p["low"], float), np.asarray(p["high"], float)
-            v = lo + (hi - lo) * rng.random(np.broadcast(lo, hi).shape)
+            v = lo + (hi - lo) * rng.random(np.broadcast_shapes(lo.shape, hi.shape, shape))
         elif a.kind == "normal":
             mu, sd = np.asarray(p["mean"], float), np.asarray(p["std"], float)
-            v = mu + sd * rng.standard_normal(np.broadcast(mu, sd).shape)
+            v = mu + sd * rng.standard_normal(np.broadcast_shapes(mu.shape, sd.shape, shape))
         elif a.kind == "so3":
             q = rng.standard_normal(4)  # isotropic in R^4 → uniform on S^3 → Haar measure on SO(3)
             v = matrix_from_quaternion(q / np.linalg.norm(q))
