@@ -15,20 +15,28 @@ the uncoupled and the coupled laws share this loop and the compiled loop is cach
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
 from .._jit import njit
 from ..control.coupling import coupled_law
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
-from ..geometry.vec import load9, store9
-from ..reference.formation import NPOS, formation_frame_jets
+from ..geometry.vec import load3, load9, matTvec, norm, store9, sub
+from ..reference.formation import NPOS, agent_reference_position, formation_frame_jets
+from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_derivative
 
+#: fleets at least this large run the per-agent loops on all threads (numba prange); smaller
+#: fleets run them serially (a parallel region costs microseconds). Both give the same bits: each
+#: agent's arithmetic is the same, only the order in which agents are visited differs.
+PARALLEL_MIN_AGENTS = 64
+
 
 @njit
-def make_workspace():
-    """Scratch arrays of the formation frame jets (shared by all agents at one time)."""
+def make_workspace(n=1):
+    """Scratch arrays of the formation frame jets (shared by all agents at one time) and a p_i jet
+    buffer per agent (n of them, so that agents can be evaluated in parallel)."""
     return (
         np.zeros((NPOS, 3)),  # ρ_f jet
         np.zeros((NPOS, 1)),  # ψ jet
@@ -36,6 +44,7 @@ def make_workspace():
         np.zeros((NPOS - 1, 3)),  # ω_f jet
         np.zeros((NPOS - 1, 9)),  # S(ω_f) jet
         np.zeros((NPOS, 3)),  # p_i jet (per agent, reused)
+        np.zeros((max(n, 1), NPOS, 3)),  # p_i jet of agent i (parallel sweeps)
     )
 
 
@@ -44,68 +53,160 @@ def frame_at(form, ws, t):
     """Evaluate the formation frame jets at time t into the workspace ``ws``; returns the jets the
     sweeps read: (ρ_f jet, R_f jet, ω_f jet, the per-agent p_i jet buffer)."""
     rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet = ws
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
     formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
     return rho_f_jet, Rf_jet, wf_jet, p_jet
 
 
+#: what :func:`agent_after_reference` evaluates for one agent once sweep 0 is in S
+PART_SWEEP1 = 1  # sweep 1 of a coupled law
+PART_SWEEP2 = 2  # sweep 2 of a coupled law
+PART_FINAL = 3  # the final sweep (attitude loop)
+PART_UNCOUPLED = 4  # law (4.11), sweeps 1, 2 and the final sweep in turn (law none)
+
+
 @njit
-def controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
-    n = X.shape[0]
-    for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
+def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
+    """Sweep 0 of agent i (reference and errors); returns its fault code, also set in A_STATUS."""
+    code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+    if code != 0:
+        A[i, L.A_STATUS] = code
+    return code
+
+
+@njit
+def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
+    """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code."""
+    if part == PART_UNCOUPLED:
         law_uncoupled(i, P, S, 0)
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 1)
         sweep2(i, X, P, Rf_jet, wf_jet, S)
         law_uncoupled(i, P, S, 2)
-        code = final_sweep(i, X, P, Rf_jet, S, U, A)
-        if code != 0:
-            return code, i
+    elif part == PART_SWEEP1:
+        sweep1(i, X, P, Rf_jet, wf_jet, S)
+        return 0
+    elif part == PART_SWEEP2:
+        sweep2(i, X, P, Rf_jet, wf_jet, S)
+        return 0
+    return final_sweep(i, X, P, Rf_jet, S, U, A)
+
+
+@njit
+def _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
+    for i in range(X.shape[0]):
+        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
+
+
+@njit(parallel=True)
+def _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
+    for i in prange(X.shape[0]):
+        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
+
+
+@njit
+def _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
+    for i in range(X.shape[0]):
+        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit(parallel=True)
+def _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
+    for i in prange(X.shape[0]):
+        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def _first_fault(codes):
+    for i in range(codes.shape[0]):
+        if codes[i] != 0:
+            return codes[i], i
     return 0, -1
 
 
 @njit
-def controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A):
-    """All agents with a coupling law (``thesis`` or ``consensus``): every û_i depends on other
-    agents' errors, so each sweep runs over the whole fleet before the law maps the errors of that
-    order to û^(k) (ERRATA.md: all f, then all ḟ, then all jerks)."""
-    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+def reference_fleet(t, X, P, shapes, rho_f_jet, Rf_jet, ws, S, A):
+    """Sweep 0 of every agent (on all threads for a large fleet); returns (first fault code, its
+    agent) or (0, −1). Every agent is evaluated even if one faults."""
     n = X.shape[0]
-    for i in range(n):
-        code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
-        if code != 0:
-            A[i, L.A_STATUS] = code
-            return code, i
+    pj = ws[6] if ws[6].shape[0] >= n else np.zeros((n, NPOS, 3))
+    codes = np.zeros(n, dtype=np.int64)
+    if n >= PARALLEL_MIN_AGENTS:
+        _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
+    else:
+        _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
+    return _first_fault(codes)
+
+
+@njit
+def after_reference_fleet(part, X, P, Rf_jet, wf_jet, S, U, A):
+    """``part`` (PART_*) of the controller for every agent, on all threads for a large fleet; returns
+    (first fault code, its agent) or (0, −1). Every agent is evaluated even if one faults."""
+    n = X.shape[0]
+    codes = np.zeros(n, dtype=np.int64)
+    if n >= PARALLEL_MIN_AGENTS:
+        _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
+    else:
+        _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
+    return _first_fault(codes)
+
+
+@njit
+def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0."""
+    return after_reference_fleet(PART_UNCOUPLED, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """All agents with a coupling law (``thesis`` or ``consensus``), after sweep 0: every û_i
+    depends on other agents' errors, so each sweep runs over the whole fleet before the law maps
+    the errors of that order to û^(k) (docs/thesis-errata.md: all f, then all ḟ, then all jerks)."""
     coupled_law(law_code, law, P, S, 0)
-    for i in range(n):
-        sweep1(i, X, P, Rf_jet, wf_jet, S)
+    after_reference_fleet(PART_SWEEP1, X, P, Rf_jet, wf_jet, S, U, A)
     coupled_law(law_code, law, P, S, 1)
-    for i in range(n):
-        sweep2(i, X, P, Rf_jet, wf_jet, S)
+    after_reference_fleet(PART_SWEEP2, X, P, Rf_jet, wf_jet, S, U, A)
     coupled_law(law_code, law, P, S, 2)
-    first = 0
-    agent = -1
-    for i in range(n):
-        code = final_sweep(i, X, P, Rf_jet, S, U, A)
-        if code != 0 and first == 0:
-            first = code
-            agent = i
-    return first, agent
+    return after_reference_fleet(PART_FINAL, X, P, Rf_jet, wf_jet, S, U, A)
+
+
+@njit
+def control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A):
+    """The coupling law, position and attitude loops of every agent once sweep 0 (reference and
+    errors) is in S; shared by the formation reference (:func:`control`) and an external one
+    (:func:`fleetform.reference.external.control_external`)."""
+    if law_code == 0:
+        return controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A)
+    return controller_coupled(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
 
 
 @njit
 def control(law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Evaluate the controller of every agent with the coupling law ``law_code`` (LAW_CODES);
-    ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`."""
-    if law_code == 0:
-        return controller_uncoupled(t, X, P, form, shapes, law, ws, S, U, A)
-    return controller_coupled(law_code, t, X, P, form, shapes, law, ws, S, U, A)
+    ``law`` is the tuple of :func:`fleetform.coupling.pack.pack_law`. Returns (fault code, agent)
+    of the first faulting agent, or (0, −1); every agent of a stage is evaluated even if one faults
+    (a fault in sweep 0 stops before the law)."""
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
+    code, agent = reference_fleet(t, X, P, shapes, rho_f_jet, Rf_jet, ws, S, A)
+    if code != 0:
+        return code, agent
+    return control_after_reference(law_code, X, P, Rf_jet, wf_jet, law, S, U, A)
+
+
+@njit
+def diverged_between_controls(t, X, P, form, shapes, ws, A):
+    """Between two evaluations of a held controller: the first agent whose position error
+    ‖R_fᵀ(ρ_r − ρ)‖ at time t reaches its limit P_EMAX (its A_STATUS set to FAULT_DIVERGED), else −1.
+    The same test as the controller's, so a divergence is noticed at the step it happens."""
+    rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
+    Rf = load9(Rf_jet[0], 0)
+    for i in range(X.shape[0]):
+        signal_jet(shapes[i], t, 0, p_jet)
+        rho_r = agent_reference_position(rho_f_jet, Rf_jet, p_jet, 0)
+        if not (norm(matTvec(Rf, sub(rho_r, load3(X[i], L.RHO)))) < P[i, L.P_EMAX]):
+            A[i, L.A_STATUS] = L.FAULT_DIVERGED
+            return i
+    return -1
 
 
 @njit
@@ -125,6 +226,66 @@ def _derivative_all(t, X, P, U, A, dist, dX):
         quadrotor_derivative(
             X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i, L.A_DISS], dX[i]
         )
+
+
+@njit
+def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
+    """One RK4 step of agent i with its inputs U[i] held (zero-order hold), re-projected onto SO(3);
+    returns False if the new state is not finite. The arithmetic of the fleet-wide stages."""
+    nx = X.shape[1]
+    F_ext, tau_ext = _disturbance(dist, i, t)
+    f = U[i, L.U_F]
+    tau = (U[i, 1], U[i, 2], U[i, 3])
+    diss = A[i, L.A_DISS]
+    x = X[i]
+    xs = Xs[i]
+    quadrotor_derivative(x, P[i], f, tau, F_ext, tau_ext, diss, k1[i])
+    for j in range(nx):
+        xs[j] = x[j] + 0.5 * dt * k1[i, j]
+    F_ext, tau_ext = _disturbance(dist, i, t + 0.5 * dt)
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k2[i])
+    for j in range(nx):
+        xs[j] = x[j] + 0.5 * dt * k2[i, j]
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k3[i])
+    for j in range(nx):
+        xs[j] = x[j] + dt * k3[i, j]
+    F_ext, tau_ext = _disturbance(dist, i, t + dt)
+    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k4[i])
+    for j in range(nx):
+        x[j] += dt / 6.0 * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
+    store9(x, L.ROT, orthonormalize(load9(x, L.ROT)))
+    s = 0.0
+    for j in range(nx):
+        s += x[j]
+    return np.isfinite(s)
+
+
+@njit
+def _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    for i in range(X.shape[0]):
+        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
+
+
+@njit(parallel=True)
+def _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    for i in prange(X.shape[0]):
+        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
+
+
+@njit
+def rk4_fleet(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
+    """One RK4 step of every agent with held inputs (agents are independent in the dynamics, so
+    each agent's four stages run back to back); returns the first agent with a non-finite state
+    or −1."""
+    n = X.shape[0]
+    if n >= PARALLEL_MIN_AGENTS:
+        _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+    else:
+        _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+    for i in range(n):
+        if not ok[i]:
+            return i
+    return -1
 
 
 @njit
@@ -162,10 +323,11 @@ def simulate(
         last = nsteps
     n = X.shape[0]
     nx = X.shape[1]
-    ws = make_workspace()
+    ws = make_workspace(n)
     S = np.zeros((n, L.NS))
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
+    ok = np.ones(n, dtype=np.bool_)
     k1 = np.empty((n, nx))
     k2 = np.empty((n, nx))
     k3 = np.empty((n, nx))
@@ -182,11 +344,21 @@ def simulate(
                 # keep the faulted sample: the state and what the controller computed from it
                 nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 return step, code, agent, t, nrec
+        elif step > first:  # a held controller: the state is still checked at every step
+            agent = diverged_between_controls(t, X, P, form, shapes, ws, A)
+            if agent >= 0:
+                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
+                return step, L.FAULT_DIVERGED, agent, t, nrec
         if step % record_every == 0 or step == nsteps:
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
             break
-        # --- RK4 ---
+        if not continuous:  # --- RK4 with the inputs held: agent by agent ---
+            bad = rk4_fleet(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
+            if bad >= 0:
+                return step + 1, L.FAULT_NAN, bad, t + dt, nrec
+            continue
+        # --- RK4 with the controller at every stage ---
         _derivative_all(t, X, P, U, A, dist, k1)
         for i in range(n):
             for j in range(nx):

@@ -140,12 +140,20 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
     return acc.result()
 
 
-def run_batch(base, assignments: Sequence[Sequence[str]], settings: SummarySettings) -> dict:
+def run_batch(
+    base, assignments: Sequence[Sequence[str]], settings: SummarySettings, threads: int | None = None
+) -> dict:
     """The Dask task: build the runs (``base`` with each run's ``--set`` assignments, validated
-    by the client before any work) and simulate them as one batch. Returns the summaries and the
-    batch's wall time (s) and agent-steps."""
+    by the client before any work) and simulate them as one batch. ``threads``: numba threads of
+    the batch's parallel loops (Dask tasks pass 1: a worker thread is one core; the results are
+    the same bits with any number). Returns the summaries and the batch's wall time (s) and
+    agent-steps."""
     from ..scenarios.registry import override
 
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     t0 = time.perf_counter()
     scenarios = [override(base, list(a)) for a in assignments]
     out = simulate_batch(scenarios, settings)

@@ -115,7 +115,7 @@ def run_sweep(spec, out=None, *, workers: int | None = None, scheduler: str | No
             with _client(workers, scheduler, client, len(todo)) as c:
                 key = digest(spec)
                 futures = {
-                    c.submit(run_batch, plan.base, assignments, spec.summary, key=f"fleetform-sweep-{key}-{b}",
+                    c.submit(run_batch, plan.base, assignments, spec.summary, 1, key=f"fleetform-sweep-{key}-{b}",
                              pure=False, retries=2): b
                     for b, assignments in zip(todo, payload, strict=True)
                 }  # fmt: skip

@@ -1,5 +1,5 @@
-"""The ``fleetform sweep`` and ``fleetform sweeps`` commands (options and handlers; the CLI
-registers them). Bad input (the spec, a run that fails validation, an unreachable scheduler, a
+"""``fleetform sweep NAME-or-SPEC.toml --out DIR [--workers N | --scheduler tcp://HOST:PORT] [--resume]``
+and ``fleetform sweeps`` (the shipped sweeps), :mod:`fleetform.sweep`. Bad input (the spec, a run that fails validation, an unreachable scheduler, a
 different spec on ``--resume``) exits 2 with one ``error:`` line before any work."""
 
 from __future__ import annotations
@@ -7,8 +7,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-SWEEP_HELP = "run a sweep or Monte Carlo study (shipped or a spec file) on Dask, results in a zarr store"
-SWEEP_DESCRIPTION = (
+from .common import EXIT_OK
+
+HELP = "run a sweep or Monte Carlo study (shipped or a spec file) on Dask, results in a zarr store"
+DESCRIPTION = (
     "Run a sweep: a base scenario plus axes over any --set key (grids, lists, seeded random draws), "
     "batched into compiled calls and run on a LocalCluster of N worker processes (--workers, default: the "
     "cores; 0: in this process) or on an existing cluster (--scheduler tcp://HOST:PORT). Writes DIR/runs.zarr "
@@ -17,6 +19,9 @@ SWEEP_DESCRIPTION = (
     "recomputing a stored batch. See docs/sweeps.md."
 )
 SWEEPS_HELP = "list the shipped sweeps"
+SWEEPS_DESCRIPTION = (
+    "List the shipped sweeps (fleetform/sweep/specs/*.toml) by name, each with a one-line description."
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,7 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from .engine import run_sweep
+    from ..sweep.engine import run_sweep
 
     overrides = {} if args.num is None else {"num": args.num}
     plan, ds, info = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -52,17 +57,17 @@ def handler(args: argparse.Namespace) -> int:
         print("\n".join(line for line in text.splitlines() if line.startswith("- ")))
     for f in info["files"]:
         print(f"wrote {f}")
-    return 0
+    return EXIT_OK
 
 
-def add_list_arguments(p: argparse.ArgumentParser) -> None:
+def sweeps_arguments(p: argparse.ArgumentParser) -> None:
     del p
 
 
-def list_handler(args: argparse.Namespace) -> int:
-    from .spec import shipped
+def sweeps_handler(args: argparse.Namespace) -> int:
+    from ..sweep.spec import shipped
 
     for name, text in shipped().items():
         print(f"{name:24s} {text}")
     sys.stdout.flush()
-    return 0
+    return EXIT_OK
