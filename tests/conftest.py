@@ -94,4 +94,16 @@ def omega_d_defects(res, dt: float):
     return float(np.abs(om_fd - om_d[2:-2]).max()), float(np.abs(ddt(om_d) - omdd[2:-2]).max())
 
 
-__all__ = ["omega_d_defects", "random_agents", "random_spd", "scenario", "thesis_gains"]
+def defects_away_from(res, dt, cross):
+    """omega_d_defects over the windows of records ≥ 4 samples away from the indices ``cross``."""
+    edges = [0, *[c for k in cross for c in (k - 3, k + 4)], res.t.size]
+    out = []
+    for lo, hi in zip(edges[::2], edges[1::2], strict=True):
+        if hi - lo > 12:
+            part = dataclasses.replace(res, t=res.t[lo:hi], X=res.X[lo:hi], U=res.U[lo:hi], A=res.A[lo:hi],
+                                       S=res.S[lo:hi])  # fmt: skip
+            out.append(omega_d_defects(part, dt))
+    return np.max(out, axis=0)
+
+
+__all__ = ["defects_away_from", "omega_d_defects", "random_agents", "random_spd", "scenario", "thesis_gains"]

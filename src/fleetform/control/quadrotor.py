@@ -57,6 +57,8 @@ from ..reference.flatness import quadrotor_reference
 from ..reference.formation import agent_reference_position
 from ..reference.signals import signal_jet
 from ..vehicles import layout as L
+from .integral import integral_on, integral_sweep, with_estimate
+from .thrust import aligned_thrust, aligned_thrust_rate
 
 #: 1 + f_d3 below this stops the run (R_d of (4.26) is singular at f_d = −e3)
 FD3_EPS = 1e-6
@@ -110,6 +112,8 @@ def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     nu = load3(X[i], L.NU)
     store3(row, L.S_RHO_E, matTvec(Rf, sub(rho_r, rho)))  # (4.7a)
     store3(row, L.S_NU_E, matTvec(Rf, sub(rho_rd, matvec(R, nu))))  # (4.7b)
+    if integral_on(P, i):
+        integral_sweep(i, X, P, Rf_jet, S)  # ξ and the estimate D̂ with its exact rates
     if not (f_r > 0.0) or 1.0 + r[2] < FD3_EPS:
         return L.FAULT_REFERENCE
     return L.FAULT_NONE
@@ -126,14 +130,18 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
     wf = load3(wf_jet[0], 0)
     rho_rdd = load3(row, L.S_RHO_R + 6)
     u = scale(_u_sign(P, i), load3(row, L.S_U))
-    # h = m (g e3 − ρ̈_r + R_f û) = R e3 f  (the realised thrust vector, (4.18) corrected)
-    h = scale(m, add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u)))
+    # h = m (g e3 − ρ̈_r + R_f û [+ D̂]) = R e3 f  (the realised thrust vector, (4.18) corrected)
+    h = scale(m, with_estimate(P, i, row, 0, add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u))))
     f = norm(h)
+    R = load9(X[i], L.ROT)
+    if P[i, L.P_ALIGN] > 0.0:  # attitude-aware thrust f = ‖h‖ max(0, α)^k (control/thrust.py)
+        row[L.S_HNORM] = f
+        f, alpha = aligned_thrust(h, R, P[i, L.P_ALIGN])
+        row[L.S_ALIGN] = alpha
     store3(row, L.S_H, h)
     row[L.S_F] = f
-    R = load9(X[i], L.ROT)
-    # actual acceleration ρ̈ = g e3 − R e3 f / m; a = R_fᵀ (ρ̈_r − ρ̈)
-    rho_dd = sub((0.0, 0.0, g), scale(f / m, col(R, 2)))
+    # actual acceleration ρ̈ = g e3 − R e3 f / m [+ D̂]; a = R_fᵀ (ρ̈_r − ρ̈)
+    rho_dd = with_estimate(P, i, row, 0, sub((0.0, 0.0, g), scale(f / m, col(R, 2))))
     a = matTvec(Rf, sub(rho_rdd, rho_dd))
     store3(row, L.S_A, a)
     rho_e = load3(row, L.S_RHO_E)
@@ -156,16 +164,22 @@ def sweep2(i, X, P, Rf_jet, wf_jet, S):
     ud = scale(sg, load3(row, L.S_U + 3))
     rho_rddd = load3(row, L.S_RHO_R + 9)
     # ḣ = m (−ρ⃛_r + Ṙ_f û + R_f û̇)
-    hd = scale(m, add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud))))
+    hd = scale(m, with_estimate(P, i, row, 1, add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud)))))
     h = load3(row, L.S_H)
     f = row[L.S_F]
-    fd = dot(h, hd) / f
-    store3(row, L.S_H + 3, hd)
-    row[L.S_F + 1] = fd
     R = load9(X[i], L.ROT)
     om = load3(X[i], L.OMEGA)
-    # ρ⃛ = −(R S(ω) e3 f + R e3 ḟ)/m
-    jerk = scale(-1.0 / m, matvec(R, add(scale(f, cross(om, (0.0, 0.0, 1.0))), (0.0, 0.0, fd))))
+    if P[i, L.P_ALIGN] > 0.0:
+        fd, alphad = aligned_thrust_rate(h, hd, R, om, P[i, L.P_ALIGN])
+        row[L.S_ALIGN + 1] = alphad
+    else:
+        fd = dot(h, hd) / f
+    store3(row, L.S_H + 3, hd)
+    row[L.S_F + 1] = fd
+    # ρ⃛ = −(R S(ω) e3 f + R e3 ḟ)/m [+ D̂̇]
+    jerk = with_estimate(
+        P, i, row, 1, scale(-1.0 / m, matvec(R, add(scale(f, cross(om, (0.0, 0.0, 1.0))), (0.0, 0.0, fd))))
+    )
     a = load3(row, L.S_A)
     ad = sub(matTvec(Rf, sub(rho_rddd, jerk)), cross(wf, a))
     rho_e = load3(row, L.S_RHO_E)
@@ -191,8 +205,10 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     ud = scale(sg, load3(row, L.S_U + 3))
     udd = scale(sg, load3(row, L.S_U + 6))
     rho_r4 = load3(row, L.S_RHO_R + 12)
-    # ḧ = m (−ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈)
-    hdd = scale(m, add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd))))
+    # ḧ = m (−ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈ [+ D̂̈])
+    hdd = scale(m, with_estimate(
+        P, i, row, 2, add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd)))
+    ))  # fmt: skip
     h = load3(row, L.S_H)
     hd = load3(row, L.S_H + 3)
     R_r = load9(row, L.S_R_R)
@@ -233,9 +249,15 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
         sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
         br if _printed(P, i, L.PRINTED_NO_J) else matvec(J, br),
     )
-    U[i, L.U_F] = f
+    if P[i, L.P_ALIGN] > 0.0:  # the attitude-aware thrust of sweep 1; ‖h‖ = ‖F‖ is checked below
+        U[i, L.U_F] = row[L.S_F]
+    else:
+        U[i, L.U_F] = f
     store3(U[i], L.U_TAU, tau)
     a = A[i]
+    if integral_on(P, i):
+        store3(a, L.A_XI_DOT, load3(row, L.S_XI + 3))
+        store3(a, L.A_DHAT, load3(row, L.S_DHAT))
     store3(a, L.A_FD, fd_)
     store3(a, L.A_OMD, om_d)
     store3(a, L.A_OMDD, omd_d)

@@ -43,6 +43,8 @@ import tomli_w
 from pydantic import BaseModel, ValidationError
 
 from .._atomic import write_text
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling, Edge
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
@@ -346,9 +348,14 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
             if not d.t_off > d.t_on:
                 raise _err(source, f"{at}.disturbance.t_off", f"must be > t_on = {d.t_on!r}", d.t_off)
             kw["disturbance"] = d
+        if am.robust is not None:
+            with _at(source, f"{at}.", nm):
+                kw["robust"] = RobustOptions(**am.robust.given(), agent=nm)
         agents.append(Agent(**kw))
 
     skw = {k: v for k, v in model.given().items() if k in ("description", "seed")}
+    if model.safety is not None:
+        skw["safety"] = SafetyFilter(**model.safety.given())
     return Scenario(
         agents=tuple(agents),
         formation=formation,
@@ -790,8 +797,19 @@ def _scenario_out(sc: Scenario) -> dict:
                 force=_nums(dist.force), torque=_nums(dist.torque), t_on=_num(dist.t_on),
                 t_off="inf" if t_off == math.inf else t_off,
             )  # fmt: skip
+        if a.robust is not None:
+            if a.robust.plant_feels_estimate:
+                raise ParameterError(
+                    f"{at}.robust.plant_feels_estimate: a test switch cannot be written to a file"
+                )
+            d["robust"] = Table({f: _num(getattr(a.robust, f)) for f in S.RobustModel.model_fields
+                                 if getattr(a.robust, f) is not None})  # fmt: skip
         agents.append(d)
     out["agents"] = agents
+    if sc.safety is not None:
+        out["safety"] = Table(
+            {f.name: _num(getattr(sc.safety, f.name)) for f in dataclasses.fields(sc.safety)}
+        )
     return out
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..sim.model import Scenario
 from ..vehicles.params import ParameterError
+from .robust import robust_inverted, robust_mass_error, robust_swap, robust_wind
 from .thesis import thesis_line5, thesis_pair, thesis_single
 from .unicycle import thesis_34
 
@@ -75,6 +76,24 @@ SCENARIOS["thesis-3.4-unicycles"] = (
 SCENARIOS["thesis-3.4-unicycles-uncoupled"] = (
     lambda: thesis_34(coupled=False),
     "two unicycles from (3.88) on the circle (3.86), shape (3.87), gains (3.89), no coupling (Fig 3.2), 15 s",
+)
+
+# issue 13 (docs/robust.md): integral action, plant mass error, attitude-aware thrust
+SCENARIOS["robust-wind"] = (
+    robust_wind,
+    "one quadrotor on a line, a 0.6 N inertial push from t = 5 s, integral action, 90 s",
+)
+SCENARIOS["robust-mass-error"] = (
+    robust_mass_error,
+    "one quadrotor on a line whose controller believes 20 % less mass than the plant, integral action, 60 s",
+)
+SCENARIOS["robust-swap"] = (
+    robust_swap,
+    "four quadrotors swap places through the formation centre, CBF safety filter on û (downwash regions), 20 s",
+)
+SCENARIOS["robust-inverted"] = (
+    robust_inverted,
+    "200 quadrotors started upside down (seeded), attitude-aware thrust f = ‖h‖ max(0, α)², 30 s",
 )
 
 

@@ -28,6 +28,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 from pydantic_core import PydanticCustomError, PydanticUndefined, core_schema
 
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling
 from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
@@ -454,6 +456,37 @@ class DisturbanceModel(_Model):
     t_off: Annotated[Any, Check("t_off")] = F('end, > t_on; "inf": constant', "s", default=None, show='"inf"')
 
 
+class RobustModel(_Model):
+    """`[agents.robust]`: integral action, attitude-aware thrust, plant mass error (docs/robust.md)."""
+
+    k_i: NonNegative = F("integral gain k_i, bound of the estimated disturbance; 0: off", "m/s²",
+                         lib=(RobustOptions, "k_i"))  # fmt: skip
+    gamma: Positive = F("integration rate γ of ξ̇ = γ(ρ_r − ρ)", "1/s", lib=(RobustOptions, "gamma"))
+    xi_max: Positive = F("radius of the free integrator ξ", "m", lib=(RobustOptions, "xi_max"))
+    xi_band: Positive = F("anti-windup band: ‖ξ‖ ≤ xi_max + xi_band", "m", lib=(RobustOptions, "xi_band"))
+    thrust_alignment: NonNegative = F(
+        "exponent k of the thrust ‖h‖ max(0, α)^k; 0: the thesis f = ‖h‖, else ≥ 1",
+        lib=(RobustOptions, "thrust_alignment"),
+    )
+    plant_mass: Positive = F("mass of the simulated vehicle if not params.mass", "kg", default=None,
+                             show="params.mass")  # fmt: skip
+
+
+class SafetyModel(_Model):
+    """`[safety]`: the CBF safety filter on û of all agents (docs/robust.md)."""
+
+    radius: Positive = F("horizontal radius r of each protected region", "m", lib=(SafetyFilter, "radius"))
+    height: Positive = F("vertical half-height c ≥ r (downwash)", "m", lib=(SafetyFilter, "height"))
+    k0: Positive = F("CBF gain k0 of B̈ + k1 Ḃ + k0 B ≥ 0", "1/s²", lib=(SafetyFilter, "k0"))
+    k1: Positive = F("CBF gain k1", "1/s", lib=(SafetyFilter, "k1"))
+    horizon: Positive = F("pairs farther apart are left out of the QP", "m", lib=(SafetyFilter, "horizon"))
+    thrust_fraction: Positive = F(
+        "ū_i = thrust_fraction · f_r^min/m − k_i bounds ‖û'_i‖", lib=(SafetyFilter, "thrust_fraction")
+    )
+    active_tol: Positive = F("multiplier above which a row is active", lib=(SafetyFilter, "active_tol"))
+    enabled: bool = F("false: run without the filter (same records)", lib=(SafetyFilter, "enabled"))
+
+
 class AgentModel(_Model):
     """`[[agents]]`: one quadrotor; the agents' order is the order of K̃'s rows."""
 
@@ -467,6 +500,7 @@ class AgentModel(_Model):
     )
     initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
+    robust: RobustModel = F("robustness options (issue 13)", default=None, show="all off")
 
 
 _VEHICLE_DOC = (
@@ -489,6 +523,7 @@ class ScenarioModel(_Model):
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+    safety: SafetyModel = F("the safety filter on û", default=None, show="off")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
@@ -802,6 +837,8 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
     ("[agents.gains], [defaults.gains]", GainsModel),
     ("[agents.initial]", InitialModel),
     ("[agents.disturbance]", DisturbanceModel),
+    ("[agents.robust]", RobustModel),
+    ("[safety]", SafetyModel),
 )
 
 

@@ -151,6 +151,8 @@ def to_dataset(result):
         if values.shape != expect:
             raise ValueError(f"{name}: expected shape {expect}, got {values.shape}")
         data_vars[name] = (dims, values, {"units": units, "description": desc})
+    for name, (dims, values, units, desc) in getattr(result, "extra", {}).items():  # e.g. the safety filter's
+        data_vars[name] = (dims, np.asarray(values, dtype=np.float64), {"units": units, "description": desc})
     coords = {
         "time": ("time", t.copy(), {"units": "s", "description": "simulation time t"}),
         "agent": ("agent", np.array(names, dtype=object), {"description": "agent name"}),

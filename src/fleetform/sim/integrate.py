@@ -18,6 +18,7 @@ import numpy as np
 
 from .._jit import njit
 from ..control.coupling import coupled_law
+from ..control.integral import robust_state_derivative
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
 from ..geometry.vec import load9, store9
@@ -125,6 +126,8 @@ def _derivative_all(t, X, P, U, A, dist, dX):
         quadrotor_derivative(
             X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i, L.A_DISS], dX[i]
         )
+        if X.shape[1] > L.NX:  # the optional integrator block (control/integral.py)
+            robust_state_derivative(X[i], P[i], A[i], dX[i])
 
 
 @njit

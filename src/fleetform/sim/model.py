@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling
 from ..geometry.rotations import matrix_from_rpy
 from ..reference import signals as sig
@@ -66,6 +68,8 @@ class Agent:
     shape: sig.Signal = field(default_factory=lambda: sig.constant((0.0, 0.0, 0.0)))
     initial: InitialState = field(default_factory=InitialState)
     disturbance: Disturbance | None = None
+    #: integral action, attitude-aware thrust, plant mass error (issue 13); None: all off
+    robust: RobustOptions | None = None
     #: layout.PRINTED_* bit flags: reproduce printed (wrong) thesis forms. Negative-control tests only.
     printed_forms: int = 0
 
@@ -139,3 +143,5 @@ class Scenario(FleetScenario):
     name: str = "custom"
     description: str = ""
     seed: int = 0
+    #: the safety filter on û (issue 13, control/safety.py); None: off
+    safety: SafetyFilter | None = None

@@ -47,6 +47,8 @@ class SimResult:
     P: np.ndarray
     fault: dict | None = None
     analysis: dict = field(default_factory=dict)
+    #: further recorded variables, name → (dims, values, units, description) (safety filter: clearance, filter_active)
+    extra: dict = field(default_factory=dict)
 
     def _s(self, name):
         o, w = _OFF[name]

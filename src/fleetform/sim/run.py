@@ -9,6 +9,8 @@ import numpy as np
 
 from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
+from ..control.robust import estimate_bounds, pack_robust, state_width
+from ..control.safety import SafetyQP, pair_clearance
 from ..coupling.graph import components, condition_number, edge_pairs, input_bounds, k_tilde, spectrum
 from ..coupling.graph import validate as validate_coupling
 from ..coupling.pack import LAW_CODES, pack_law
@@ -16,6 +18,7 @@ from ..geometry.so3 import minimal_tilt
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
+from .filtered import simulate_filtered
 from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
 from .model import Scenario
 from .result import REC_S_COLS, SimResult
@@ -56,7 +59,7 @@ def pack(scenario: Scenario):
     """Arrays of the compiled loop: X0 (n, NX), P (n, NP), form, shapes (n, 3, NPAR), dist (n, 8)."""
     agents = scenario.agents
     n = len(agents)
-    X0 = np.zeros((n, L.NX))
+    X0 = np.zeros((n, state_width(a.robust for a in agents)))
     dist = np.zeros((n, 8))
     shapes = np.zeros((n, 3, NPAR))
     for i, a in enumerate(agents):
@@ -75,6 +78,7 @@ def pack(scenario: Scenario):
         [a.params for a in agents], [a.gains for a in agents], scenario.integration.e_max,
         [a.printed_forms for a in agents],
     )  # fmt: skip
+    pack_robust(P, [a.robust for a in agents])
     f = scenario.formation
     axis = np.asarray(f.axis, dtype=float)
     form = (
@@ -138,6 +142,8 @@ def check(scenario: Scenario) -> dict:
                 f"r3 = −1 (1 + r3 = {r3min[i]:.3g}) at t = {tr[i]:.4g} s"
             )
     check_separation(scenario, times, rho_r)
+    if scenario.safety is not None:
+        check_safety(scenario, times, rho_r)
     analysis.update(coupling_analysis(scenario))
     need = thrust_bounds(scenario, analysis)
     analysis["thrust_bound"] = need.tolist()
@@ -201,7 +207,10 @@ def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
     condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (ERRATA.md (4.19) and Findings)."""
     own = np.array([a.gains.thrust_bound() for a in scenario.agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
     m = np.array([a.params.mass for a in scenario.agents])
-    return m * input_bounds(scenario.coupling, scenario.names, own)
+    # + m k_i: the integral action's estimate adds at most that (control/robust.py)
+    return m * input_bounds(scenario.coupling, scenario.names, own) + estimate_bounds(
+        [a.robust for a in scenario.agents], m
+    )
 
 
 def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:
@@ -226,6 +235,32 @@ def check_separation(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -
             )
 
 
+def check_safety(scenario: Scenario, times: np.ndarray, rho_r: np.ndarray) -> None:
+    """The safety filter's settings, and a formation that allows them: at the start and at the end
+    (where the filter cannot move the references) no two references, and at t = 0 no two agents,
+    may be inside each other's protected region (ParameterError naming the pair)."""
+    sf = scenario.safety
+    sf.validate()
+    if sf.enabled and scenario.integration.control != "zoh":
+        raise ParameterError(
+            f"integration.control: the safety filter runs with 'zoh', got {scenario.integration.control!r}"
+        )
+    rho0 = np.array([[a.initial.rho for a in scenario.agents]], dtype=float)
+    for what, k, pts in (
+        ("shape points", 0, rho_r[:1]),
+        ("shape points", -1, rho_r[-1:]),
+        ("initial positions", 0, rho0),
+    ):
+        c, pair = pair_clearance(pts, sf.radius, sf.height)
+        if c[0] <= 0.0:
+            a, b = (scenario.agents[int(x)].name for x in pair[0])
+            raise ParameterError(
+                f"safety.radius: {sf.radius:g} m (height {sf.height:g} m) is larger than the formation allows: the "
+                f"{what} of agents '{a}' and '{b}' at t = {times[k]:.4g} s are already inside each other's "
+                f"protected region (clearance {c[0]:.4g} m)"
+            )
+
+
 #: agent-steps per chunk when a run reports progress (about 0.1–0.2 s of work)
 PROGRESS_CHUNK = 200_000
 
@@ -241,13 +276,17 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     nsteps = int(round(cfg.duration / cfg.dt))
     nrec = nsteps // cfg.record_every + 2
     n = X0.shape[0]
-    Xrec = np.zeros((nrec, n, L.NX))
+    Xrec = np.zeros((nrec, n, X0.shape[1]))
     Urec = np.zeros((nrec, n, L.NU_OUT))
     Arec = np.zeros((nrec, n, L.NA))
     Srec = np.zeros((nrec, n, REC_S_COLS.size))
     trec = np.zeros(nrec)
     X = X0.copy()
     law = law_tuple(scenario)
+    if scenario.safety is not None:  # the safety filter (issue 13): staged controller, sim/filtered.py
+        return _run_safety(
+            scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec
+        )
     chunk = nsteps
     if progress is not None:
         chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
@@ -277,6 +316,45 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     return SimResult(
         scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
         fault=fault, analysis=analysis,
+    )  # fmt: skip
+
+
+def _run_safety(scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec):
+    """A run with the safety filter (or, with safety.enabled false, without it but with the same
+    records): SimResult with the extra variables clearance (time) and filter_active (time × agent)."""
+    cfg, sf = scenario.integration, scenario.safety
+    n = X.shape[0]
+    active = np.zeros((trec.shape[0], n))
+    diagnosis = None
+    if sf.enabled:
+        fmin = np.asarray(analysis["f_r_min"]) if "f_r_min" in analysis else check(scenario)["f_r_min"]
+        m = P[:, L.P_M]
+        ubar = sf.thrust_fraction * np.asarray(fmin) / m - P[:, L.P_KI]
+        qp = SafetyQP(sf, ubar, scenario.names)
+        steps, code, agent, t_fault, k, diagnosis = simulate_filtered(
+            qp, LAW_CODES[scenario.law], X, P, form, shapes, law, dist, cfg.dt, nsteps, cfg.hold,
+            cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec, active,
+        )  # fmt: skip
+    else:
+        steps, code, agent, t_fault, k = simulate(
+            LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
+            cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
+        )  # fmt: skip
+    fault = None
+    if code != 0:
+        fault = {"code": int(code), "what": L.FAULT_NAMES.get(int(code), "unknown"),
+                 "agent": scenario.agents[agent].name if agent >= 0 else None, "time": float(t_fault),
+                 "step": int(steps)}  # fmt: skip
+        if diagnosis:
+            fault["diagnosis"] = diagnosis
+    clearance = pair_clearance(Xrec[:k, :, L.RHO : L.RHO + 3], sf.radius, sf.height)[0]
+    extra = {
+        "clearance": (("time",), clearance, "m", "smallest pairwise clearance to the protected (downwash) regions; < 0 inside"),
+        "filter_active": (("time", "agent"), active[:k], "1", "1 where the safety filter changed the agent's û"),
+    }  # fmt: skip
+    return SimResult(
+        scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
+        fault=fault, analysis=analysis, extra=extra,
     )  # fmt: skip
 
 

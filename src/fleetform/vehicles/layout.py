@@ -21,6 +21,10 @@ ROT = 6
 OMEGA = 15
 WDISS = 18
 NX = 19
+# optional blocks, present only when some agent needs them (X.shape[1] is read at run time)
+X_XI = 19  # ξ (3, I, m): integrator of the integral action (fleetform.control.integral)
+X_MHAT = 22  # mass estimate (kg), reserved (zero)
+NX_ROBUST = 23
 
 # --- parameters P ---
 P_M = 0
@@ -36,7 +40,15 @@ P_KOM = 35
 P_FMIN = 44  # thrust below which the run stops (N)
 P_EMAX = 45  # position error norm above which the run is declared divergent (m)
 P_PRINTED = 46  # bit flags reproducing printed (wrong) thesis forms — negative-control tests only
-NP = 47
+# robust options (fleetform.control.robust, 47..62); 0 = off, which is bit-identical to the thesis path
+P_KI = 47  # integral gain k_i (m/s²): bound of the estimated disturbance acceleration; 0 = off
+P_XIMAX = 48  # ξ_max (m): the integrator is free inside ‖ξ‖ ≤ ξ_max
+P_XIBAND = 49  # anti-windup band (m): ‖ξ‖ ≤ ξ_max + band once inside
+P_M_PLANT = 50  # plant mass (kg) used only by the dynamics; 0 = the controller's mass P_M
+P_ALIGN = 51  # exponent k of the attitude-aware thrust f = ‖h‖ max(0, α)^k; 0 = thesis f = ‖h‖
+P_XIRATE = 52  # integration rate γ (1/s): ξ̇ = γ (ρ_r − ρ) inside the free region
+P_PLANT_EST = 53  # 1: the plant feels m D̂ as an external force (consistency check of the model; tests)
+NP = 63
 
 # --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
 PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
@@ -61,7 +73,11 @@ S_F = 72  # f, ḟ
 S_A = 74  # a = R_fᵀ(ρ̈_r − ρ̈): actual acceleration error (F)
 S_GEN = 77  # generalized coordinates (4.62): ρ̃, ρ̃̇, ρ̃̈ (9) then ν̃, ν̃̇, ν̃̈ (9), F (thesis law)
 S_UT = 95  # commanded virtual input and derivatives (3×3, F): Ũ (4.66) (thesis) or u (consensus)
-NS = 104
+S_XI = 104  # ξ, ξ̇, ξ̈ (3×3, I): integrator of the integral action and its exact rates
+S_DHAT = 113  # D̂, D̂̇, D̂̈ (3×3, I, m/s²): estimated disturbance acceleration D̂ = −k_i σ(ξ)
+S_ALIGN = 122  # α = (R e3)·h/‖h‖, α̇: alignment of the body thrust axis with the desired one
+S_HNORM = 124  # ‖h‖ (N): the thrust the thesis would command
+NS = 128
 
 # --- control output U (n, NU_OUT): f (N), τ (N m, B) ---
 U_F = 0
@@ -77,7 +93,9 @@ A_OME = 18  # ω_e (3)
 A_VATT = 21  # V = ½ω_eᵀJω_e + κ Σ k_s (1 − e_sᵀR_e e_s)
 A_DISS = 22  # ω_eᵀ K_ω ω_e
 A_STATUS = 23  # 0 ok, else a FAULT_* code
-NA = 24
+A_XI_DOT = 24  # ξ̇ (3): rate of the integrator state, integrated with the plant (0 when off)
+A_DHAT = 27  # D̂ (3, I, m/s²): the estimated disturbance acceleration (0 when off)
+NA = 30
 
 # --- fault codes (A_STATUS) ---
 FAULT_NONE = 0
@@ -86,10 +104,12 @@ FAULT_THRUST = 2
 FAULT_FD3 = 3
 FAULT_DIVERGED = 4
 FAULT_REFERENCE = 5
+FAULT_QP_INFEASIBLE = 6
 FAULT_NAMES = {
     FAULT_NAN: "non-finite value (NaN/Inf) in state or input",
     FAULT_THRUST: "thrust f at or below its minimum (f ≤ f_min)",
     FAULT_FD3: "desired thrust direction f_d3 near −1 (R_d singular, (4.26))",
     FAULT_DIVERGED: "position error beyond the divergence limit",
     FAULT_REFERENCE: "reference infeasible (f_r ≤ 0 or r3 near −1)",
+    FAULT_QP_INFEASIBLE: "safety filter QP infeasible (a pair cannot be kept apart within the thrust bound)",
 }

@@ -5,7 +5,8 @@
   Ṙ = R S(ω)                                (4.1c)
   J ω̇ = S(J ω) ω + τ + τ_ext                 (4.1d) plus an external torque in B
 
-with a full symmetric positive definite inertia J (kg m², body frame).
+with a full symmetric positive definite inertia J (kg m², body frame). The mass m is the plant's:
+``P_M_PLANT`` when set (a controller whose model mass ``P_M`` is wrong), else ``P_M``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ def quadrotor_derivative(x, P_i, f, tau, F_ext, tau_ext, diss, dx):
     B), an external force F_ext (N, I) and torque τ_ext (N m, B); ``diss`` is the attitude
     dissipation rate ω_eᵀK_ωω_e accumulated into the state's W entry."""
     m = P_i[L.P_M]
+    if P_i[L.P_M_PLANT] > 0.0:  # a plant whose mass differs from the controller's model
+        m = P_i[L.P_M_PLANT]
     g = P_i[L.P_G]
     R = load9(x, L.ROT)
     nu = load3(x, L.NU)

@@ -1,0 +1,161 @@
+"""The safety filter on û (issue 13, control/safety.py): no pair enters another's protected
+(downwash) region on robust-swap and on 100 seeded random crossings, the filter is inactive when
+all pairs are far, ω_d stays exact between active-set switches, an infeasible QP stops the run
+with a diagnosis naming the pair and the time, and bad settings are refused before the run."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from conftest import omega_d_defects
+from fleetform.control.safety import pair_clearance
+from fleetform.errors import ParameterError
+from fleetform.reference import signals as sig
+from fleetform.scenarios.robust import BRISK_GAINS, SWAP_SAFETY, robust_swap
+from fleetform.sim.model import Agent, Formation, InitialState, Integration, Scenario
+from fleetform.sim.run import check, run
+from fleetform.vehicles import layout as L
+from fleetform.vehicles.params import QuadrotorGains
+
+
+def test_swap_keeps_every_pair_outside_the_protected_regions():
+    res = run(robust_swap())
+    assert res.ok, res.fault
+    c = res.extra["clearance"][1]
+    active = res.extra["filter_active"][1]
+    off = run(robust_swap(safety=dataclasses.replace(SWAP_SAFETY, enabled=False)))
+    assert off.ok, off.fault
+    c_off = off.extra["clearance"][1]
+    print(f"\nrobust-swap: min clearance {c.min():.4g} m with the filter (active {active.mean():.1%} of "
+          f"agent-samples), {c_off.min():.4g} m without")  # fmt: skip
+    assert c.min() >= 0.0
+    assert c_off.min() < 0.0  # without the filter they do enter each other's region
+    err = max(v[-1].max() for v in res.error_norms().values())
+    assert err < 1e-2  # and they still arrive
+
+
+def _crossings(n_pairs, seed, duration=12.0):
+    """n_pairs independent crossings, 20 m apart: two agents at random points of a circle of radius
+    1–2 m cross to the opposite side (turned by a random small angle) at random times."""
+    rng = np.random.default_rng(seed)
+    agents = []
+    side = math.ceil(math.sqrt(n_pairs))
+    for p in range(n_pairs):
+        centre = np.array([20.0 * (p % side), 20.0 * (p // side), rng.uniform(-0.2, 0.2)])
+        t0 = rng.uniform(1.0, 3.0)
+        t1 = t0 + rng.uniform(4.0, 7.0)
+        r = rng.uniform(1.0, 2.0)
+        a = rng.uniform(0, 2 * np.pi)
+        for k, (a0, tw) in enumerate(
+            ((a, rng.uniform(-0.2, 0.2)), (a + np.pi + rng.uniform(-0.3, 0.3), 0.0))
+        ):
+            nm = f"p{p}a{k}"
+            q0 = centre + r * np.array([math.cos(a0), math.sin(a0), 0.0])
+            q1 = centre + r * np.array([math.cos(a0 + np.pi + tw), math.sin(a0 + np.pi + tw), 0.0])
+            agents.append(Agent(
+                name=nm, gains=QuadrotorGains(**BRISK_GAINS, agent=nm), shape=sig.segment(q0, q1, t0, t1),
+                initial=InitialState(rho=(float(q0[0]), float(q0[1]), float(q0[2]) - 1.0)),
+            ))  # fmt: skip
+    return Scenario(
+        agents=tuple(agents),
+        formation=Formation(rho_f=sig.constant((0.0, 0.0, -1.0)), psi=sig.scalar_constant(0.0), min_separation=0.0),
+        integration=Integration(duration=duration, dt=2e-3, record_every=5),
+        safety=SWAP_SAFETY,
+    )  # fmt: skip
+
+
+def test_hundred_random_crossings_keep_the_clearance():
+    sc = _crossings(100, seed=2026)
+    res = run(sc)
+    assert res.ok, res.fault
+    c = res.extra["clearance"][1]
+    # without the filter the references (and so the agents) do meet
+    rho_r = res.rho_r
+    c_ref = pair_clearance(rho_r, SWAP_SAFETY.radius, SWAP_SAFETY.height)[0]
+    print(f"\n100 crossings: min clearance {c.min():.4g} m with the filter; references {c_ref.min():.4g} m")
+    assert c_ref.min() < 0.0
+    assert c.min() >= 0.0
+
+
+def test_filter_inactive_when_all_pairs_are_far():
+    """Far apart, û is unchanged to round-off: the same arrays as without the filter."""
+    sc = robust_swap(duration=3.0)
+    far = tuple(
+        dataclasses.replace(a, shape=sig.constant((10.0 * i, 0.0, 0.0)), initial=InitialState(rho=(10.0 * i, 0.0, -1.0)))
+        for i, a in enumerate(sc.agents)
+    )  # fmt: skip
+    on = run(dataclasses.replace(sc, agents=far))
+    off = run(dataclasses.replace(sc, agents=far, safety=dataclasses.replace(SWAP_SAFETY, enabled=False)))
+    assert on.ok and off.ok
+    assert not on.extra["filter_active"][1].any()
+    np.testing.assert_allclose(on.u, off.u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(on.X, off.X, rtol=0, atol=1e-12)
+
+
+def test_omega_d_exact_between_active_set_switches():
+    """Along the filtered swap, ω_d and ω̇_d match finite differences except next to the samples
+    where some agent's filter activity switches (there λ̇ jumps: docs/robust.md)."""
+    dt = 1e-3
+    sc = robust_swap(duration=9.0)
+    sc = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=1))
+    res = run(sc)
+    assert res.ok, res.fault
+    active = res.extra["filter_active"][1]
+    k0, k1 = 4000, 8000  # the crossing
+    assert active[k0:k1].any()
+    switch = np.nonzero(np.any(np.diff(active, axis=0) != 0, axis=1))[0]
+    defects = []
+    lo = k0
+    for s in [*switch[(switch > k0) & (switch < k1)], k1]:
+        hi = s - 3
+        if hi - lo > 20:
+            part = dataclasses.replace(res, t=res.t[lo:hi], X=res.X[lo:hi], U=res.U[lo:hi], A=res.A[lo:hi],
+                                       S=res.S[lo:hi])  # fmt: skip
+            defects.append(omega_d_defects(part, dt))
+        lo = s + 4
+    d = np.array(defects)
+    scale = 1.0 + np.abs(res.omega_d).max()
+    print(f"\nfiltered swap: {len(defects)} windows, largest ω_d defect {d[:, 0].max() / scale:.3g}, "
+          f"ω̇_d {d[:, 1].max() / scale:.3g} (relative)")  # fmt: skip
+    assert d[:, 0].max() / scale < 1e-6
+    assert d[:, 1].max() / scale < 1e-5
+
+
+def test_infeasible_qp_stops_with_the_pair_and_time():
+    """Two agents rushing at each other with almost no thrust margin for the filter: the run stops
+    with FAULT_QP_INFEASIBLE, names the pair and keeps the partial result."""
+    sc = robust_swap(duration=6.0)
+    a, b = sc.agents[0], sc.agents[2]
+    a = dataclasses.replace(a, shape=sig.constant((-2.0, 0.0, 0.0)),
+                            initial=InitialState(rho=(-2.0, 0.0, -1.0), nu=(4.0, 0.0, 0.0)))  # fmt: skip
+    b = dataclasses.replace(b, shape=sig.constant((2.0, 0.0, 0.0)),
+                            initial=InitialState(rho=(2.0, 0.0, -1.0), nu=(-4.0, 0.0, 0.0)))  # fmt: skip
+    tight = dataclasses.replace(SWAP_SAFETY, thrust_fraction=0.05)
+    res = run(dataclasses.replace(sc, agents=(a, b), safety=tight))
+    assert not res.ok
+    assert res.fault["code"] == L.FAULT_QP_INFEASIBLE
+    assert (
+        "uav1" in res.fault["diagnosis"]
+        and "uav3" in res.fault["diagnosis"]
+        and "t = " in res.fault["diagnosis"]
+    )
+    assert res.t.size > 1
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (dict(radius=0.0), r"safety.radius: must be finite and > 0, got 0.0"),
+        (dict(height=-1.0), r"safety.height: must be finite and > 0, got -1.0"),
+        (dict(height=0.2, radius=0.3), r"safety.height: .* must be ≥ safety.radius = 0.3, got 0.2"),
+        (dict(radius=1.5, height=2.0), r"safety.radius: 1.5 m .* larger than the formation allows: the shape points of agents 'uav1' and 'uav2'"),
+    ],
+)  # fmt: skip
+def test_bad_safety_settings_are_refused(change, match):
+    sc = robust_swap()
+    with pytest.raises(ParameterError, match=match):
+        check(dataclasses.replace(sc, safety=dataclasses.replace(SWAP_SAFETY, **change)))
