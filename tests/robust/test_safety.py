@@ -25,11 +25,11 @@ from fleetform.vehicles.params import QuadrotorGains
 def test_swap_keeps_every_pair_outside_the_protected_regions():
     res = run(robust_swap())
     assert res.ok, res.fault
-    c = res.extra["clearance"][1]
-    active = res.extra["filter_active"][1]
+    c = res.clearance
+    active = res.filter_active
     off = run(robust_swap(safety=dataclasses.replace(SWAP_SAFETY, enabled=False)))
     assert off.ok, off.fault
-    c_off = off.extra["clearance"][1]
+    c_off = off.clearance
     print(f"\nrobust-swap: min clearance {c.min():.4g} m with the filter (active {active.mean():.1%} of "
           f"agent-samples), {c_off.min():.4g} m without")  # fmt: skip
     assert c.min() >= 0.0
@@ -72,7 +72,7 @@ def test_hundred_random_crossings_keep_the_clearance():
     sc = _crossings(100, seed=2026)
     res = run(sc)
     assert res.ok, res.fault
-    c = res.extra["clearance"][1]
+    c = res.clearance
     # without the filter the references (and so the agents) do meet
     rho_r = res.rho_r
     c_ref = pair_clearance(rho_r, SWAP_SAFETY.radius, SWAP_SAFETY.height)[0]
@@ -91,7 +91,7 @@ def test_filter_inactive_when_all_pairs_are_far():
     on = run(dataclasses.replace(sc, agents=far))
     off = run(dataclasses.replace(sc, agents=far, safety=dataclasses.replace(SWAP_SAFETY, enabled=False)))
     assert on.ok and off.ok
-    assert not on.extra["filter_active"][1].any()
+    assert not on.filter_active.any()
     np.testing.assert_allclose(on.u, off.u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(on.X, off.X, rtol=0, atol=1e-12)
 
@@ -104,7 +104,7 @@ def test_omega_d_exact_between_active_set_switches():
     sc = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=1))
     res = run(sc)
     assert res.ok, res.fault
-    active = res.extra["filter_active"][1]
+    active = res.filter_active
     k0, k1 = 4000, 8000  # the crossing
     assert active[k0:k1].any()
     switch = np.nonzero(np.any(np.diff(active, axis=0) != 0, axis=1))[0]

@@ -53,14 +53,13 @@ def integrator_jet(xi, e_p, e_v, gamma, xi_max, band):
 
 
 @njit(inline="always")
-def integral_sweep(i, X, P, Rf_jet, S):
+def integral_sweep(i, X, P, Rf, S):
     """ξ, ξ̇, ξ̈ and D̂, D̂̇, D̂̈ = −k_i d^k/dt^k σ_p(ξ) of agent i, written to S (after sweep 0).
 
-    ξ is read from X[i, X_XI] when the state has the block (else 0: a controller evaluated on a
+    Rf: R_f (3×3 tuple). ξ is read from X[i, X_XI] when the state has the block (else 0: a controller evaluated on a
     bare 19-column state, e.g. a reference scan)."""
     row = S[i]
     xi = load3(X[i], L.X_XI) if X.shape[1] >= L.NX_ROBUST else (0.0, 0.0, 0.0)
-    Rf = load9(Rf_jet[0], 0)
     e_p = matvec(Rf, load3(row, L.S_RHO_E))  # ρ_r − ρ  (I)
     e_v = matvec(Rf, load3(row, L.S_NU_E))  # ρ̇_r − Rν (I)
     xid, xidd = integrator_jet(xi, e_p, e_v, P[i, L.P_XIRATE], P[i, L.P_XIMAX], P[i, L.P_XIBAND])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.safety import FilterInfeasible, pair_clearance
+from ..control.safety import FilterInfeasible
 from ..geometry.so3 import orthonormalize
 from ..vehicles import layout as L
 from .integrate import _derivative_all, _record, make_workspace
@@ -50,13 +50,14 @@ def filtered_control(qp, law_code, t, X, P, form, shapes, law, ws, S, U, A):
         nominal.append(S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3].copy())
         Rf, rho, rr = _jets(ws, S, X, k)
         S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3] = qp.rate(k, nominal, Rf, rho, rr)
+    A[:, L.A_FILTER] = qp.active
     return stage(3, law_code, t, X, P, form, shapes, law, ws, S, U, A)
 
 
 def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, hold, record_every,
-                      S_cols, Xrec, Urec, Arec, Srec, trec, active):  # fmt: skip
-    """RK4 with the filtered controller under zero-order hold; ``active`` (records, n) receives
-    the filter's activity. Returns (steps, code, agent, time, records, diagnosis or None)."""
+                      S_cols, Xrec, Urec, Arec, Srec, trec):  # fmt: skip
+    """RK4 with the filtered controller under zero-order hold (the filter's activity is recorded in
+    A[:, A_FILTER]). Returns (steps, code, agent, time, records, diagnosis or None)."""
     n, nx = X.shape
     ws = make_workspace()
     S = np.zeros((n, L.NS))
@@ -64,7 +65,6 @@ def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, h
     A = np.zeros((n, L.NA))
     ks = [np.empty((n, nx)) for _ in range(4)]
     nrec = 0
-    act = np.zeros(n, dtype=bool)
     for step in range(nsteps + 1):
         t = step * dt
         if step % hold == 0:
@@ -75,15 +75,11 @@ def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, h
                 names = list(qp.names)
                 agent = names.index(exc.pair[0]) if exc.pair else -1
                 return step, L.FAULT_QP_INFEASIBLE, agent, t, nrec, str(exc)
-            act = qp.active.copy()
             if code:
                 nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 return step, code, agent, t, nrec, None
         if step % record_every == 0 or step == nsteps:
-            before = nrec
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
-            if nrec > before:
-                active[nrec - 1] = act
         if step == nsteps:
             break
         c = (0.0, 0.5, 0.5, 1.0)
@@ -97,8 +93,3 @@ def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, h
             bad = int(np.nonzero(~np.all(np.isfinite(X), axis=1))[0][0])
             return step + 1, L.FAULT_NAN, bad, t + dt, nrec, None
     return nsteps, 0, -1, nsteps * dt, nrec, None
-
-
-def clearance_of(result, cfg) -> np.ndarray:
-    """The ``clearance`` record (time,): smallest pairwise clearance (m) of the run's positions."""
-    return pair_clearance(result.X[:, :, L.RHO : L.RHO + 3], cfg.radius, cfg.height)[0]

@@ -11,7 +11,16 @@ from .._jit import njit
 from ..control.quadrotor import FD3_EPS, sweep0
 from ..control.robust import estimate_bounds, pack_robust, state_width
 from ..control.safety import SafetyQP, pair_clearance
-from ..coupling.graph import components, condition_number, edge_pairs, input_bounds, k_tilde, spectrum
+from ..coupling.graph import (
+    DENSE_MAX,
+    components,
+    condition_number,
+    edge_pairs,
+    extreme_eigenvalues,
+    input_bounds,
+    k_tilde,
+    spectrum,
+)
 from ..coupling.graph import validate as validate_coupling
 from ..coupling.pack import LAW_CODES, pack_law
 from ..geometry.so3 import minimal_tilt
@@ -105,7 +114,8 @@ def check(scenario: Scenario) -> dict:
     for nm in names:
         if not isinstance(nm, str) or not nm:
             raise ParameterError(f"agents.name: must be a non-empty string, got {nm!r}")
-    dup = sorted({x for x in names if names.count(x) > 1})
+    seen: set = set()
+    dup = sorted({x for x in names if x in seen or seen.add(x)})  # linear time
     if dup:
         raise ParameterError(f"agents.name: duplicate agent names {dup}")
     validate_coupling(scenario.coupling, names)
@@ -153,12 +163,12 @@ def check(scenario: Scenario) -> dict:
             raise ParameterError(
                 f"agent '{a.name}': gains: {THRUST_FORMULA[scenario.law]} = {need[i]:.4g} N exceeds f_r^min = "
                 f"{fmin[i]:.4g} N by {need[i] - fmin[i]:.4g} N, so f > 0 and f_d3 > 0 are not guaranteed "
-                f"((4.19), ERRATA.md Findings); lower the gains or set integration.allow_thrust_margin"
+                f"((4.19), docs/thesis-errata.md Findings); lower the gains or set integration.allow_thrust_margin"
             )
     return analysis
 
 
-#: the sufficient thrust condition per law (ERRATA.md (4.19) and Findings), as printed in messages
+#: the sufficient thrust condition per law (docs/thesis-errata.md (4.19) and Findings), as printed in messages
 THRUST_FORMULA = {
     "none": "m(k_rho + ‖K_nu‖₂)",
     "thesis": "m Σ_j |[K̃_ν⁻¹]_ij| (k_rho,j + ‖K_nu,j‖₂)",
@@ -168,7 +178,7 @@ THRUST_FORMULA = {
 
 def coupling_analysis(scenario: Scenario) -> dict:
     """Graph, components, K̃ spectra and condition numbers; rejects a (nearly) singular K̃ for the
-    thesis law (ERRATA.md, Findings: K̃ = I − L is singular iff L has an eigenvalue 1)."""
+    thesis law (docs/thesis-errata.md, Findings: K̃ = I − L is singular iff L has an eigenvalue 1)."""
     c = scenario.coupling
     names = scenario.names
     out = {
@@ -179,10 +189,12 @@ def coupling_analysis(scenario: Scenario) -> dict:
     if c.law == "none":
         return out
     Kr, Kn = k_tilde(c, names)
+    complete = len(names) <= DENSE_MAX  # larger fleets: the extreme eigenvalues only (sparse)
     for key, K in (("rho", Kr), ("nu", Kn)):
-        eig = spectrum(K)
+        eig = spectrum(K) if complete else extreme_eigenvalues(K)
         cond = condition_number(eig)
         out[f"K_tilde_{key}_spectrum"] = eig.tolist()
+        out[f"K_tilde_{key}_spectrum_complete"] = complete
         out[f"K_tilde_{key}_condition"] = cond
         if c.law == "thesis" and key == "nu" and not cond <= c.max_condition:
             k = int(np.argmin(np.abs(eig)))
@@ -190,7 +202,7 @@ def coupling_analysis(scenario: Scenario) -> dict:
             raise ParameterError(
                 f"coupling.edges: K̃_nu = I − L is {'singular' if cond > 1e12 else 'ill-conditioned'} "
                 f"(condition number {cond:.3g} > coupling.max_condition = {c.max_condition:g}): eigenvalue "
-                f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (ERRATA.md Findings); change the gains "
+                f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (docs/thesis-errata.md Findings); change the gains "
                 f"(edges: {_edge_list(out['edges'])})"
             )
     out["equal_position_velocity_gains"] = bool(abs(Kr - Kn).max() == 0.0) if Kr.nnz else True
@@ -204,7 +216,7 @@ def _edge_list(edges) -> str:
 
 def thrust_bounds(scenario: Scenario, analysis: dict) -> np.ndarray:
     """Per agent, the bound on the thrust the law can take from the reference (N): the sufficient
-    condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (ERRATA.md (4.19) and Findings)."""
+    condition for f > 0 and f_d3 > 0 is bound ≤ f_r^min (docs/thesis-errata.md (4.19) and Findings)."""
     own = np.array([a.gains.thrust_bound() for a in scenario.agents])  # k_rho + ‖K_nu‖₂ (‖σ‖ < 1)
     m = np.array([a.params.mass for a in scenario.agents])
     # + m k_i: the integral action's estimate adds at most that (control/robust.py)
@@ -320,25 +332,22 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
 
 
 def _run_safety(scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec):
-    """A run with the safety filter (or, with safety.enabled false, without it but with the same
-    records): SimResult with the extra variables clearance (time) and filter_active (time × agent)."""
+    """A run with the safety filter, or with safety.enabled false the compiled loop without it; the
+    result has the variables clearance (time) and filter_active (time × agent) (sim/dataset.py)."""
     cfg, sf = scenario.integration, scenario.safety
-    n = X.shape[0]
-    active = np.zeros((trec.shape[0], n))
-    diagnosis = None
-    if sf.enabled:
-        fmin = np.asarray(analysis["f_r_min"]) if "f_r_min" in analysis else check(scenario)["f_r_min"]
-        m = P[:, L.P_M]
-        ubar = sf.thrust_fraction * np.asarray(fmin) / m - P[:, L.P_KI]
-        qp = SafetyQP(sf, ubar, scenario.names)
-        steps, code, agent, t_fault, k, diagnosis = simulate_filtered(
-            qp, LAW_CODES[scenario.law], X, P, form, shapes, law, dist, cfg.dt, nsteps, cfg.hold,
-            cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec, active,
-        )  # fmt: skip
-    else:
+    if not sf.enabled:
         steps, code, agent, t_fault, k = simulate(
             LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
             cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
+        )  # fmt: skip
+        diagnosis = None
+    else:
+        fmin = np.asarray(analysis["f_r_min"] if "f_r_min" in analysis else check(scenario)["f_r_min"])
+        ubar = sf.thrust_fraction * fmin / P[:, L.P_M] - P[:, L.P_KI]
+        qp = SafetyQP(sf, ubar, scenario.names)
+        steps, code, agent, t_fault, k, diagnosis = simulate_filtered(
+            qp, LAW_CODES[scenario.law], X, P, form, shapes, law, dist, cfg.dt, nsteps, cfg.hold,
+            cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
         )  # fmt: skip
     fault = None
     if code != 0:
@@ -347,14 +356,9 @@ def _run_safety(scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec,
                  "step": int(steps)}  # fmt: skip
         if diagnosis:
             fault["diagnosis"] = diagnosis
-    clearance = pair_clearance(Xrec[:k, :, L.RHO : L.RHO + 3], sf.radius, sf.height)[0]
-    extra = {
-        "clearance": (("time",), clearance, "m", "smallest pairwise clearance to the protected (downwash) regions; < 0 inside"),
-        "filter_active": (("time", "agent"), active[:k], "1", "1 where the safety filter changed the agent's û"),
-    }  # fmt: skip
     return SimResult(
         scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
-        fault=fault, analysis=analysis, extra=extra,
+        fault=fault, analysis=analysis,
     )  # fmt: skip
 
 
@@ -406,7 +410,7 @@ def aligned_initial_state(scenario: Scenario, rho: np.ndarray, rho_dot: np.ndarr
     """An initial state (n, NX) with given positions ρ (n, 3) and inertial velocities ρ̇ (n, 3)
     whose attitude error is zero at t = 0: R = R_r R_d, ω such that ω_e = 0.
 
-    f_d and ω_d do not depend on ω (ERRATA.md, well-posedness), and f_d depends on R only
+    f_d and ω_d do not depend on ω (docs/thesis-errata.md, well-posedness), and f_d depends on R only
     through ρ̇ = Rν, so R_d follows from one controller evaluation and ω from a second."""
     rho = np.atleast_2d(np.asarray(rho, dtype=float))
     rho_dot = np.atleast_2d(np.asarray(rho_dot, dtype=float))

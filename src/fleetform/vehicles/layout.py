@@ -7,7 +7,7 @@ State ``X`` (n, NX) per agent, thesis (4.1): ρ (m, NED, in I), ν (m/s, in B), 
 row-major), ω (rad/s, in B), and W, the accumulated attitude dissipation ∫ ω_eᵀ K_ω ω_e dt (J),
 integrated alongside so that V(t) − V(0) + W(t) can be checked at round-off.
 
-Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, ERRATA),
+Parameters ``P`` (n, NP) per agent: mass m (kg), gravity g (m/s²), k_ρ, κ (scalar K_R, docs/thesis-errata.md),
 saturation order p, k_s (3), J (kg m², 3×3), J⁻¹, K_ν (3×3), K_ω (3×3), and the agent's
 per-agent fault limits.
 """
@@ -50,7 +50,7 @@ P_XIRATE = 52  # integration rate γ (1/s): ξ̇ = γ (ρ_r − ρ) inside the f
 P_PLANT_EST = 53  # 1: the plant feels m D̂ as an external force (consistency check of the model; tests)
 NP = 63
 
-# --- P_PRINTED bits: each reproduces one form marked C in ERRATA.md ---
+# --- P_PRINTED bits: each reproduces one form marked C in docs/thesis-errata.md ---
 PRINTED_THRUST_SIGN = 1  # (4.17)–(4.20): f = ‖f_r e3 − R_rᵀR_f m u‖ (realises −u)
 PRINTED_OMEGA_D = 2  # (4.27): f_d3 where ḟ_d3 belongs
 PRINTED_NO_J = 4  # (4.32): the J factor missing on the bracket
@@ -95,7 +95,8 @@ A_DISS = 22  # ω_eᵀ K_ω ω_e
 A_STATUS = 23  # 0 ok, else a FAULT_* code
 A_XI_DOT = 24  # ξ̇ (3): rate of the integrator state, integrated with the plant (0 when off)
 A_DHAT = 27  # D̂ (3, I, m/s²): the estimated disturbance acceleration (0 when off)
-NA = 30
+A_FILTER = 30  # 1 where the safety filter changed the agent's û at this evaluation (control/safety.py)
+NA = 31
 
 # --- fault codes (A_STATUS) ---
 FAULT_NONE = 0
@@ -105,6 +106,7 @@ FAULT_FD3 = 3
 FAULT_DIVERGED = 4
 FAULT_REFERENCE = 5
 FAULT_QP_INFEASIBLE = 6
+FAULT_TRACK_LOST = 7  # measured runs (sim/measured.py): a localization track lost too long
 FAULT_NAMES = {
     FAULT_NAN: "non-finite value (NaN/Inf) in state or input",
     FAULT_THRUST: "thrust f at or below its minimum (f ≤ f_min)",
@@ -112,4 +114,5 @@ FAULT_NAMES = {
     FAULT_DIVERGED: "position error beyond the divergence limit",
     FAULT_REFERENCE: "reference infeasible (f_r ≤ 0 or r3 near −1)",
     FAULT_QP_INFEASIBLE: "safety filter QP infeasible (a pair cannot be kept apart within the thrust bound)",
+    FAULT_TRACK_LOST: "localization track lost for longer than sensing.track_timeout",
 }
