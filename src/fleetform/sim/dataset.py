@@ -35,6 +35,7 @@ import numpy as np
 from .._atomic import write_netcdf
 from .._version import __version__
 from ..analysis.metrics import shape_error
+from ..control.safety import pair_clearance
 from ..vehicles import layout as L
 from .record import REC_OFFSETS
 
@@ -123,9 +124,28 @@ def _coupled(result) -> bool:
     return str(getattr(result.scenario, "law", "none")) != "none"
 
 
+#: the safety filter's records (issue 13, control/safety.py)
+SAFETY_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "clearance": (("time",), "m", "smallest pairwise clearance to the protected (downwash) regions; < 0 inside"),
+    "filter_active": (SCA, "1", "1 where the safety filter changed the agent's virtual input u"),
+}  # fmt: skip
+
+
+def _safety(result) -> bool:
+    return getattr(result.scenario, "safety", None) is not None
+
+
+def _safety_value(result, name: str) -> np.ndarray:
+    if name == "filter_active":
+        return result.A[:, :, L.A_FILTER]
+    sf = result.scenario.safety
+    return pair_clearance(result.X[:, :, L.RHO : L.RHO + 3], sf.radius, sf.height)[0]
+
+
 #: the optional variables of a quadrotor result, in dataset order (append a VariableGroup here)
 VARIABLE_GROUPS: list[VariableGroup] = [
     VariableGroup(COUPLED_VARIABLES, when=_coupled),  # values: SimResult properties
+    VariableGroup(SAFETY_VARIABLES, when=_safety, value=_safety_value),
 ]
 
 

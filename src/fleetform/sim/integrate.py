@@ -19,6 +19,7 @@ from numba import prange
 
 from .._jit import njit
 from ..control.coupling import coupled_law
+from ..control.integral import robust_state_derivative
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
 from ..geometry.vec import load3, load9, matTvec, norm, store9, sub
@@ -219,19 +220,29 @@ def _disturbance(dist, i, t):
     return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
 
 
+@njit(inline="always")
+def _agent_derivative(x, P_i, f, tau, F_ext, tau_ext, a, dx):
+    """(4.1) for one agent's row (the dissipation rate from its diagnostics ``a``) and the optional
+    appended state blocks when the state has them: the rotors with the mixer, the on-board
+    saturation and the motor lag (vehicles/mixer.py), which turn the commanded (f, τ) into the
+    delivered wrench, and the integrator of the integral action (control/integral.py)."""
+    nx = x.shape[0]
+    if nx > L.NX:  # appended state blocks: zero unless their feature writes them
+        for j in range(L.NX, nx):
+            dx[j] = 0.0
+        if nx >= L.NX_HW and P_i[L.P_HW] != 0.0:  # rotors, mixer, saturation, motor lag
+            f, tau = rotor_dynamics(x, P_i, f, tau, dx)
+    quadrotor_derivative(x, P_i, f, tau, F_ext, tau_ext, a[L.A_DISS], dx)
+    if nx > L.NX:
+        robust_state_derivative(x, P_i, a, dx)
+
+
 @njit
 def _derivative_all(t, X, P, U, A, dist, dX):
-    n, nx = X.shape
+    n = X.shape[0]
     for i in range(n):
         F_ext, tau_ext = _disturbance(dist, i, t)
-        f = U[i, L.U_F]
-        tau = (U[i, 1], U[i, 2], U[i, 3])
-        if nx > L.NX:  # appended state blocks: zero unless their feature writes them
-            for j in range(L.NX, nx):
-                dX[i, j] = 0.0
-            if nx >= L.NX_HW and P[i, L.P_HW] != 0.0:  # rotors, mixer, saturation, motor lag
-                f, tau = rotor_dynamics(X[i], P[i], f, tau, dX[i])
-        quadrotor_derivative(X[i], P[i], f, tau, F_ext, tau_ext, A[i, L.A_DISS], dX[i])
+        _agent_derivative(X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i], dX[i])
 
 
 @njit
@@ -242,21 +253,20 @@ def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
     F_ext, tau_ext = _disturbance(dist, i, t)
     f = U[i, L.U_F]
     tau = (U[i, 1], U[i, 2], U[i, 3])
-    diss = A[i, L.A_DISS]
     x = X[i]
     xs = Xs[i]
-    quadrotor_derivative(x, P[i], f, tau, F_ext, tau_ext, diss, k1[i])
+    _agent_derivative(x, P[i], f, tau, F_ext, tau_ext, A[i], k1[i])
     for j in range(nx):
         xs[j] = x[j] + 0.5 * dt * k1[i, j]
     F_ext, tau_ext = _disturbance(dist, i, t + 0.5 * dt)
-    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k2[i])
+    _agent_derivative(xs, P[i], f, tau, F_ext, tau_ext, A[i], k2[i])
     for j in range(nx):
         xs[j] = x[j] + 0.5 * dt * k2[i, j]
-    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k3[i])
+    _agent_derivative(xs, P[i], f, tau, F_ext, tau_ext, A[i], k3[i])
     for j in range(nx):
         xs[j] = x[j] + dt * k3[i, j]
     F_ext, tau_ext = _disturbance(dist, i, t + dt)
-    quadrotor_derivative(xs, P[i], f, tau, F_ext, tau_ext, diss, k4[i])
+    _agent_derivative(xs, P[i], f, tau, F_ext, tau_ext, A[i], k4[i])
     for j in range(nx):
         x[j] += dt / 6.0 * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
     store9(x, L.ROT, orthonormalize(load9(x, L.ROT)))
