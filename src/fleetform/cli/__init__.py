@@ -57,7 +57,7 @@ import traceback  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 from .. import __version__  # noqa: E402
-from . import bench, check, demo, export, plot, report, run, scenarios, version  # noqa: E402
+from . import bench, check, compile, demo, export, plot, report, run, scenarios, sweep, version  # noqa: E402
 from .common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command, one_line  # noqa: E402
 
 if signal.getsignal(signal.SIGINT) is _interrupted_while_importing:
@@ -76,6 +76,11 @@ COMMANDS: tuple[Command, ...] = (
     Command("export", export.HELP, export.add_arguments, export.handler, export.DESCRIPTION),
     Command("demo", demo.HELP, demo.add_arguments, demo.handler, demo.DESCRIPTION),
     Command("bench", bench.HELP, bench.add_arguments, bench.handler, bench.DESCRIPTION),
+    Command("compile", compile.HELP, compile.add_arguments, compile.handler, compile.DESCRIPTION),
+    Command("sweep", sweep.HELP, sweep.add_arguments, sweep.handler, sweep.DESCRIPTION),
+    Command(
+        "sweeps", sweep.SWEEPS_HELP, sweep.sweeps_arguments, sweep.sweeps_handler, sweep.SWEEPS_DESCRIPTION
+    ),
     Command("version", version.HELP, version.add_arguments, version.handler, version.DESCRIPTION),
 )
 
