@@ -24,10 +24,8 @@ from .schema import (
     TABLES,
     UNICYCLE_EXAMPLE,
     UNICYCLE_TABLES,
-    Check,
-    _doc_default,
-    _Model,
 )
+from .schema_base import Check, _doc_default, _Model
 
 __all__ = ["render_docs"]
 
