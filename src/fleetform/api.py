@@ -26,9 +26,9 @@ def scenarios() -> dict[str, str]:
 def load(name_or_path: str, overrides: Sequence[str] = ()):
     """A shipped scenario by name or a scenario file (.toml), with ``KEY=VALUE`` overrides applied
     (the ``--set`` option, e.g. ``"agents.uav1.params.mass=1.2"``)."""
-    from .scenarios import files, registry
+    from .scenarios import catalog, registry
 
-    return registry.override(files.resolve(str(name_or_path)), list(overrides))
+    return registry.override(catalog.resolve(str(name_or_path)), list(overrides))
 
 
 def save(scenario, path):

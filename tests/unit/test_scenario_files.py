@@ -22,7 +22,7 @@ from fleetform import cli
 from fleetform.coupling.graph import Coupling, Edge
 from fleetform.errors import ParameterError
 from fleetform.reference import signals as sig
-from fleetform.scenarios import files, registry, schema, schema_docs
+from fleetform.scenarios import catalog, files, registry, schema, schema_docs
 from fleetform.sim.dataset import scenario_sha256
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from fleetform.sim.run import check
@@ -84,7 +84,7 @@ def test_difference_sees_what_matters():
 def test_every_scenario_has_a_shipped_file():
     assert QUADROTOR, "the registry has quadrotor scenarios"
     assert {"thesis-3.4-unicycles", "thesis-3.4-unicycles-uncoupled"} <= set(UNICYCLE)
-    shipped = files.shipped()
+    shipped = catalog.shipped()
     assert sorted(shipped) == sorted(SHIPPED)
     on_disk = {p.stem for p in files.SHIPPED_DIR.glob("*.toml")}
     assert on_disk == set(SHIPPED), (
@@ -601,14 +601,14 @@ def test_check_shipped_file_and_set(capsys):
 
 def test_name_resolution(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert files.scenario_path("thesis-4.3-single") is None  # a registry name wins
-    assert files.scenario_path("x.toml") == Path("x.toml")  # missing, but a file by its suffix
-    assert files.scenario_path("not-a-name") is None
+    assert catalog.scenario_path("thesis-4.3-single") is None  # a registry name wins
+    assert catalog.scenario_path("x.toml") == Path("x.toml")  # missing, but a file by its suffix
+    assert catalog.scenario_path("not-a-name") is None
     Path("plain").write_text(PAIR.read_text())
-    assert files.scenario_path("plain") == Path("plain")  # an existing file without suffix
-    assert files.resolve("plain").name == "pair"
+    assert catalog.scenario_path("plain") == Path("plain")  # an existing file without suffix
+    assert catalog.resolve("plain").name == "pair"
     with pytest.raises(ParameterError, match=r"x\.toml: no such scenario file"):
-        files.resolve("x.toml")
+        catalog.resolve("x.toml")
 
 
 def test_run_file_writes_results(tmp_path, monkeypatch, capsys):

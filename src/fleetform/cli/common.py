@@ -89,7 +89,7 @@ def check_any(sc) -> dict:
 def naming_file(name: str):
     """Bad input found by the checks of a scenario file is reported as ``FILE: …``."""
     from ..errors import ParameterError
-    from ..scenarios.files import scenario_path
+    from ..scenarios.catalog import scenario_path
 
     path = scenario_path(name)
     try:

@@ -50,7 +50,7 @@ def summary(sc, result, files: list[Path]) -> str:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ..scenarios.files import scenario_path
+    from ..scenarios.catalog import scenario_path
     from ..viz.summary import fault_text
 
     sc = load_scenario(args.name, args.set)

@@ -26,7 +26,7 @@ def handler(args: argparse.Namespace) -> int:
     from ..scenarios import registry
 
     if args.export is not None:
-        from ..scenarios.files import export
+        from ..scenarios.catalog import export
 
         for path in export(args.export):
             print(f"wrote {path}")

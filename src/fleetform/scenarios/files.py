@@ -33,95 +33,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
 from ..reference import signals as sig
-from ..sim.model import Scenario
-from ..unicycle.model import UnicycleScenario
 from .reader import HEADER, load, loads  # noqa: F401 (the public reader)
 from .writer import dumps, save, value_text  # noqa: F401 (the public writer)
 
 __all__ = [
-    "FILE_KINDS",
     "SHIPPED_DIR",
     "difference",
     "dumps",
-    "export",
     "load",
     "loads",
-    "resolve",
     "save",
-    "scenario_path",
-    "shipped",
     "value_text",
 ]
 
 #: the shipped scenario files, one per scenario of the registry (quadrotors and unicycles)
 SHIPPED_DIR = Path(__file__).with_name("files")
-
-
-# === shipped scenarios and the command line ======================================================
-
-
-#: the scenario types that have a file form
-FILE_KINDS = (Scenario, UnicycleScenario)
-
-
-def _file_scenarios() -> dict[str, Scenario | UnicycleScenario]:
-    """The registry's entries whose builder returns a scenario with a file form (quadrotor or
-    unicycle); other scenario types are skipped by type."""
-    from . import registry
-
-    out = {}
-    for name, (builder, _) in registry.SCENARIOS.items():
-        sc = builder()
-        if isinstance(sc, FILE_KINDS):
-            out[name] = sc
-    return out
-
-
-def shipped() -> dict[str, Path]:
-    """Registry name → its shipped file (``scenarios/files/NAME.toml``), for the quadrotor and
-    unicycle scenarios."""
-    return {name: SHIPPED_DIR / f"{name}.toml" for name in _file_scenarios()}
-
-
-def export(directory: str | os.PathLike) -> list[Path]:
-    """Write every quadrotor and unicycle scenario of the registry to ``directory/NAME.toml``;
-    returns the paths."""
-    directory = Path(directory)
-    return [save(sc, directory / f"{name}.toml") for name, sc in _file_scenarios().items()]
-
-
-def scenario_path(name: str) -> Path | None:
-    """The file that a command-line scenario argument means, or None for a registry name: a
-    registry name wins; otherwise an existing path, a ``.toml`` suffix or a path separator make it
-    a file."""
-    from . import registry
-
-    if name in registry.SCENARIOS:
-        return None
-    p = Path(name)
-    if p.suffix.lower() == ".toml" or p.exists() or "/" in name or os.sep in name:
-        return p
-    return None
-
-
-def resolve(name: str) -> Scenario | UnicycleScenario:
-    """The scenario that a command-line argument names: a shipped one or a file (:func:`load`)."""
-    from . import registry
-
-    path = scenario_path(name)
-    if path is not None:
-        return load(path)
-    try:
-        return registry.get(name)
-    except ParameterError as exc:
-        raise ParameterError(f"{exc}; nor is it a scenario file (a path to a .toml file)") from None
 
 
 # === comparison ===================================================================================

@@ -60,7 +60,7 @@ class Plan:
 def load_base(spec: SweepSpec) -> Scenario:
     """The base scenario with the spec's fixed assignments (each error names ``sweep.set[i]``);
     it must itself be a valid scenario."""
-    from ..scenarios.files import resolve
+    from ..scenarios.catalog import resolve
 
     sc = resolve(spec.base)
     if not isinstance(sc, Scenario):
