@@ -60,7 +60,9 @@ COMMANDS: tuple[Command, ...] = (
     Command("demo", demo.HELP, demo.add_arguments, demo.handler, demo.DESCRIPTION),
     Command("bench", bench.HELP, bench.add_arguments, bench.handler, bench.DESCRIPTION),
     Command("sweep", sweep.HELP, sweep.add_arguments, sweep.handler, sweep.DESCRIPTION),
-    Command("sweeps", sweep.SWEEPS_HELP, sweep.sweeps_arguments, sweep.sweeps_handler, sweep.SWEEPS_DESCRIPTION),
+    Command(
+        "sweeps", sweep.SWEEPS_HELP, sweep.sweeps_arguments, sweep.sweeps_handler, sweep.SWEEPS_DESCRIPTION
+    ),
     Command("version", version.HELP, version.add_arguments, version.handler, version.DESCRIPTION),
 )
 
