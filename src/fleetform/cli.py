@@ -837,6 +837,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 # --- registry: the one place where subcommands are listed --------------------------------------
+def _station(name: str):
+    """The (arguments, handler) pair of a station command (fleetform.station.commands)."""
+    from .station import commands
+
+    return getattr(commands, f"{name}_arguments"), getattr(commands, f"{name}_handler")
+
 
 COMMANDS: tuple[Command, ...] = (
     Command(
@@ -907,6 +913,7 @@ COMMANDS: tuple[Command, ...] = (
         "tracking the thesis path (4.87a); compilation is excluded and reported as warm-up.",
     ),
     Command("version", "print the fleetform version", _version_arguments, cmd_version),
+    Command("keys", "make the signing keys of the station's links", *_station("keys")),
 )
 
 

@@ -1,0 +1,98 @@
+"""Signing keys of the station's links: one 32-byte secret per link, in owner-only files.
+
+A fleet has one link per vehicle (station ↔ vehicle ``N``, file ``vehicle-N.key``, MAVLink
+signing link id ``N``) and one for the localization source (locate → station, ``locate.key``,
+link id :data:`LOCATE_LINK_ID`). ``fleetform keys DIR`` writes them; every process reads only the
+keys of its own links. A key file holds the secret as 64 hexadecimal digits and one newline, mode
+0600 in a directory of mode 0700. A missing key file, one that others may read or write
+(any group/other permission bit, as OpenSSH refuses private keys), or one that is not 32 bytes of
+hex is refused with one :class:`~fleetform.errors.ParameterError` line. Keys never enter scenario
+or result files: results record the key file names only.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import stat
+from pathlib import Path
+
+from ..errors import ParameterError
+
+__all__ = [
+    "KEY_BYTES",
+    "LOCATE_LINK_ID",
+    "key_path",
+    "make_keys",
+    "read_key",
+]
+
+KEY_BYTES = 32
+LOCATE_LINK_ID = 250
+
+
+def key_path(directory, link: str) -> Path:
+    """The key file of one link: ``link`` is ``"vehicle-N"`` or ``"locate"``."""
+    return Path(directory) / f"{link}.key"
+
+
+def _write_owner_only(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically, the file being 0600 from its creation on (the shared
+    atomic writer gives the umask's mode, too open for a secret)."""
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        with os.fdopen(fd, "w", encoding="ascii") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o600)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def make_keys(directory, vehicle_ids, *, force: bool = False) -> list[Path]:
+    """Write a fresh key for each vehicle link and the localization link into ``directory``
+    (created with mode 0700). An existing key file is kept unless ``force``: replacing a key
+    silently would cut a fleet that still uses it. Returns the paths written."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+    os.chmod(directory, 0o700)
+    links = [f"vehicle-{int(i)}" for i in vehicle_ids] + ["locate"]
+    written = []
+    for link in links:
+        path = key_path(directory, link)
+        if path.exists() and not force:
+            raise ParameterError(f"keys: {path} exists (pass --force to replace it)")
+        _write_owner_only(path, secrets.token_hex(KEY_BYTES) + "\n")
+        written.append(path)
+    return written
+
+
+def read_key(directory, link: str) -> bytes:
+    """The 32-byte secret of one link, refusing a missing, malformed or non-private file."""
+    path = key_path(directory, link)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise ParameterError(
+            f"keys: key file {path} is missing (make it with `fleetform keys {Path(directory)}`)"
+        ) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ParameterError(f"keys: key file {path} is not a regular file")
+    mode = stat.S_IMODE(st.st_mode)
+    if mode & 0o077:
+        raise ParameterError(
+            f"keys: key file {path} has mode {mode:04o}, readable or writable by others; "
+            f"run `chmod 600 {path}`"
+        )
+    text = path.read_text(encoding="ascii", errors="replace").strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != KEY_BYTES:
+        raise ParameterError(f"keys: key file {path} does not hold {2 * KEY_BYTES} hex digits")
+    return key
