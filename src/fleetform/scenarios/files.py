@@ -52,6 +52,7 @@ from ..unicycle import model as U
 from ..unicycle.model import UnicycleScenario
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 from . import schema as S
+from .schema_network import network_from_model, network_out
 
 __all__ = [
     "FILE_KINDS",
@@ -355,6 +356,7 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
         integration=integration,
         coupling=coupling,
         name=model.name if model.name is not None else default_name,
+        network=network_from_model(model.network, names),
         **skw,
     )
 
@@ -792,6 +794,8 @@ def _scenario_out(sc: Scenario) -> dict:
             )  # fmt: skip
         agents.append(d)
     out["agents"] = agents
+    if sc.network is not None:
+        out["network"] = Table(network_out(sc.network))
     return out
 
 

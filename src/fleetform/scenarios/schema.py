@@ -489,6 +489,7 @@ class ScenarioModel(_Model):
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+    network: dict = F("ground station and links (docs/station.md)", default=None, show="none")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
@@ -848,6 +849,8 @@ def _type_text(info) -> tuple[str, str]:
         return "string", ""
     if ann is bool:
         return "boolean", ""
+    if ann is dict:
+        return "table", ""
     if typing.get_origin(ann) is list:
         (item,) = typing.get_args(ann)
         extra = f"at least {info.metadata[0].min_length}" if info.metadata else ""

@@ -139,3 +139,5 @@ class Scenario(FleetScenario):
     name: str = "custom"
     description: str = ""
     seed: int = 0
+    #: ground-station settings, a fleetform.station.network.NetworkConfig (``[network]``), or None
+    network: object = None

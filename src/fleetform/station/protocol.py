@@ -290,6 +290,7 @@ def bind_udp(port: int, host: str = "127.0.0.1") -> socket.socket:
     """A non-blocking UDP socket bound to ``host:port`` (loopback by default); a port in use is
     one :class:`ParameterError` line."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)  # bursts of a fleet's reports
     try:
         sock.bind((host, int(port)))
     except OSError as exc:
