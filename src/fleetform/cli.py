@@ -914,6 +914,9 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("version", "print the fleetform version", _version_arguments, cmd_version),
     Command("keys", "make the signing keys of the station's links", *_station("keys")),
+    Command("vehicle", "one simulated vehicle in real time over signed MAVLink 2", *_station("vehicle")),
+    Command("station", "the ground station: the controller of all agents in real time", *_station("station")),
+    Command("fly", "fly a scenario with the station and its vehicles as processes", *_station("fly")),
 )
 
 

@@ -62,6 +62,10 @@ class NetworkModel(_Strict):
     lost_after: float | None = None
     localization_timeout: float | None = None
     signing_window: float | None = None
+    command_wait: float | None = None
+    thrust_full_scale: float | None = None
+    torque_full_scale: float | None = None
+    ground: float | None = None
     seed: int | None = None
     uplink: LinkModel | None = None
     downlink: LinkModel | None = None

@@ -71,7 +71,12 @@ class NetworkConfig:
     thrust / descend at ``descent_rate`` m/s and stop the motors on the ground); lost_after: the
     station marks a silent vehicle lost; localization_timeout: the station holds on the observer
     this long without localization, then lands everyone. signing_window: clock skew allowed on a
-    stream's first signed frame. seed: the relays' generator."""
+    stream's first signed frame. command_wait: how long past t_k a simulated vehicle waits for the
+    command of t_k, and the station for the reports of t_k (s; 0 = strict real time; a
+    software-in-the-loop aid on loaded machines). thrust_full_scale (× m g) and torque_full_scale (N m): the
+    vehicle's calibration of the normalised central-mode command (beyond it the vehicle
+    saturates). ground: the NED z (m) of the ground where a landing vehicle stops its motors.
+    seed: the relays' generator."""
 
     mode: str = "central"
     control_rate: float = 100.0
@@ -83,6 +88,10 @@ class NetworkConfig:
     lost_after: float = 0.5
     localization_timeout: float = 1.0
     signing_window: float = 2.0
+    command_wait: float = 0.0
+    thrust_full_scale: float = 4.0
+    torque_full_scale: float = 10.0
+    ground: float = 1.0
     seed: int = 0
     uplink: LinkImpairment = field(default_factory=LinkImpairment)
     downlink: LinkImpairment = field(default_factory=LinkImpairment)
@@ -91,7 +100,8 @@ class NetworkConfig:
 
     def validate(self, names=None) -> None:
         _need(self.mode in MODES, "mode", f"must be one of {', '.join(MODES)}", self.mode)
-        for k in ("control_rate", "imu_rate", "descent_rate", "lost_after", "localization_timeout"):
+        for k in ("control_rate", "imu_rate", "descent_rate", "lost_after", "localization_timeout",
+                  "thrust_full_scale", "torque_full_scale"):  # fmt: skip
             v = getattr(self, k)
             _need(math.isfinite(v) and v > 0, k, "must be a finite number > 0", v)
         _need(
@@ -107,6 +117,13 @@ class NetworkConfig:
             self.hold_after,
         )
         _need(math.isfinite(self.land_after), "land_after", "must be finite", self.land_after)
+        _need(math.isfinite(self.ground), "ground", "must be finite", self.ground)
+        _need(
+            0 <= self.command_wait < self.hold_after,
+            "command_wait",
+            f"must be in [0, hold_after = {self.hold_after})",
+            self.command_wait,
+        )
         _need(self.signing_window >= 0, "signing_window", "must be ≥ 0", self.signing_window)
         _need(1024 <= self.port <= 60000, "port", "must be in [1024, 60000]", self.port)
         for k in ("uplink", "downlink", "localization"):

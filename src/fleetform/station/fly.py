@@ -1,0 +1,251 @@
+"""``fleetform fly SCENARIO --out DIR``: the station and every vehicle as real processes on
+loopback, the impairment relays of non-ideal links in a thread, one flight, one result.
+
+Order: keys (DIR/keys, made if absent), scenario file (DIR/scenario.toml: every process reads
+the same file, and the handshake compares its hash), relays bound, vehicles started and ready,
+station started (handshake) and ready, one start instant sent to all, the flight, every child
+reaped (SIGKILL after a grace period; children also die with this process, PR_SET_PDEATHSIG).
+The result (DIR/result.nc, the format of ``run``: ``plot``, ``report`` and ``export`` read it)
+holds the vehicles' true states at the control instants and the commands they applied; the
+reference and diagnostics are re-evaluated from those states by the same compiled controller.
+DIR/flight.json holds the link and timing statistics (no key material).
+
+``kills`` (testing aid): ``[("station", 1.0), ("uav2", 2.0)]`` SIGKILLs a process at that flight time.
+"""
+
+from __future__ import annotations
+
+import json
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import write_text
+from ..errors import ParameterError
+from ..scenarios.files import save
+from ..vehicles import layout as L
+from .keys import key_path, make_keys
+from .network import NetworkConfig
+from .relay import Impairment, Relay, RelayHub
+from .runtime import Ports, control_period, die_with_parent
+
+__all__ = ["fly"]
+
+_MAIN = "import sys; from fleetform.cli import main; sys.exit(main())"
+
+
+class _Child:
+    def __init__(self, name: str, argv: list[str], log: Path):
+        self.name = name
+        self.log = log
+        self.logf = open(log, "wb")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _MAIN, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=self.logf, preexec_fn=die_with_parent,
+        )  # fmt: skip
+
+    def last_error(self) -> str:
+        self.logf.flush()
+        lines = [x for x in self.log.read_text(errors="replace").splitlines() if x.strip()]
+        err = [x for x in lines if x.startswith("error:")]
+        return (err or lines or [f"{self.name} exited with code {self.proc.returncode}"])[-1]
+
+    def wait_ready(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if select.select([self.proc.stdout], [], [], 0.2)[0]:
+                line = self.proc.stdout.readline().decode().strip()
+                if line == "ready":
+                    return
+                if not line and self.proc.poll() is not None:
+                    break
+            elif self.proc.poll() is not None:
+                break
+        self.proc.poll()
+        code = self.proc.returncode
+        raise _ChildFailed(self, 2 if code in (2, None) else 1)
+
+    def start(self, t0: float) -> None:
+        try:
+            self.proc.stdin.write(f"start {t0!r}\n".encode())
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            pass
+
+    def stop(self, grace: float = 2.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(grace)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.logf.close()
+
+
+class _ChildFailed(Exception):
+    def __init__(self, child: _Child, code: int):
+        super().__init__(child.last_error())
+        self.child, self.code = child, code
+
+
+def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, status: bool = False) -> int:
+    """Fly ``scenario`` (validated) with its processes; writes DIR/result.nc and DIR/flight.json.
+    Returns the exit code (0 ok, 1 a failure during the flight, 2 bad input at the start)."""
+    net = scenario.network or NetworkConfig()
+    names = list(scenario.names)
+    net.validate(names)
+    T, _, _ = control_period(net, scenario.integration.dt)
+    for who, _t in kills:
+        if who != "station" and who not in names:
+            raise ParameterError(
+                f"fly --kill: {who!r} is neither 'station' nor an agent ({', '.join(names)})"
+            )
+    out = Path(out)
+    (out / "records").mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+    keys_dir = Path(keys) if keys is not None else out / "keys"
+    vids = list(range(1, len(names) + 1))
+    if keys is None and not all(key_path(keys_dir, f"vehicle-{v}").exists() for v in vids):
+        make_keys(keys_dir, vids, force=True)
+    state = out / "state"
+    state.mkdir(exist_ok=True)
+    scen = save(scenario, out / "scenario.toml")
+    ports = Ports(net.port)
+    rng = np.random.default_rng(net.seed)
+    relays, up_port, down_port = [], {}, {}
+    for v, nm in zip(vids, names, strict=True):
+        up, down = net.link(nm, "uplink"), net.link(nm, "downlink")
+        up_port[v] = ports.uplink_relay(v) if not up.ideal else ports.station
+        down_port[v] = ports.downlink_relay(v) if not down.ideal else ports.vehicle(v)
+        if not up.ideal:
+            relays.append(
+                Relay(
+                    f"{nm}-uplink", up_port[v], ("127.0.0.1", ports.station), Impairment(up, rng.spawn(1)[0])
+                )
+            )
+        if not down.ideal:
+            relays.append(
+                Relay(
+                    f"{nm}-downlink",
+                    down_port[v],
+                    ("127.0.0.1", ports.vehicle(v)),
+                    Impairment(down, rng.spawn(1)[0]),
+                )
+            )
+    hub = RelayHub(relays)
+    children: dict[str, _Child] = {}
+    common = ["--keys", str(keys_dir), "--state", str(state)]
+    code = 0
+    try:
+        hub.start()
+        for v, nm in zip(vids, names, strict=True):
+            argv = ["vehicle", "--id", str(v), str(scen), *common, "--to-port", str(up_port[v]),
+                    "--record", str(out / "records" / f"vehicle-{v}.npz")]  # fmt: skip
+            children[nm] = _Child(nm, argv, out / "logs" / f"vehicle-{v}.log")
+        for nm in names:
+            children[nm].wait_ready(ready_timeout)
+        argv = ["station", str(scen), *common, "--record", str(out / "records" / "station.npz")]
+        argv += [x for v in vids for x in ("--down-port", f"{v}={down_port[v]}")]
+        children["station"] = _Child("station", argv, out / "logs" / "station.log")
+        children["station"].wait_ready(ready_timeout)
+        t0 = time.monotonic() + 0.3
+        hub.t0 = t0
+        for c in children.values():
+            c.start(t0)
+        pending = sorted(kills, key=lambda x: x[1])
+        deadline = t0 + scenario.integration.duration + 30.0
+        while time.monotonic() < deadline and any(c.proc.poll() is None for c in children.values()):
+            while pending and time.monotonic() >= t0 + pending[0][1]:
+                who, _ = pending.pop(0)
+                if children[who].proc.poll() is None:
+                    children[who].proc.kill()
+            time.sleep(0.02)
+        st = children["station"].proc.poll()
+        if st not in (0, None, -signal.SIGKILL):
+            code = 1
+            print(f"error: station: {children['station'].last_error()}", file=sys.stderr)
+    except KeyboardInterrupt:
+        # Ctrl-C: stop the station; the vehicles land on their watchdogs, then the result is written
+        code = 130
+        if "station" in children:
+            children["station"].stop()
+        depth = max(0.0, net.ground - min(scenario.agents[i].initial.rho[2] for i in range(len(names))))
+        time.sleep(net.land_after + depth / net.descent_rate + 1.0)
+    except _ChildFailed as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.code
+    finally:
+        for c in children.values():
+            c.stop()
+        hub.close()
+    _write_result(scenario, out, T, hub.stats(), kills)
+    return code
+
+
+def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> None:
+    from ..control.controller import Controller
+    from ..sim.result import REC_S_COLS, SimResult
+
+    names = list(scenario.names)
+    n = len(names)
+    K = int(round(scenario.integration.duration / T))
+    t = np.arange(K + 1) * T
+    X = np.zeros((K + 1, n, L.NX))
+    U = np.zeros((K + 1, n, L.NU_OUT))
+    vehicles = {}
+    for v, nm in enumerate(names, start=1):
+        path = out / "records" / f"vehicle-{v}.npz"
+        if not path.exists():
+            raise ParameterError(f"fly: vehicle {v} ({nm}) left no record (see {out / 'logs'})")
+        r = np.load(path)
+        m = min(len(r["t"]), K + 1)
+        X[:m, v - 1], U[:m, v - 1] = r["X"][:m], r["U"][:m]
+        X[m:, v - 1], U[m:, v - 1] = X[m - 1, v - 1], 0.0  # a killed vehicle: its last state
+        vehicles[nm] = {
+            "samples": int(m),
+            "events": [[float(a), str(b)] for a, b in zip(r["events_t"], r["events"], strict=True)],
+            "commands": int(r["commands"]), "late_commands": int(r["late"]),
+            "counts": dict(zip(r["count_names"].tolist(), r["counts"].tolist(), strict=True)),
+        }  # fmt: skip
+    ctrl = Controller.from_scenario(scenario)
+    S = np.zeros((K + 1, n, REC_S_COLS.size))
+    A = np.zeros((K + 1, n, L.NA))
+    for k in range(K + 1):
+        ctrl.evaluate(t[k], X[k].copy())
+        S[k] = ctrl._S[:, REC_S_COLS]
+        A[k] = ctrl._A
+    result = SimResult(
+        scenario=scenario, t=t, X=X, U=U, A=A, S=S, P=ctrl.P, fault=None, analysis=ctrl.analysis
+    )
+    result.to_netcdf(out / "result.nc")
+    stats = {
+        "control_period_s": T,
+        "vehicles": vehicles,
+        "relays": relay_stats,
+        "kills": [list(k) for k in kills],
+    }
+    sp = out / "records" / "station.npz"
+    if sp.exists():
+        r = np.load(sp)
+        cyc = int(r["cycles"])
+        late = r["late"][:cyc]
+        comp = r["compute"][:cyc]
+        stats["station"] = {
+            "cycles": cyc,
+            "lateness_ms": {
+                q: float(np.percentile(late, p) * 1e3) for q, p in (("p50", 50), ("p99", 99), ("max", 100))
+            },
+            "compute_ms": {
+                q: float(np.percentile(comp, p) * 1e3) for q, p in (("p50", 50), ("p99", 99), ("max", 100))
+            },
+            "counts": dict(zip(r["count_names"].tolist(), r["counts"].tolist(), strict=True)),
+            "lost": dict(zip(r["lost_names"].tolist(), r["lost_t"].tolist(), strict=True)),
+            "fault": str(r["fault"]),
+        }
+    write_text(out / "flight.json", json.dumps(stats, indent=2) + "\n")

@@ -1,0 +1,128 @@
+"""What every station process shares: the flight clock, the start handshake with ``fly``, the
+ports, the records and the measurement of what rate the machine holds.
+
+The flight clock is ``time.monotonic()`` (CLOCK_MONOTONIC, one clock for all processes of the
+machine) minus the start instant. Under ``fly`` a process prints ``ready`` on stdout once it is
+bound, compiled and has shaken hands, then reads ``start T`` (T: the monotonic start instant) on
+stdin; run by hand (``--now``) it starts when ready.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import io
+import select
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import write_bytes
+from ..errors import ParameterError
+from .network import NetworkConfig
+
+__all__ = ["Ports", "die_with_parent", "measure", "save_record", "wait_start"]
+
+
+@dataclass(frozen=True)
+class Ports:
+    """Loopback ports of a fleet from ``network.port`` = B: the station listens on B, vehicle N on
+    B + N, the relays of vehicle N on B + 100 + N (uplink) and B + 200 + N (downlink), the
+    localization relay on B + 99."""
+
+    base: int
+
+    @property
+    def station(self) -> int:
+        return self.base
+
+    def vehicle(self, n: int) -> int:
+        return self.base + n
+
+    def uplink_relay(self, n: int) -> int:
+        return self.base + 100 + n
+
+    def downlink_relay(self, n: int) -> int:
+        return self.base + 200 + n
+
+    @property
+    def localization_relay(self) -> int:
+        return self.base + 99
+
+
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (prctl PR_SET_PDEATHSIG): children
+    of ``fly`` never outlive it. A no-op elsewhere."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    except OSError:
+        pass
+
+
+def wait_start(now: bool, idle=None, timeout: float = 600.0) -> float:
+    """The monotonic start instant: immediately with ``now``, else print ``ready`` and wait for
+    ``start T`` on stdin, calling ``idle()`` about every 0.1 s meanwhile (heartbeats)."""
+    if now:
+        return time.monotonic()
+    print("ready", flush=True)
+    deadline = time.monotonic() + timeout
+    buf = ""
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([sys.stdin], [], [], 0.1)
+        if ready:
+            chunk = sys.stdin.readline()
+            if not chunk:
+                raise ParameterError("start: stdin closed before the start instant came")
+            buf = chunk.strip()
+            if buf.startswith("start "):
+                return float(buf.split()[1])
+        if idle is not None:
+            idle()
+    raise ParameterError("start: no start instant within the timeout")
+
+
+def measure(fn, repeats: int = 200) -> float:
+    """The 99th percentile (s) of ``repeats`` calls of ``fn()`` (after one warm-up call)."""
+    fn()
+    ts = np.empty(repeats)
+    for k in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts[k] = time.perf_counter() - t
+    return float(np.percentile(ts, 99))
+
+
+def check_rate(what: str, period: float, cost: float, share: float = 0.5) -> None:
+    """Refuse a loop whose measured cost per cycle exceeds ``share`` of its period."""
+    if cost > share * period:
+        raise ParameterError(
+            f"network.{what}: {1 / period:g} Hz leaves {period * 1e3:.3g} ms per cycle; this machine "
+            f"needs {cost * 1e3:.3g} ms (p99 measured at start), more than {share:.0%} of it"
+        )
+
+
+def control_period(net: NetworkConfig, dt: float) -> tuple[float, int, int]:
+    """(control period T (s), plant steps per vehicle tick, ticks per control period): the vehicle
+    ticks at about imu_rate with a whole number of plant steps dt, and T is a whole number of
+    ticks and of milliseconds (states are stamped in ms)."""
+    T = 1.0 / net.control_rate
+    steps = max(1, int(round(1.0 / (net.imu_rate * dt))))
+    tick = steps * dt
+    ticks = int(round(T / tick))
+    if ticks < 1 or abs(ticks * tick - T) > 1e-9 or abs(T * 1000 - round(T * 1000)) > 1e-9:
+        raise ParameterError(
+            f"network.control_rate: the period 1/{net.control_rate:g} s must be a whole number of "
+            f"milliseconds and of vehicle ticks ({steps} × dt = {tick:g} s at imu_rate {net.imu_rate:g} Hz)"
+        )
+    return T, steps, ticks
+
+
+def save_record(path, **arrays) -> None:
+    """Write arrays to an .npz file atomically."""
+    bio = io.BytesIO()
+    np.savez(bio, **arrays)
+    write_bytes(Path(path), bio.getvalue())

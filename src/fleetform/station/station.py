@@ -1,0 +1,228 @@
+"""The ground unit (``fleetform station SCENARIO``): the scenario's controller for every agent at
+the control rate on the flight clock, from the vehicles' state reports (central mode: thesis A.2).
+
+Cycle k at flight time t_k = k T: wait (up to half a period) for every active vehicle's report
+stamped t_k, evaluate :meth:`Controller.update` (the compiled function of ``run``) on the newest
+reports, send each vehicle its SET_ACTUATOR_CONTROL_TARGET, record. A vehicle silent for
+``network.lost_after`` s, or reporting a failsafe mode, is marked lost and the fleet goes on
+with :meth:`Controller.without` (K̃ refactored, checks re-run); if those checks fail the station
+stops commanding and every vehicle lands on its watchdog. A controller fault stops commanding
+likewise, with a diagnosis.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ..control.controller import Controller, FleetState
+from ..errors import ControllerFault, ParameterError
+from ..vehicles import layout as L
+from . import wire
+from .keys import LOCATE_LINK_ID, read_key
+from .protocol import REASONS, LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
+from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
+
+__all__ = ["Station"]
+
+
+class Station:
+    def __init__(self, scenario, keys_dir, state_dir=None, down_ports=None, handshake_s: float = 60.0):
+        from .network import NetworkConfig
+
+        self.sc = scenario
+        self.net = scenario.network or NetworkConfig()
+        self.net.validate(scenario.names)
+        self.names = list(scenario.names)
+        n = len(self.names)
+        ports = Ports(self.net.port)
+        self.T, _, _ = control_period(self.net, scenario.integration.dt)
+        keys = {v: LinkKey(read_key(keys_dir, f"vehicle-{v}"), v) for v in range(1, n + 1)}
+        loc = LinkKey(read_key(keys_dir, "locate"), LOCATE_LINK_ID)
+        self.senders = {v: Sender(k, wire.STATION_SYSTEM, wire.STATION_COMPONENT) for v, k in keys.items()}
+        store = StreamStore(None if state_dir is None else f"{state_dir}/station.streams.json")
+        receiver = Receiver({**keys, wire.LOCATE_SYSTEM: loc}, store, window_s=self.net.signing_window)
+        self.end = UdpEndpoint(bind_udp(ports.station), receiver)
+        self.to = {
+            v: ("127.0.0.1", ports.vehicle(v) if down_ports is None else down_ports[v])
+            for v in range(1, n + 1)
+        }
+        self.ctrl = Controller.from_scenario(scenario)
+        self.hash = wire.scenario_hash(scenario)
+        self.f_full = self.net.thrust_full_scale * self.ctrl.hover_thrust()
+        self.tau_full = self.net.torque_full_scale
+        # latest report per vehicle: ms stamps and arrival
+        self.pos = {v: (-1, None, None) for v in keys}
+        self.att = {v: (-1, None, None) for v in keys}
+        self.heard = {v: None for v in keys}
+        self.vmode = {v: "fly" for v in keys}
+        self.active = list(keys)
+        self.lost: dict[str, float] = {}
+        self.handshake_s = handshake_s
+        X0 = np.zeros((n, L.NX))
+        X0[:, L.ROT : L.ROT + 9] = np.eye(3).ravel()
+        cost = measure(lambda: self.ctrl.evaluate(0.0, X0.copy()), 100)
+        check_rate("control_rate", self.T, cost)
+
+    def _take(self, msgs, now: float) -> None:
+        for msg in msgs:
+            v = msg.get_srcSystem()
+            if v not in self.heard:
+                continue
+            typ = msg.get_type()
+            self.heard[v] = now
+            if typ == "LOCAL_POSITION_NED":
+                ms, rho, vel = wire.read_position(msg)
+                if ms > self.pos[v][0]:
+                    self.pos[v] = (ms, rho, vel)
+            elif typ == "ATTITUDE_QUATERNION":
+                ms, R, om = wire.read_attitude(msg)
+                if ms > self.att[v][0]:
+                    self.att[v] = (ms, R, om)
+            elif typ == "HEARTBEAT":
+                self.vmode[v] = wire.STATUS_MODE.get(msg.system_status, "fly")
+            elif typ == "STATUSTEXT":
+                h = wire.text_hash(msg)
+                if h is not None and h != self.hash:
+                    raise ParameterError(
+                        f"handshake: vehicle {v} ({self.names[v - 1]}) flies scenario {h}, the station {self.hash}"
+                    )
+
+    def handshake(self) -> None:
+        """Wait until every vehicle has been heard with the same scenario hash."""
+        deadline = time.monotonic() + self.handshake_s
+        while time.monotonic() < deadline:
+            self._take(self.end.poll(0.1), time.monotonic())
+            if all(h is not None for h in self.heard.values()):
+                return
+        missing = [self.names[v - 1] for v, h in self.heard.items() if h is None]
+        raise ParameterError(
+            f"handshake: no vehicle message from {', '.join(missing)} within {self.handshake_s:g} s"
+        )
+
+    def announce(self) -> None:
+        for v in self.active:
+            s = self.senders[v]
+            self.end.send(s, wire.heartbeat(s.mav, False), self.to[v])
+            self.end.send(s, wire.hash_text(s.mav, self.hash), self.to[v])
+
+    def _mark_lost(self, vs, t: float, why: str) -> bool:
+        names = [self.names[v - 1] for v in vs]
+        for nm in names:
+            self.lost[nm] = t
+        print(f"station: t = {t:.2f} s: {', '.join(names)} lost ({why})", file=sys.stderr, flush=True)
+        self.active = [v for v in self.active if v not in vs]
+        if not self.active:
+            return False
+        try:
+            self.ctrl = self.ctrl.without(names)
+        except ParameterError as exc:
+            print(f"station: remaining graph fails the checks ({exc}); all land", file=sys.stderr, flush=True)
+            return False
+        return True
+
+    def fly(self, now_start: bool, record_path, status: bool) -> int:
+        self.handshake()
+        start = wait_start(
+            now_start, lambda: (self._take(self.end.poll(), time.monotonic()), self.announce())
+        )
+        self.heard = {v: max(start, h) for v, h in self.heard.items()}  # silence counts from the start
+        duration = self.sc.integration.duration
+        K = int(round(duration / self.T))
+        n = len(self.names)
+        rec_X = np.full((K + 1, n, L.NX), np.nan)
+        rec_U = np.full((K + 1, n, L.NU_OUT), np.nan)
+        late = np.zeros(K + 1)
+        waited = np.zeros(K + 1)
+        compute = np.zeros(K + 1)
+        fresh = np.zeros((K + 1, n), dtype=bool)
+        commanding, fault, k = True, None, 0
+        last_status = last_announce = 0.0
+        try:
+            for k in range(K + 1):
+                tk = k * self.T
+                ms = int(round(tk * 1000))
+                # take messages until every active vehicle reported t_k, or half a period passed
+                while True:
+                    now = time.monotonic()
+                    if now >= start + tk:
+                        got = all(self.pos[v][0] >= ms and self.att[v][0] >= ms for v in self.active)
+                        if got or now >= start + tk + max(0.5 * self.T, self.net.command_wait):
+                            break
+                    self._take(self.end.poll(min(0.001, max(0.0, start + tk - now))), now)
+                t_cycle = time.monotonic()
+                late[k] = t_cycle - (start + tk)
+                gone = [
+                    v for v in self.active
+                    if (self.heard[v] is not None and t_cycle - self.heard[v] > self.net.lost_after)
+                    or self.vmode[v] != "fly"
+                ]  # fmt: skip
+                if gone and commanding:
+                    commanding = self._mark_lost(
+                        gone, tk, "silent" if self.vmode[gone[0]] == "fly" else "failsafe"
+                    )
+                if commanding:
+                    idx = [v - 1 for v in self.active]
+                    for v in self.active:
+                        fresh[k, v - 1] = self.pos[v][0] == ms and self.att[v][0] == ms
+                    state = FleetState.from_inertial_velocity(
+                        [self.pos[v][1] for v in self.active], [self.pos[v][2] for v in self.active],
+                        [self.att[v][1] for v in self.active], [self.att[v][2] for v in self.active],
+                    )  # fmt: skip
+                    c0 = time.perf_counter()
+                    try:
+                        cmd = self.ctrl.update(tk, state)
+                    except ControllerFault as exc:
+                        fault = str(exc)
+                        print(
+                            f"station: {fault}; stopped commanding, vehicles land",
+                            file=sys.stderr,
+                            flush=True,
+                        )
+                        commanding = False
+                        continue
+                    compute[k] = time.perf_counter() - c0
+                    for j, v in enumerate(self.active):
+                        s = self.senders[v]
+                        f_full = self.f_full[v - 1]
+                        msg = wire.command_message(
+                            s.mav, v, tk, k, cmd.f[j], cmd.tau[j], f_full, self.tau_full
+                        )
+                        self.end.send(s, msg, self.to[v])
+                    rec_X[k, idx] = state.packed()
+                    rec_U[k, idx] = cmd.U
+                waited[k] = time.monotonic() - t_cycle
+                now = time.monotonic()
+                if now - last_announce > 1.0:
+                    self.announce()
+                    last_announce = now
+                if status and now - last_status > 0.5:
+                    last_status = now
+                    print("\r" + self.status_line(tk, late[: k + 1]), end="", file=sys.stderr, flush=True)
+        finally:
+            if status:
+                print(file=sys.stderr)
+            c = self.end.receiver.counts
+            if record_path is not None:
+                save_record(
+                    record_path, t=np.arange(K + 1) * self.T, X=rec_X, U=rec_U, late=late, compute=compute,
+                    fresh=fresh, count_names=np.array(["accepted", *REASONS]),
+                    counts=np.array([c[r] for r in ("accepted", *REASONS)]),
+                    lost_names=np.array(list(self.lost), dtype=str), lost_t=np.array(list(self.lost.values())),
+                    fault=np.array(fault or ""),
+                    cycles=np.array(k + 1),
+                )  # fmt: skip
+            self.end.close()
+        return 1 if fault else 0
+
+    def status_line(self, t: float, late: np.ndarray) -> str:
+        c = self.end.receiver.counts
+        refused = " ".join(f"{r}={c[r]}" for r in REASONS if c[r])
+        p99 = np.percentile(late, 99) * 1e3 if late.size else 0.0
+        return (
+            f"t={t:6.2f}s agents {len(self.active)}/{len(self.names)}"
+            f"{' lost ' + ','.join(self.lost) if self.lost else ''} late p99 {p99:.2f} ms "
+            f"accepted {c['accepted']} refused {self.end.receiver.refused()} {refused}"
+        )

@@ -1,0 +1,264 @@
+"""One software-in-the-loop vehicle in real time (``fleetform vehicle --id N SCENARIO``).
+
+Every tick (about ``network.imu_rate``, a whole number of plant steps dt) the vehicle integrates
+its plant over the tick just ended with the command it holds
+(:func:`fleetform.sim.plant.step_plant`, the dynamics of ``run``); at every control instant
+t_k = k T it reports its state (LOCAL_POSITION_NED, ATTITUDE_QUATERNION,
+:mod:`fleetform.station.wire`). A command computed by
+the station from the state of instant t_k and received before the tick after t_k ends is
+therefore applied on exactly [t_k, t_k + T): the zero-order hold of ``run``. With
+``network.command_wait`` > 0 (a software-in-the-loop aid for loaded machines) the simulated
+vehicle waits up to that long past t_k for the command of t_k before integrating on; a real
+vehicle cannot wait, and the default 0 is strict real time.
+
+Watchdog (times from ``[network]``): no valid command for ``hold_after`` s → hold: level at the
+position and heading where it fired and hover; for ``land_after`` s → descend at
+``descent_rate`` m/s and stop the motors at the ground (NED z = ``ground``). Hold and landing use a
+one-agent :class:`fleetform.control.controller.Controller` with a constant (or descending)
+reference: the same compiled law as the station, never a second implementation. A valid command
+ends a hold; a landing is final.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from ..control.controller import Controller, FleetState
+from ..coupling.graph import Coupling
+from ..errors import ControllerFault, ParameterError
+from ..reference import signals as sig
+from ..sim.model import Formation
+from ..sim.plant import step_plant
+from ..sim.run import pack
+from ..vehicles import layout as L
+from . import wire
+from .keys import read_key
+from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
+from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
+
+__all__ = ["MODES", "run_vehicle", "vehicle_index"]
+
+MODES = ("fly", "hold", "land", "landed")
+
+
+def vehicle_index(scenario, vid: int) -> int:
+    """The agent index of vehicle id ``vid`` (ids are 1..n in the scenario's agent order)."""
+    n = len(scenario.agents)
+    if not 1 <= vid <= n:
+        names = ", ".join(f"{k + 1}: {a.name}" for k, a in enumerate(scenario.agents))
+        raise ParameterError(f"vehicle --id: {vid} is not a vehicle of scenario {scenario.name!r} ({names})")
+    return vid - 1
+
+
+def failsafe_controller(scenario, i: int, rho, R, t: float, descent: float = 0.0) -> Controller:
+    """Agent i alone on the reference ρ(s) = ρ + (0, 0, descent)(s − t), heading of R: the same
+    compiled controller as the fleet's (hold: descent = 0; landing: descent_rate, NED down)."""
+    a = scenario.agents[i]
+    v = np.array([0.0, 0.0, descent])
+    psi = float(np.arctan2(R[1, 0], R[0, 0]))
+    form = Formation(
+        rho_f=sig.line(np.asarray(rho) - v * t, v), psi=sig.constant((psi,)), axis=(0.0, 0.0, 1.0)
+    )
+    agent = dataclasses.replace(a, shape=sig.constant((0.0, 0.0, 0.0)))
+    one = dataclasses.replace(scenario, agents=(agent,), coupling=Coupling(), formation=form, network=None)
+    return Controller.from_scenario(one, check=False)
+
+
+class Vehicle:
+    def __init__(self, scenario, vid: int, keys_dir, state_dir, to_port: int | None = None):
+        self.sc = scenario
+        self.net = scenario.network or _default_network()
+        self.net.validate(scenario.names)
+        self.i = vehicle_index(scenario, vid)
+        self.vid = vid
+        self.name = scenario.agents[self.i].name
+        ports = Ports(self.net.port)
+        X0, P, _, _, dist = pack(scenario)
+        self.X = X0[self.i : self.i + 1].copy()
+        self.P = P[self.i : self.i + 1].copy()
+        self.dist = dist[self.i : self.i + 1].copy()
+        self.dt = scenario.integration.dt
+        self.T, self.steps, self.ticks = control_period(self.net, self.dt)
+        self.tick = self.steps * self.dt
+        self.m_g = float(self.P[0, L.P_M] * self.P[0, L.P_G])
+        self.f_full = self.net.thrust_full_scale * self.m_g
+        self.tau_full = self.net.torque_full_scale
+        key = LinkKey(read_key(keys_dir, f"vehicle-{vid}"), vid)
+        self.sender = Sender(key, vid, wire.VEHICLE_COMPONENT)
+        store = StreamStore(None if state_dir is None else f"{state_dir}/vehicle-{vid}.streams.json")
+        receiver = Receiver({wire.STATION_SYSTEM: key}, store, window_s=self.net.signing_window)
+        self.end = UdpEndpoint(bind_udp(ports.vehicle(vid)), receiver)
+        self.to = ("127.0.0.1", ports.station if to_port is None else to_port)
+        self.hash = wire.scenario_hash(scenario)
+        self.U = np.zeros((1, L.NU_OUT))
+        self.U[0, L.U_F] = self.m_g  # hover until the first command
+        self.mode = "fly"
+        self.failsafe: Controller | None = None
+        self.events: list[tuple[float, str]] = []
+        self.late = 0
+        self.commands = 0
+        self.last_k = -1
+        # a rate the machine cannot hold is refused before the flight
+        Xt = self.X.copy()
+        check_rate(
+            "imu_rate",
+            self.tick,
+            measure(lambda: step_plant(Xt, self.P, self.U, self.dist, 0.0, self.dt, self.steps), 50),
+        )
+
+    def send(self, msg) -> None:
+        self.end.send(self.sender, msg, self.to)
+
+    def announce(self) -> None:
+        self.send(wire.heartbeat(self.sender.mav, True, self.mode))
+        self.send(wire.hash_text(self.sender.mav, self.hash))
+
+    def report(self, t: float) -> None:
+        s = FleetState.from_packed(self.X)
+        v = s.R[0] @ s.nu[0]
+        for msg in wire.state_messages(self.sender.mav, t, s.rho[0], v, s.R[0], s.omega[0]):
+            self.send(msg)
+
+    def handle(self, msgs, t: float, now: float) -> float | None:
+        """Take the commands among ``msgs``; returns the arrival time of the last valid one."""
+        got = None
+        for msg in msgs:
+            typ = msg.get_type()
+            if typ == "STATUSTEXT":
+                h = wire.text_hash(msg)
+                if h is not None and h != self.hash:
+                    raise ParameterError(
+                        f"handshake: vehicle {self.vid} ({self.name}) flies scenario {self.hash}, the station {h}"
+                    )
+            elif typ == "SET_ACTUATOR_CONTROL_TARGET" and self.mode in ("fly", "hold"):
+                tk, f, tau, k = wire.read_command(msg, self.f_full, self.tau_full)
+                if k <= self.last_k:
+                    continue  # an older command overtaken by a newer one
+                self.last_k = k
+                got = now
+                self.commands += 1
+                if t - tk > self.T + 1e-9:
+                    self.late += 1
+                if self.mode == "hold":
+                    self._event(t, "fly")
+                self.U[0, L.U_F] = f
+                self.U[0, L.U_TAU : L.U_TAU + 3] = tau
+        return got
+
+    def _event(self, t: float, mode: str) -> None:
+        self.mode = mode
+        self.events.append((t, mode))
+        self.send(wire.heartbeat(self.sender.mav, True, mode))
+
+    def watchdog(self, t: float, silent: float) -> None:
+        net = self.net
+        s = FleetState.from_packed(self.X)
+        if self.mode == "fly" and silent > net.hold_after:
+            self._event(t, "hold")
+            self.failsafe = failsafe_controller(self.sc, self.i, s.rho[0], s.R[0], t)
+        if self.mode in ("fly", "hold") and silent > net.land_after:
+            self._event(t, "land")
+            self.failsafe = failsafe_controller(self.sc, self.i, s.rho[0], s.R[0], t, net.descent_rate)
+        if self.mode == "land" and s.rho[0, 2] >= net.ground:
+            self._event(t, "landed")
+            self.U[:] = 0.0  # motors stopped; the vehicle rests on the ground
+            self.X[0, L.NU : L.NU + 3] = 0.0
+            self.X[0, L.OMEGA : L.OMEGA + 3] = 0.0
+            self.X[0, L.RHO + 2] = net.ground
+        if self.mode in ("hold", "land"):
+            try:
+                self.U[:] = self.failsafe.update(t, self.X).U
+            except ControllerFault:
+                self.U[0, L.U_F] = self.m_g  # keep hovering thrust
+                self.U[0, L.U_TAU : L.U_TAU + 3] = 0.0
+
+    def fly(self, now_start: bool, record_path) -> int:
+        duration = self.sc.integration.duration
+        nticks = int(round(duration / self.tick))
+        last_announce = [0.0]
+
+        def idle():
+            if time.monotonic() - last_announce[0] > 0.25:
+                self.announce()
+                last_announce[0] = time.monotonic()
+            self.handle(self.end.poll(), 0.0, time.monotonic())
+
+        start = wait_start(now_start, idle)
+        last_cmd = start
+        nrec = nticks // self.ticks + 1
+        rec_t, rec_X, rec_U = np.zeros(nrec), np.zeros((nrec, L.NX)), np.zeros((nrec, L.NU_OUT))
+        rec_mode = np.zeros(nrec, dtype=np.int8)
+        r = 0
+        flushed = time.monotonic()
+
+        def flush():
+            save_record(
+                record_path, t=rec_t[:r], X=rec_X[:r], U=rec_U[:r], mode=rec_mode[:r],
+                events_t=np.array([e[0] for e in self.events]), events=np.array([e[1] for e in self.events]),
+                late=self.late, commands=self.commands, count_names=np.array(list(self.end.receiver.counts)),
+                counts=np.array(list(self.end.receiver.counts.values())),
+            )  # fmt: skip
+
+        try:
+            for k in range(nticks + 1):
+                t = k * self.tick
+                if k > 0:
+                    j = (k - 1) // self.ticks  # the control period this tick belongs to
+                    if (k - 1) % self.ticks == 0 and self.mode == "fly":
+                        due_cmd = start + j * self.T + self.net.command_wait
+                        while self.last_k < j and time.monotonic() < due_cmd:
+                            got = self.handle(
+                                self.end.poll(min(0.002, max(0.0, due_cmd - time.monotonic()))),
+                                t,
+                                time.monotonic(),
+                            )
+                            if got is not None:
+                                last_cmd = got
+                    self.watchdog(t, time.monotonic() - last_cmd)
+                    if self.mode != "landed":
+                        step_plant(self.X, self.P, self.U, self.dist, t - self.tick, self.dt, self.steps)
+                if k % self.ticks == 0:
+                    self.report(t)  # at the control instants (what the station's cycle reads)
+                if k % self.ticks == 0 and r < nrec:
+                    rec_t[r], rec_X[r], rec_U[r], rec_mode[r] = (
+                        t,
+                        self.X[0, : L.NX],
+                        self.U[0],
+                        MODES.index(self.mode),
+                    )
+                    r += 1
+                if time.monotonic() - last_announce[0] > 1.0:
+                    self.announce()
+                    last_announce[0] = time.monotonic()
+                if record_path is not None and time.monotonic() - flushed > 1.0:
+                    flush()
+                    flushed = time.monotonic()
+                # wait for the end of the next tick, taking commands meanwhile
+                due = start + (k + 1) * self.tick
+                while True:
+                    wait = due - time.monotonic()
+                    got = self.handle(self.end.poll(max(wait, 0.0)), t, time.monotonic())
+                    if got is not None:
+                        last_cmd = got
+                    if wait <= 0:
+                        break
+        finally:
+            if record_path is not None:
+                flush()
+            self.end.close()
+        return 0
+
+
+def _default_network():
+    from .network import NetworkConfig
+
+    return NetworkConfig()
+
+
+def run_vehicle(
+    scenario, vid: int, keys_dir, state_dir=None, record=None, now: bool = False, to_port=None
+) -> int:
+    return Vehicle(scenario, vid, keys_dir, state_dir, to_port).fly(now, record)
