@@ -86,14 +86,15 @@ def wait_start(now: bool, idle=None, timeout: float = 600.0) -> float:
 
 
 def measure(fn, repeats: int = 200) -> float:
-    """The 99th percentile (s) of ``repeats`` calls of ``fn()`` (after one warm-up call)."""
+    """The median (s) of ``repeats`` calls of ``fn()`` after one warm-up call (the median: on a
+    shared machine a tail percentile measures the other processes, not this loop's work)."""
     fn()
     ts = np.empty(repeats)
     for k in range(repeats):
         t = time.perf_counter()
         fn()
         ts[k] = time.perf_counter() - t
-    return float(np.percentile(ts, 99))
+    return float(np.median(ts))
 
 
 def check_rate(what: str, period: float, cost: float, share: float = 0.5) -> None:
@@ -101,14 +102,21 @@ def check_rate(what: str, period: float, cost: float, share: float = 0.5) -> Non
     if cost > share * period:
         raise ParameterError(
             f"network.{what}: {1 / period:g} Hz leaves {period * 1e3:.3g} ms per cycle; this machine "
-            f"needs {cost * 1e3:.3g} ms (p99 measured at start), more than {share:.0%} of it"
+            f"needs {cost * 1e3:.3g} ms (median measured at start), more than {share:.0%} of it"
         )
+
+
+def require_central(net: NetworkConfig) -> None:
+    """Only the central architecture flies in this version (docs/station.md)."""
+    if net.mode != "central":
+        raise ParameterError(f'network.mode: {net.mode!r} is not implemented yet; use "central"')
 
 
 def control_period(net: NetworkConfig, dt: float) -> tuple[float, int, int]:
     """(control period T (s), plant steps per vehicle tick, ticks per control period): the vehicle
     ticks at about imu_rate with a whole number of plant steps dt, and T is a whole number of
     ticks and of milliseconds (states are stamped in ms)."""
+    require_central(net)
     T = 1.0 / net.control_rate
     steps = max(1, int(round(1.0 / (net.imu_rate * dt))))
     tick = steps * dt

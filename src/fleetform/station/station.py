@@ -19,6 +19,7 @@ import numpy as np
 
 from ..control.controller import Controller, FleetState
 from ..errors import ControllerFault, ParameterError
+from ..sim.run import pack
 from ..vehicles import layout as L
 from . import wire
 from .keys import LOCATE_LINK_ID, read_key
@@ -61,10 +62,14 @@ class Station:
         self.active = list(keys)
         self.lost: dict[str, float] = {}
         self.handshake_s = handshake_s
-        X0 = np.zeros((n, L.NX))
-        X0[:, L.ROT : L.ROT + 9] = np.eye(3).ravel()
-        cost = measure(lambda: self.ctrl.evaluate(0.0, X0.copy()), 100)
-        check_rate("control_rate", self.T, cost)
+
+        def cycle():  # one cycle's work: the controller and every vehicle's signed command
+            cmd = self.ctrl.update(0.0, FleetState.from_packed(X0))
+            for v, s in self.senders.items():
+                s.pack(wire.command_message(s.mav, v, 0.0, 0, cmd.f[v - 1], cmd.tau[v - 1], 1.0, 1.0))
+
+        X0 = pack(scenario)[0]
+        check_rate("control_rate", self.T, measure(cycle, 50))
 
     def _take(self, msgs, now: float) -> None:
         for msg in msgs:

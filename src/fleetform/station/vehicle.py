@@ -103,11 +103,14 @@ class Vehicle:
         self.last_k = -1
         # a rate the machine cannot hold is refused before the flight
         Xt = self.X.copy()
-        check_rate(
-            "imu_rate",
-            self.tick,
-            measure(lambda: step_plant(Xt, self.P, self.U, self.dist, 0.0, self.dt, self.steps), 50),
-        )
+
+        def period():  # one control period's work: the plant's ticks and one signed report
+            step_plant(Xt, self.P, self.U, self.dist, 0.0, self.dt, self.steps * self.ticks)
+            s = FleetState.from_packed(Xt)
+            for msg in wire.state_messages(self.sender.mav, 0.0, s.rho[0], s.nu[0], s.R[0], s.omega[0]):
+                self.sender.pack(msg)
+
+        check_rate("control_rate", self.T, measure(period, 50))
 
     def send(self, msg) -> None:
         self.end.send(self.sender, msg, self.to)

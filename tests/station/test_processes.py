@@ -1,0 +1,218 @@
+"""The station and its vehicles as real processes over real loopback sockets (bounded in time: each
+flight lasts a few seconds of flight time; every child is reaped by ``fly``).
+
+The machine these tests run on is shared (2 cores, several test runs at once), so the ideal-link
+reproduction flies at 25 Hz with ``command_wait`` (docs/station.md): at 100 Hz a loaded machine
+misses the one-tick deadline and the flight departs from the offline run by centimetres, which
+``fly`` reports as late commands in flight.json."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from fleetform.api import load
+from fleetform.scenarios.files import save
+from fleetform.sim.result import SimResult
+from fleetform.sim.run import run
+from fleetform.station import fly as fly_mod
+from fleetform.station.network import LinkImpairment, NetworkConfig
+from fleetform.vehicles import layout as L
+
+PAIR = "thesis-4.3-pair-k1"
+RATE, HOLD = 25.0, 40  # 25 Hz control, dt = 1 ms
+
+
+def _scenario(duration: float, port: int, **net):
+    sc = load(PAIR, [f"integration.duration={duration}", f"integration.hold={HOLD}"])
+    cfg = dict(control_rate=RATE, imu_rate=100.0, port=port, ground=1.0, descent_rate=1.0)
+    cfg.update(net)
+    return dataclasses.replace(sc, network=NetworkConfig(**cfg))
+
+
+def _flight(tmp_path, sc, kills=()):
+    out = tmp_path / "flight"
+    code = fly_mod.fly(sc, out, kills=kills)
+    return code, SimResult.from_netcdf(out / "result.nc"), json.loads((out / "flight.json").read_text())
+
+
+def _rho(res):
+    return res.X[:, :, L.RHO : L.RHO + 3]
+
+
+def _events(stats, name):
+    return stats["vehicles"][name]["events"]
+
+
+def test_ideal_links_reproduce_run(tmp_path):
+    sc = _scenario(3.0, 14700, command_wait=0.2)
+    code, res, stats = _flight(tmp_path, sc)
+    assert code == 0
+    off = run(dataclasses.replace(sc, network=None))
+    idx = np.searchsorted(off.t, res.t - 1e-9)
+    assert np.allclose(off.t[idx], res.t)
+    err = np.linalg.norm(_rho(res) - _rho(off)[idx], axis=-1)
+    assert err.max() < 0.01, f"max {err.max():.3g} m; flight stats {stats['vehicles']}"
+    assert stats["station"]["lost"] == {} and stats["station"]["counts"]["accepted"] > 0
+    refused = {k: v for k, v in stats["station"]["counts"].items() if k != "accepted" and v}
+    assert refused == {}
+    # the result is that of run: plot/report/export read it
+    assert (tmp_path / "flight" / "scenario.toml").exists()
+    assert not any("key" in p.name for p in (tmp_path / "flight").glob("*.*") if p.is_file())
+
+
+def test_command_blackout_one_vehicle_holds_then_lands(tmp_path):
+    t_b = 1.0
+    sc = _scenario(
+        6.0, 14710,
+        agents=(("uav2", LinkImpairment(), LinkImpairment(blackouts=((t_b, 100.0),))),),
+    )  # fmt: skip
+    code, res, stats = _flight(tmp_path, sc)
+    assert code == 0
+    ev = dict((m, t) for t, m in _events(stats, "uav2"))
+    net = sc.network
+    assert t_b < ev["hold"] <= t_b + net.hold_after + 0.1
+    assert ev["land"] <= t_b + net.land_after + 0.1
+    i2 = sc.names.index("uav2")
+    z_land = res.X[np.searchsorted(res.t, ev["land"]), i2, L.RHO + 2]
+    assert ev["landed"] <= ev["land"] + (net.ground - z_land) / net.descent_rate + 1.0
+    assert res.X[-1, i2, L.RHO + 2] == pytest.approx(net.ground)
+    # the rest keeps flying: no failsafe, still tracking off the ground
+    assert _events(stats, "uav1") == []
+    i1 = sc.names.index("uav1")
+    assert res.X[-1, i1, L.RHO + 2] < net.ground - 0.3
+    assert "uav2" in stats["station"]["lost"]
+
+
+def test_station_sigkill_all_vehicles_land(tmp_path):
+    sc = _scenario(6.0, 14720)
+    code, res, stats = _flight(tmp_path, sc, kills=[("station", 1.0)])
+    for nm in sc.names:
+        modes = [m for _, m in _events(stats, nm)]
+        assert modes[-3:] == ["hold", "land", "landed"], (nm, modes)
+    assert np.allclose(res.X[-1, :, L.RHO + 2], sc.network.ground)
+
+
+def test_vehicle_sigkill_marked_lost_others_continue(tmp_path):
+    t_k = 1.0
+    sc = _scenario(3.0, 14730)
+    code, res, stats = _flight(tmp_path, sc, kills=[("uav2", t_k)])
+    lost = stats["station"]["lost"]
+    assert set(lost) == {"uav2"} and t_k < lost["uav2"] <= t_k + sc.network.lost_after + 0.1
+    assert _events(stats, "uav1") == []
+    assert stats["vehicles"]["uav1"]["samples"] == len(res.t)
+
+
+# --- bad input: one line, non-zero exit, nothing left running -------------------------------------
+
+
+def _cli(*argv, timeout=240):
+    p = subprocess.run(
+        [sys.executable, "-c", fly_mod._MAIN, *argv], capture_output=True, text=True, timeout=timeout
+    )
+    return p.returncode, p.stderr.strip().splitlines()
+
+
+def test_vehicle_id_not_in_scenario(tmp_path):
+    from fleetform.station.keys import make_keys
+
+    make_keys(tmp_path / "k", [1, 2])
+    code, err = _cli("vehicle", "--id", "3", PAIR, "--keys", str(tmp_path / "k"), "--now")
+    assert code == 2 and err == [
+        "error: vehicle --id: 3 is not a vehicle of scenario 'thesis-4.3-pair-k1' (1: uav1, 2: uav2)"
+    ]
+
+
+def test_key_file_missing_or_world_readable(tmp_path):
+    from fleetform.station.keys import make_keys
+
+    k = tmp_path / "k"
+    make_keys(k, [1])
+    os.chmod(k / "vehicle-1.key", 0o644)
+    code, err = _cli("vehicle", "--id", "1", PAIR, "--keys", str(k), "--now")
+    assert code == 2 and len(err) == 1 and "mode 0644, readable or writable by others" in err[0]
+    code, err = _cli("vehicle", "--id", "2", PAIR, "--keys", str(k), "--now")
+    assert code == 2 and len(err) == 1 and "vehicle-2.key is missing" in err[0]
+
+
+def test_port_in_use_fly_stops_cleanly(tmp_path):
+    sc = _scenario(1.0, 14740)
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    blocker.bind(("127.0.0.1", 14740))  # the station's port
+    try:
+        code = fly_mod.fly(sc, tmp_path / "f")
+    finally:
+        blocker.close()
+    assert code == 2
+    log = (tmp_path / "f" / "logs" / "station.log").read_text()
+    assert "error: network: UDP port 14740 on 127.0.0.1 is in use" in log
+    _assert_no_children()
+
+
+def test_mismatched_scenario_refused_at_handshake(tmp_path):
+    from fleetform.station.keys import make_keys
+
+    k = tmp_path / "k"
+    make_keys(k, [1, 2])
+    a = save(_scenario(2.0, 14750), tmp_path / "a.toml")
+    b = save(dataclasses.replace(_scenario(2.0, 14750), description="another"), tmp_path / "b.toml")
+    veh = [
+        subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "vehicle", "--id", str(v), str(a), "--keys", str(k)],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        for v in (1, 2)
+    ]  # fmt: skip
+    try:
+        code, err = _cli("station", str(b), "--keys", str(k), "--now")
+    finally:
+        for p in veh:
+            p.kill()
+            p.wait()
+    assert (
+        code == 2
+        and len(err) == 1
+        and err[0].startswith("error: handshake: vehicle 1 (uav1) flies scenario ")
+    )
+
+
+def test_rate_the_machine_cannot_hold(tmp_path):
+    """1 kHz for 100 agents: the cycle's work (controller and 100 signed commands), measured at
+    start, does not fit half a millisecond."""
+    from fleetform.station.bench import fleet
+    from fleetform.station.keys import make_keys
+
+    make_keys(tmp_path / "k", range(1, 101))
+    sc = fleet(100).scenario
+    sc = dataclasses.replace(
+        sc, integration=dataclasses.replace(sc.integration, duration=1.0),
+        network=NetworkConfig(control_rate=1000.0, imu_rate=1000.0, port=14760),
+    )  # fmt: skip
+    path = save(sc, tmp_path / "fast.toml")
+    code, err = _cli("station", str(path), "--keys", str(tmp_path / "k"), "--now")
+    assert code == 2 and len(err) == 1
+    assert err[0].startswith("error: network.control_rate: 1000 Hz leaves 1 ms per cycle; this machine needs")
+
+
+def _assert_no_children():
+    time.sleep(0.2)
+    mine = os.getpid()
+    out = subprocess.run(["ps", "-o", "pid=,ppid=", "-e"], capture_output=True, text=True).stdout
+    kids = [int(a) for a, b in (line.split() for line in out.splitlines()) if int(b) == mine]
+    kids = [k for k in kids if _alive(k)]
+    assert kids == [], kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:
+        return fh.read().split()[2] != "Z"
