@@ -152,7 +152,7 @@ def test_attacks_on_the_station(tmp_path):
     hs = {v: Sender(vkeys[v], v, wire.VEHICLE_COMPONENT) for v in (1, 2)}
 
     def handshake():
-        for v, s in hs.items():
+        for s in hs.values():
             tx.sendto(s.pack(wire.heartbeat(s.mav, True)), addr)
             tx.sendto(s.pack(wire.hash_text(s.mav, digest)), addr)
 
