@@ -109,11 +109,14 @@ def test_attacks_on_a_vehicle_and_replay_after_its_restart(tmp_path):
     station = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     station.bind(("127.0.0.1", port))  # the vehicle reports here
     addr = ("127.0.0.1", port + 1)
-    valid, forged, stale, unsigned, garbled, future, after = _attack_sets(key, 255, wire.STATION_COMPONENT)
     args = ["vehicle", "--id", "1", str(path), "--keys", str(keys), "--state", str(state), "--now"]
     proc = _start(*args, "--record", str(tmp_path / "v1.npz"))
     try:
         _wait_datagram(station, 240)
+        # made now: signed packets older than the signing window are stale to a fresh receiver
+        valid, forged, stale, unsigned, garbled, future, after = _attack_sets(
+            key, 255, wire.STATION_COMPONENT
+        )
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for batch in (valid, valid, forged, stale, unsigned, garbled, [future], after):
             _throw(tx, addr, batch)
@@ -121,9 +124,12 @@ def test_attacks_on_a_vehicle_and_replay_after_its_restart(tmp_path):
     finally:
         proc.kill()
     c = _counts(tmp_path / "v1.npz")
-    assert c["accepted"] == N + M
+    assert c["accepted"] == N + M, c
     assert (c["bad_signature"], c["old_timestamp"], c["unsigned"], c["bad_crc"]) == (N + 1, 2 * N, N, N)
     # restart the vehicle on the same state directory and replay the valid packets: none accepted
+    station.setblocking(False)
+    while select.select([station], [], [], 0)[0]:
+        station.recv(65536)  # the first run's reports
     proc = _start(*args, "--record", str(tmp_path / "v1b.npz"))
     try:
         _wait_datagram(station, 240)
@@ -156,11 +162,11 @@ def test_attacks_on_the_station(tmp_path):
             tx.sendto(s.pack(wire.heartbeat(s.mav, True)), addr)
             tx.sendto(s.pack(wire.hash_text(s.mav, digest)), addr)
 
-    # the attack comes on vehicle 1's link, from another component than its handshake
-    valid, forged, stale, unsigned, garbled, future, after = _attack_sets(vkeys[1], 1, 42)
     proc = _start("station", str(path), "--keys", str(keys), "--now", "--record", str(tmp_path / "st.npz"))
     try:
         _wait_datagram(vsocks[1], 240, ping=handshake)
+        # the attack comes on vehicle 1's link, from another component than its handshake
+        valid, forged, stale, unsigned, garbled, future, after = _attack_sets(vkeys[1], 1, 42)
         for batch in (valid, valid, forged, stale, unsigned, garbled, [future], after):
             _throw(tx, addr, batch)
         assert proc.wait(60) == 0, proc.stderr.read().decode()

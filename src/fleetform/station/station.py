@@ -168,7 +168,8 @@ class Station:
                     commanding = self._mark_lost(
                         gone, tk, "silent" if self.vmode[gone[0]] == "fly" else "failsafe"
                     )
-                if commanding:
+                reported = all(self.pos[v][1] is not None and self.att[v][1] is not None for v in self.active)
+                if commanding and reported:  # no command before every active vehicle reported once
                     idx = [v - 1 for v in self.active]
                     for v in self.active:
                         fresh[k, v - 1] = self.pos[v][0] == ms and self.att[v][0] == ms
