@@ -5,7 +5,7 @@ three components). K̃ is constant, symmetric and in general indefinite (both th
 negative eigenvalues), so it is factored once with SuperLU (scipy.sparse.linalg.splu, partial
 pivoting, COLAMD ordering): P_r K̃ P_c = L U. The compiled law then does two sparse triangular
 solves per right-hand side, O(nnz(L) + nnz(U)) — for a ring or a grid O(n), never the O(n²) of a
-dense K̃⁻¹ (which is dense on a connected graph, ERRATA.md).
+dense K̃⁻¹ (which is dense on a connected graph, docs/thesis-errata.md).
 
 The law tuple (all members always present, so the compiled loop has one signature and is cached):
 
@@ -24,7 +24,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from .graph import Coupling, k_tilde, laplacians
 
@@ -46,6 +45,8 @@ def _split(M: sp.spmatrix, lower: bool):
 
 def factor(K: sp.spmatrix):
     """SuperLU factors of K as the tuple (L strict CSR, L diag, U strict CSR, U diag, perm_r, perm_c)."""
+    from scipy.sparse.linalg import splu  # imported on use (slow to import)
+
     lu = splu(sp.csc_matrix(K), permc_spec="COLAMD")
     return (*_split(lu.L, True), *_split(lu.U, False), lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
 
