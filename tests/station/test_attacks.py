@@ -16,7 +16,7 @@ import sys
 import time
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink2
+from mavlink_attack import raw_mav
 
 from fleetform.api import load
 from fleetform.scenarios.files import save
@@ -38,13 +38,7 @@ def _scenario(tmp_path, port: int, duration: float):
 
 
 def _raw(key: LinkKey | None, system: int, component: int, stamp: int | None = None):
-    mav = mavlink2.MAVLink(None, srcSystem=system, srcComponent=component)
-    if key is not None:
-        mav.signing.secret_key = key.secret
-        mav.signing.link_id = key.link_id
-        mav.signing.sign_outgoing = True
-        mav.signing.timestamp = signing_time() if stamp is None else stamp
-    return mav
+    return raw_mav(key, system, component, stamp)
 
 
 def _hb(mav):

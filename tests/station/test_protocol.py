@@ -10,6 +10,7 @@ import socket
 import stat
 
 import pytest
+from mavlink_attack import raw_mav
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fleetform.errors import ParameterError
@@ -41,14 +42,7 @@ def _valid(count: int, sender: Sender | None = None) -> list[bytes]:
 
 
 def _raw_mav(key: LinkKey | None, stamp: int | None = None):
-    """A pymavlink packer with a chosen key and signing time stamp (an attacker's tool)."""
-    mav = mavlink2.MAVLink(None, srcSystem=VEHICLE, srcComponent=1)
-    if key is not None:
-        mav.signing.secret_key = key.secret
-        mav.signing.link_id = key.link_id
-        mav.signing.sign_outgoing = True
-        mav.signing.timestamp = signing_time() if stamp is None else stamp
-    return mav
+    return raw_mav(key, VEHICLE, 1, stamp)
 
 
 def _pack(mav, i: int, v1: bool = False) -> bytes:

@@ -71,6 +71,19 @@ def set_argument(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def station_process_arguments(p: argparse.ArgumentParser) -> None:
+    """The options shared by ``vehicle`` and ``station`` (docs/station.md)."""
+    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a scenario file")
+    p.add_argument("--keys", default="keys", metavar="DIR", help="key directory (default: %(default)s)")
+    p.add_argument(
+        "--state", default=None, metavar="DIR", help="where the signing stream time stamps persist"
+    )
+    p.add_argument("--record", default=None, metavar="FILE.npz", help="write what this process saw")
+    p.add_argument(
+        "--now", action="store_true", help="start at once instead of waiting for 'start T' on stdin"
+    )
+
+
 def load_scenario(name: str, assignments: Sequence[str]):
     """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
     from ..api import load

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from .common import load_scenario, station_process_arguments
+
 HELP = "the ground station: the controller of all agents in real time"
 DESCRIPTION = "The ground unit: the scenario's controller for all agents at the control rate from the vehicles' signed reports; lost vehicles are dropped from the graph (docs/station.md)."
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    _common(p)
+    station_process_arguments(p)
     p.add_argument(
         "--down-port", action="append", default=[], metavar="N=PORT",
         help="send vehicle N's commands to PORT (a relay) instead of network.port + N",
@@ -27,7 +29,7 @@ def handler(args: argparse.Namespace) -> int:
     from ..station.station import Station
 
     die_with_parent()
-    sc = _scenario(args.scenario)
+    sc = load_scenario(args.scenario, [])
     down = None
     if args.down_port:
         try:
@@ -40,22 +42,3 @@ def handler(args: argparse.Namespace) -> int:
         }
     st = Station(sc, args.keys, args.state, down)
     return st.fly(args.now, args.record, args.status or sys.stderr.isatty())
-
-
-def _common(p: argparse.ArgumentParser, record: bool = True) -> None:
-    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a scenario file")
-    p.add_argument("--keys", default="keys", metavar="DIR", help="key directory (default: %(default)s)")
-    p.add_argument(
-        "--state", default=None, metavar="DIR", help="where the signing stream time stamps persist"
-    )
-    if record:
-        p.add_argument("--record", default=None, metavar="FILE.npz", help="write what this process saw")
-    p.add_argument(
-        "--now", action="store_true", help="start at once instead of waiting for 'start T' on stdin"
-    )
-
-
-def _scenario(name: str):
-    from ..api import load
-
-    return load(name)
