@@ -522,6 +522,7 @@ class ScenarioModel(_Model):
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
     safety: SafetyModel = F("the safety filter on û", default=None, show="off")
+    network: dict = F("ground station and links (docs/station.md)", default=None, show="none")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
