@@ -57,7 +57,23 @@ import traceback  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 from .. import __version__  # noqa: E402
-from . import bench, check, compile, demo, export, plot, report, run, scenarios, sweep, version  # noqa: E402
+from . import (  # noqa: E402
+    bench,
+    check,
+    compile,
+    demo,
+    export,
+    fly,
+    keys,
+    plot,
+    report,
+    run,
+    scenarios,
+    station,
+    sweep,
+    vehicle,
+    version,
+)
 from .common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command, one_line  # noqa: E402
 
 if signal.getsignal(signal.SIGINT) is _interrupted_while_importing:
@@ -81,6 +97,10 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "sweeps", sweep.SWEEPS_HELP, sweep.sweeps_arguments, sweep.sweeps_handler, sweep.SWEEPS_DESCRIPTION
     ),
+    Command("keys", keys.HELP, keys.add_arguments, keys.handler, keys.DESCRIPTION),
+    Command("vehicle", vehicle.HELP, vehicle.add_arguments, vehicle.handler, vehicle.DESCRIPTION),
+    Command("station", station.HELP, station.add_arguments, station.handler, station.DESCRIPTION),
+    Command("fly", fly.HELP, fly.add_arguments, fly.handler, fly.DESCRIPTION),
     Command("version", version.HELP, version.add_arguments, version.handler, version.DESCRIPTION),
 )
 

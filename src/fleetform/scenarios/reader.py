@@ -29,6 +29,7 @@ from ..unicycle import model as U
 from ..unicycle.model import UnicycleScenario
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 from . import schema as S
+from .schema_network import network_from_model
 from .toml_text import _value
 
 __all__ = ["load", "loads"]
@@ -379,6 +380,7 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
         integration=integration,
         coupling=coupling,
         name=model.name if model.name is not None else default_name,
+        network=network_from_model(model.network, names),
         **skw,
     )
 

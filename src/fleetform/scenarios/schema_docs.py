@@ -48,6 +48,8 @@ def _type_text(info) -> tuple[str, str]:
         return "string", ""
     if ann is bool:
         return "boolean", ""
+    if ann is dict:
+        return "table", ""
     if typing.get_origin(ann) is list:
         (item,) = typing.get_args(ann)
         extra = f"at least {info.metadata[0].min_length}" if info.metadata else ""

@@ -21,6 +21,7 @@ from ..unicycle import model as U
 from ..unicycle.model import UnicycleScenario
 from . import schema as S
 from .reader import _ERROR_KEYS, _STATE_KEYS, _TERM_SLOTS, HEADER, _signal
+from .schema_network import network_out
 from .toml_text import LINE, _value
 
 __all__ = ["Inline", "Table", "dumps", "save", "value_text"]
@@ -270,6 +271,8 @@ def _scenario_out(sc: Scenario) -> dict:
         out["safety"] = Table(
             {f.name: _num(getattr(sc.safety, f.name)) for f in dataclasses.fields(sc.safety)}
         )
+    if sc.network is not None:
+        out["network"] = Table(network_out(sc.network))
     return out
 
 

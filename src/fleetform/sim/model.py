@@ -149,3 +149,5 @@ class Scenario(FleetScenario):
     sensing: object | None = None
     #: the safety filter on û (issue 13, control/safety.py); None: off
     safety: SafetyFilter | None = None
+    #: ground-station settings, a fleetform.station.network.NetworkConfig (``[network]``), or None
+    network: object = None
