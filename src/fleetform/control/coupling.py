@@ -23,8 +23,6 @@ term added to both ends with opposite signs (σ is odd).
 
 from __future__ import annotations
 
-from numba import prange
-
 from .._jit import njit
 from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.vec import load3, load9, store3
@@ -82,11 +80,6 @@ def solve_factored(law, S, src, dst, P, printed_mass):
             S[k, dst + c] = s * w[perm_c[k], c]
 
 
-#: fleets at least this large evaluate the per-agent parts of a law on all threads (prange); the
-#: sparse solve and the edge sums stay serial. Same bits either way (each agent's arithmetic is fixed).
-PARALLEL_MIN_AGENTS = 64
-
-
 @njit
 def _thesis_agent(law, P, S, order, i):
     """Agent i's generalized coordinates ρ̃_i^(k) = [K̃_ρ ρ_e^(k)]_i, ν̃_i^(k) = [K̃_ν ν_e^(k)]_i (4.62)
@@ -129,22 +122,10 @@ def _agent_rows(code, law, P, S, order, w):
             _consensus_own(P, S, order, i, w)
 
 
-@njit(parallel=True)
-def _agent_rows_parallel(code, law, P, S, order, w):
-    for i in prange(S.shape[0]):
-        if code == LAW_THESIS:
-            _thesis_agent(law, P, S, order, i)
-        else:
-            _consensus_own(P, S, order, i, w)
-
-
 @njit
 def agent_terms(code, law, P, S, order, w):
-    """The per-agent part of law ``code`` for every agent, on all threads for a large fleet."""
-    if S.shape[0] >= PARALLEL_MIN_AGENTS:
-        _agent_rows_parallel(code, law, P, S, order, w)
-    else:
-        _agent_rows(code, law, P, S, order, w)
+    """The per-agent part of law ``code`` for every agent."""
+    _agent_rows(code, law, P, S, order, w)
 
 
 @njit

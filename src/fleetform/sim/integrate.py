@@ -15,7 +15,6 @@ the uncoupled and the coupled laws share this loop and the compiled loop is cach
 from __future__ import annotations
 
 import numpy as np
-from numba import prange
 
 from .._jit import njit
 from ..control.coupling import coupled_law
@@ -29,16 +28,11 @@ from ..vehicles import layout as L
 from ..vehicles.mixer import rotor_dynamics
 from ..vehicles.quadrotor import quadrotor_derivative
 
-#: fleets at least this large run the per-agent loops on all threads (numba prange); smaller
-#: fleets run them serially (a parallel region costs microseconds). Both give the same bits: each
-#: agent's arithmetic is the same, only the order in which agents are visited differs.
-PARALLEL_MIN_AGENTS = 64
-
 
 @njit
 def make_workspace(n=1):
     """Scratch arrays of the formation frame jets (shared by all agents at one time) and a p_i jet
-    buffer per agent (n of them, so that agents can be evaluated in parallel)."""
+    buffer per agent (n of them, for callers that evaluate agents concurrently)."""
     return (
         np.zeros((NPOS, 3)),  # ρ_f jet
         np.zeros((NPOS, 1)),  # ψ jet
@@ -46,7 +40,7 @@ def make_workspace(n=1):
         np.zeros((NPOS - 1, 3)),  # ω_f jet
         np.zeros((NPOS - 1, 9)),  # S(ω_f) jet
         np.zeros((NPOS, 3)),  # p_i jet (per agent, reused)
-        np.zeros((max(n, 1), NPOS, 3)),  # p_i jet of agent i (parallel sweeps)
+        np.zeros((max(n, 1), NPOS, 3)),  # p_i jet of agent i (concurrent callers)
     )
 
 
@@ -67,7 +61,7 @@ PART_FINAL = 3  # the final sweep (attitude loop)
 PART_UNCOUPLED = 4  # law (4.11), sweeps 1, 2 and the final sweep in turn (law none)
 
 
-@njit
+@njit(inline="always")
 def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
     """Sweep 0 of agent i (reference and errors); returns its fault code, also set in A_STATUS."""
     code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
@@ -76,7 +70,7 @@ def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
     return code
 
 
-@njit
+@njit(inline="always")
 def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
     """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code."""
     if part == PART_UNCOUPLED:
@@ -95,62 +89,32 @@ def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
 
 
 @njit
-def _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
-    for i in range(X.shape[0]):
-        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
-
-
-@njit(parallel=True)
-def _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes):
-    for i in prange(X.shape[0]):
-        codes[i] = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, pj[i], S, A)
-
-
-@njit
-def _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
-    for i in range(X.shape[0]):
-        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
-
-
-@njit(parallel=True)
-def _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes):
-    for i in prange(X.shape[0]):
-        codes[i] = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
-
-
-@njit
-def _first_fault(codes):
-    for i in range(codes.shape[0]):
-        if codes[i] != 0:
-            return codes[i], i
-    return 0, -1
-
-
-@njit
 def reference_fleet(t, X, P, shapes, rho_f_jet, Rf_jet, ws, S, A):
-    """Sweep 0 of every agent (on all threads for a large fleet); returns (first fault code, its
-    agent) or (0, −1). Every agent is evaluated even if one faults."""
-    n = X.shape[0]
-    pj = ws[6] if ws[6].shape[0] >= n else np.zeros((n, NPOS, 3))
-    codes = np.zeros(n, dtype=np.int64)
-    if n >= PARALLEL_MIN_AGENTS:
-        _reference_rows_parallel(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
-    else:
-        _reference_rows(t, X, P, shapes, rho_f_jet, Rf_jet, pj, S, A, codes)
-    return _first_fault(codes)
+    """Sweep 0 of every agent; returns (first fault code, its agent) or (0, −1). Every agent is
+    evaluated even if one faults."""
+    first = 0
+    agent = -1
+    p_jet = ws[5]
+    for i in range(X.shape[0]):
+        code = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A)
+        if code != 0 and first == 0:
+            first = code
+            agent = i
+    return first, agent
 
 
 @njit
 def after_reference_fleet(part, X, P, Rf_jet, wf_jet, S, U, A):
-    """``part`` (PART_*) of the controller for every agent, on all threads for a large fleet; returns
-    (first fault code, its agent) or (0, −1). Every agent is evaluated even if one faults."""
-    n = X.shape[0]
-    codes = np.zeros(n, dtype=np.int64)
-    if n >= PARALLEL_MIN_AGENTS:
-        _after_rows_parallel(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
-    else:
-        _after_rows(part, X, P, Rf_jet, wf_jet, S, U, A, codes)
-    return _first_fault(codes)
+    """``part`` (PART_*) of the controller for every agent; returns (first fault code, its agent)
+    or (0, −1). Every agent is evaluated even if one faults."""
+    first = 0
+    agent = -1
+    for i in range(X.shape[0]):
+        code = agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A)
+        if code != 0 and first == 0:
+            first = code
+            agent = i
+    return first, agent
 
 
 @njit
@@ -245,7 +209,7 @@ def _derivative_all(t, X, P, U, A, dist, dX):
         _agent_derivative(X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i], dX[i])
 
 
-@njit
+@njit(inline="always")
 def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
     """One RK4 step of agent i with its inputs U[i] held (zero-order hold), re-projected onto SO(3);
     returns False if the new state is not finite. The arithmetic of the fleet-wide stages."""
@@ -277,31 +241,15 @@ def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
 
 
 @njit
-def _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
-    for i in range(X.shape[0]):
-        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
-
-
-@njit(parallel=True)
-def _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
-    for i in prange(X.shape[0]):
-        ok[i] = rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs)
-
-
-@njit
 def rk4_fleet(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok):
     """One RK4 step of every agent with held inputs (agents are independent in the dynamics, so
-    each agent's four stages run back to back); returns the first agent with a non-finite state
-    or −1."""
-    n = X.shape[0]
-    if n >= PARALLEL_MIN_AGENTS:
-        _rk4_rows_parallel(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
-    else:
-        _rk4_rows(t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)
-    for i in range(n):
-        if not ok[i]:
-            return i
-    return -1
+    each agent's four stages run back to back, in cache); returns the first agent with a
+    non-finite state or −1."""
+    bad = -1
+    for i in range(X.shape[0]):
+        if not rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs) and bad < 0:
+            bad = i
+    return bad
 
 
 @njit
