@@ -1,0 +1,172 @@
+"""Rotors, mixer and on-board saturation: allocation round trip, keep-torque keeps τ exactly when a
+collective thrust fits and clip does not, the motor lag in the dynamics, the shipped vehicle sets,
+bad hardware input, the attitude-margin check, and the appendix-a saturation claim."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fleetform.errors import ParameterError
+from fleetform.scenarios.appendix_a import appendix_a_saturation
+from fleetform.sim.run import check, pack, run
+from fleetform.vehicles import layout as L
+from fleetform.vehicles.hardware import SETS, HardwareConfig, attitude_margin, pack_hardware, vehicle_set
+from fleetform.vehicles.mixer import allocate, recombine, saturated_rotor_thrusts
+
+RNG = np.random.default_rng(11)
+
+
+def _row(hw: HardwareConfig) -> np.ndarray:
+    return pack_hardware(np.zeros((1, L.NP)), [hw])[0]
+
+
+@pytest.mark.parametrize("layout", ["x", "+"])
+def test_allocation_then_recombination_returns_f_tau(layout):
+    hw = HardwareConfig(layout=layout, arm=0.17, c_tau=0.016, thrust_max=50.0)
+    M = hw.mixer()
+    f = RNG.uniform(2, 8, 100)
+    tau = RNG.normal(scale=0.05, size=(100, 3))
+    T = allocate(M, f, tau)
+    f2, tau2 = recombine(M, T)
+    np.testing.assert_allclose(f2, f, rtol=1e-14)
+    np.testing.assert_allclose(tau2, tau, atol=1e-15)
+    P = _row(dataclasses.replace(hw, saturation="none"))
+    for k in range(5):  # the compiled allocation is the same
+        np.testing.assert_allclose(saturated_rotor_thrusts(P, f[k], tuple(tau[k])), T[k], rtol=1e-14)
+
+
+def test_rotor_torques_have_the_right_signs():
+    """Rotors on the right (y > 0) raise a negative roll torque; in front (x > 0) a positive pitch."""
+    M = HardwareConfig(layout="+", arm=0.2, c_tau=0.01).mixer()
+    _, tau = recombine(M, np.array([0.0, 1.0, 0.0, 0.0]))  # rotor 2: right
+    assert tau[0] == pytest.approx(-0.2) and tau[1] == pytest.approx(0.0, abs=1e-16)
+    _, tau = recombine(M, np.array([1.0, 0.0, 0.0, 0.0]))  # rotor 1: front
+    assert tau[1] == pytest.approx(0.2)
+
+
+def test_keep_torque_delivers_tau_exactly_when_a_collective_thrust_fits_and_clip_does_not():
+    base = HardwareConfig(arm=0.17, c_tau=0.016, thrust_min=0.0, thrust_max=2.0)
+    keep, clip = _row(dataclasses.replace(base, saturation="keep-torque")), _row(base)
+    M = base.mixer()
+    lost_by_clip = 0
+    checked = 0
+    for _ in range(400):
+        f = RNG.uniform(0.5, 10.0)
+        tau = RNG.normal(scale=[0.08, 0.08, 0.02])
+        Tk = np.array(saturated_rotor_thrusts(keep, f, tuple(tau)))
+        assert np.all(Tk >= 0.0) and np.all(Tk <= 2.0)
+        # does a collective thrust exist for which every rotor fits? (a grid over f')
+        grid = np.linspace(0, 8, 4001)
+        fits = np.all((allocate(M, grid, np.tile(tau, (grid.size, 1))) >= -1e-12)
+                      & (allocate(M, grid, np.tile(tau, (grid.size, 1))) <= 2 + 1e-12), axis=1)  # fmt: skip
+        _, tk = recombine(M, Tk)
+        _, tc = recombine(M, np.array(saturated_rotor_thrusts(clip, f, tuple(tau))))
+        if fits.any():
+            checked += 1
+            np.testing.assert_allclose(tk, tau, atol=1e-12)
+            lost_by_clip += not np.allclose(tc, tau, atol=1e-6)
+        else:  # infeasible: yaw is given up before roll and pitch
+            if abs(tk[0] - tau[0]) > 1e-9 or abs(tk[1] - tau[1]) > 1e-9:
+                assert abs(tk[2]) < 1e-9
+    assert checked > 100 and lost_by_clip > 50
+
+
+def test_hardware_off_is_bit_identical_and_on_changes_nothing_without_saturation():
+    """No hardware: NX = 19, NP = 47. Ideal rotors (no lag, no limits reached): the same run to
+    round-off (the mixer round trip)."""
+    from fleetform.scenarios import registry
+
+    sc = registry.get("thesis-4.3-single")
+    sc = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, duration=2.0))
+    X0, P, *_ = pack(sc)
+    assert X0.shape[1] == L.NX and P.shape[1] == L.NP
+    a = run(sc)
+    hw = HardwareConfig(thrust_max=100.0, thrust_min=-100.0, saturation="none")
+    sc2 = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], hardware=hw),))
+    b = run(sc2)
+    assert b.X.shape[2] == L.NX_HW and "rotor_thrust" in b.extra
+    np.testing.assert_allclose(b.X[:, :, : L.WDISS], a.X[:, :, : L.WDISS], atol=1e-9)
+    T = b.extra["rotor_thrust"][1]
+    np.testing.assert_allclose(T.sum(axis=2), b.f, rtol=1e-12)
+
+
+def test_motor_lag_is_a_first_order_response():
+    """τ_m = 0.05 s: after a step of the command the rotor thrust follows 1 − e^(−t/τ_m)."""
+    from fleetform.sim.plant import step_plant
+
+    hw = HardwareConfig(thrust_max=10.0, motor_time_constant=0.05, saturation="none")
+    P = pack_hardware(np.zeros((1, L.NP)), [hw])
+    P[0, L.P_M], P[0, L.P_G] = 1.0, 9.81
+    P[0, L.P_J : L.P_J + 9] = P[0, L.P_JINV : L.P_JINV + 9] = np.eye(3).ravel()
+    X = np.zeros((1, L.NX_HW))
+    X[0, L.ROT : L.ROT + 9] = np.eye(3).ravel()
+    U = np.array([[8.0, 0.0, 0.0, 0.0]])
+    step_plant(X, P, U, np.zeros((1, 8)), 0.0, 1e-3, 100)
+    np.testing.assert_allclose(X[0, L.X_ROTOR : L.X_ROTOR + 4], 2.0 * (1 - np.exp(-0.1 / 0.05)), rtol=1e-9)
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_shipped_vehicle_sets_hover(name):
+    body, hw = vehicle_set(name)
+    hw.check_hover(body["mass"], 9.81)
+    assert np.all(np.linalg.eigvalsh(body["inertia"]) > 0)
+    if hw.pwm is not None:
+        assert hw.thrust_from_pwm(hw.pwm_from_thrust(0.5 * hw.limits()[1])) == pytest.approx(0.5 * hw.limits()[1])
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"pwm": (0, 100, 90), "pwm_thrust": (0, 1, 2)}, "hardware.pwm: the PWM calibration must be strictly increasing"),
+        ({"pwm": (0, 100, 200), "pwm_thrust": (0, 1, 0.5)}, "hardware.pwm_thrust: .*monotonic"),
+        ({"layout": "h"}, "hardware.layout"),
+        ({"saturation": "scale"}, "hardware.saturation"),
+        ({"arm": -0.1}, "hardware.arm"),
+        ({"motor_time_constant": float("nan")}, "hardware.motor_time_constant"),
+        ({"omega_max": 100.0}, "hardware.k_thrust"),
+        ({"spin": (1, 1, 1, -1)}, "hardware.spin"),
+    ],
+)
+def test_bad_hardware_is_refused_naming_the_field(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        HardwareConfig(agent="uav1", **kw)
+
+
+def test_rotor_limits_that_cannot_hover_are_refused_before_the_run():
+    sc = appendix_a_saturation("clip")
+    hw = dataclasses.replace(sc.agents[0].hardware, k_thrust=2e-7, omega_max=1500.0)  # 0.45 N per rotor
+    bad = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], hardware=hw),))
+    with pytest.raises(ParameterError, match=r"agent 'uav1': hardware.thrust_max: the rotors cannot hover"):
+        check(bad)
+
+
+def test_attitude_margin_warns_for_fast_gains_with_a_slow_motor():
+    """The finding: fast attitude gains with a ~70 ms lag and a 100 Hz hold oscillate; slow ones do not."""
+    J = 1.66e-5
+    fast = attitude_margin(J, J * 40.0**2, 2 * 0.7 * 40.0 * J, 0.072, 0.01)
+    slow = attitude_margin(J, J * 8.0**2, 2 * 0.7 * 8.0 * J, 0.072, 0.01)
+    assert fast["rho"] > 1.0 and slow["rho"] < 1.0 and slow["gain_margin"] > 2.0
+    sc = appendix_a_saturation("clip")
+    a = sc.agents[0]
+    hot = dataclasses.replace(a, hardware=dataclasses.replace(a.hardware, motor_time_constant=0.3))
+    sc = dataclasses.replace(sc, agents=(hot,), integration=dataclasses.replace(sc.integration, hold=10))
+    warn = check(sc)["warnings"]
+    assert warn and "agent 'uav1'" in warn[0] and "motor_time_constant = 0.3" in warn[0]
+    assert not check(appendix_a_saturation("clip"))["warnings"]
+
+
+def test_keep_torque_keeps_attitude_control_where_clip_loses_it():
+    """appendix-a-saturation-*: with clip every rotor sits at its limit while the thrust is saturated,
+    the disturbance torque goes uncancelled and the attitude is lost; keep-torque lowers the collective
+    thrust, delivers the torque and keeps the attitude error at the disturbance's small offset."""
+    res = {m: run(appendix_a_saturation(m)) for m in ("clip", "keep-torque")}
+    late = res["clip"].t > 0.5
+    assert res["keep-torque"].att_err[late, 0].max() < 0.2
+    assert res["clip"].att_err[late, 0].max() > 1.0
+    e = {m: np.linalg.norm(r.rho_e[-1, 0]) for m, r in res.items()}
+    assert e["keep-torque"] < 1.5 < 10.0 < e["clip"]
+    T = res["clip"].extra["rotor_thrust"][1]
+    assert np.mean(np.all(np.isclose(T[late, 0], 2.0), axis=1)) > 0.1  # all four rotors at the limit
