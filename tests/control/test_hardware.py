@@ -114,13 +114,18 @@ def test_shipped_vehicle_sets_hover(name):
     hw.check_hover(body["mass"], 9.81)
     assert np.all(np.linalg.eigvalsh(body["inertia"]) > 0)
     if hw.pwm is not None:
-        assert hw.thrust_from_pwm(hw.pwm_from_thrust(0.5 * hw.limits()[1])) == pytest.approx(0.5 * hw.limits()[1])
+        assert hw.thrust_from_pwm(hw.pwm_from_thrust(0.5 * hw.limits()[1])) == pytest.approx(
+            0.5 * hw.limits()[1]
+        )
 
 
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
-        ({"pwm": (0, 100, 90), "pwm_thrust": (0, 1, 2)}, "hardware.pwm: the PWM calibration must be strictly increasing"),
+        (
+            {"pwm": (0, 100, 90), "pwm_thrust": (0, 1, 2)},
+            "hardware.pwm: the PWM calibration must be strictly increasing",
+        ),
         ({"pwm": (0, 100, 200), "pwm_thrust": (0, 1, 0.5)}, "hardware.pwm_thrust: .*monotonic"),
         ({"layout": "h"}, "hardware.layout"),
         ({"saturation": "scale"}, "hardware.saturation"),

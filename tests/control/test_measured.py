@@ -1,0 +1,80 @@
+"""Measured runs: the perfect-state estimator reproduces the compiled loop, bad sensing input is
+refused before the run naming the field, a lost track stops the run with a diagnosis and keeps the
+partial result, and the Appendix A pair: what the latest-measurement controller does and what the
+observer achieves."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fleetform.errors import ParameterError
+from fleetform.scenarios.appendix_a import appendix_a_pair
+from fleetform.sensing.imu import ImuConfig
+from fleetform.sensing.localization import LocalizationConfig
+from fleetform.sim.measured import SensingConfig, run_any
+from fleetform.sim.run import run
+from fleetform.vehicles import layout as L
+
+
+def _short(sc, duration):
+    return dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, duration=duration))
+
+
+def test_truth_estimator_reproduces_the_compiled_loop_with_the_same_hold():
+    sc = _short(appendix_a_pair("latest"), 1.0)
+    sc = dataclasses.replace(sc, sensing=dataclasses.replace(sc.sensing, estimator="truth"))
+    m = run_any(sc)
+    perfect = dataclasses.replace(
+        sc, sensing=None, integration=dataclasses.replace(sc.integration, hold=8, record_every=8)
+    )
+    p = run(perfect)
+    assert m.fault is None and len(m.t) == len(p.t) == 101
+    np.testing.assert_array_equal(m.X[:, :, : L.WDISS], p.X[:, :, : L.WDISS])
+    np.testing.assert_array_equal(m.U, p.U)
+    assert np.all(m.extra["est_err"][1] == 0.0)
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: SensingConfig(control_rate_hz=0.0), "sensing.control_rate_hz: must be finite and > 0"),
+        (lambda: SensingConfig(control_rate_hz=-5.0), "sensing.control_rate_hz"),
+        (lambda: SensingConfig(imu=ImuConfig(rate_hz=50.0)), "imu.rate_hz"),
+        (
+            lambda: SensingConfig(localization=LocalizationConfig(search_min_s=2.0, search_max_s=2.0)),
+            "worst_delay_s",
+        ),
+        (lambda: SensingConfig(localization=LocalizationConfig(rate_hz=0.0)), "localization.rate_hz"),
+        (lambda: SensingConfig(localization=LocalizationConfig(noise_std=-0.01)), "localization.noise_std"),
+        (
+            lambda: SensingConfig(localization=LocalizationConfig(noise_std=float("nan"))),
+            "localization.noise_std",
+        ),
+        (lambda: SensingConfig(estimator="kalman"), "sensing.estimator"),
+        (lambda: SensingConfig(track_timeout_s=0.0), "sensing.track_timeout_s"),
+        (lambda: SensingConfig(control_rate_hz=300.0), "sensing.control_rate_hz: its period"),
+    ],
+)
+def test_bad_sensing_input_is_refused_before_the_run(make, match):
+    sc = _short(appendix_a_pair("latest"), 1.0)
+    with pytest.raises(ParameterError, match=match):
+        run_any(dataclasses.replace(sc, sensing=make()))
+
+
+def test_a_lost_track_stops_the_run_with_a_diagnosis_and_keeps_the_partial_result():
+    sc = _short(appendix_a_pair("latest"), 3.0)
+    cam = LocalizationConfig(lost_prob=1.0)  # no agent is ever seen
+    sc = dataclasses.replace(
+        sc, sensing=dataclasses.replace(sc.sensing, localization=cam, track_timeout_s=0.5)
+    )
+    r = run_any(sc)
+    assert r.fault is not None and r.fault["code"] == L.FAULT_TRACK_LOST
+    assert r.fault["agent"] == "uav1" and r.fault["time"] == pytest.approx(0.51, abs=0.011)
+    assert "track_timeout_s = 0.5" in r.fault["what"]
+    assert len(r.t) == 52 and r.t[-1] == pytest.approx(r.fault["time"])
+    ds = r.to_dataset()
+    assert ds.attrs["complete"] == 0 and {"rho_hat", "est_err", "meas_id"} <= set(ds.data_vars)
+    assert ds["est_err"].attrs["units"] == "m"
