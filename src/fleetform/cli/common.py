@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -70,6 +71,19 @@ def set_argument(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def station_process_arguments(p: argparse.ArgumentParser) -> None:
+    """The options shared by ``vehicle`` and ``station`` (docs/station.md)."""
+    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a scenario file")
+    p.add_argument("--keys", default="keys", metavar="DIR", help="key directory (default: %(default)s)")
+    p.add_argument(
+        "--state", default=None, metavar="DIR", help="where the signing stream time stamps persist"
+    )
+    p.add_argument("--record", default=None, metavar="FILE.npz", help="write what this process saw")
+    p.add_argument(
+        "--now", action="store_true", help="start at once instead of waiting for 'start T' on stdin"
+    )
+
+
 def load_scenario(name: str, assignments: Sequence[str]):
     """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
     from ..api import load
@@ -125,34 +139,58 @@ class Progress:
             self.bar = None
 
 
+def _snapshot(out: Path) -> dict[str, int]:
+    """name → mtime (ns) of the plain files in ``out``."""
+    try:
+        return {e.name: e.stat().st_mtime_ns for e in os.scandir(out) if e.is_file(follow_symlinks=False)}
+    except FileNotFoundError:
+        return {}
+
+
+@contextlib.contextmanager
+def output_folder(out: Path):
+    """Hold ``out`` for one run: create it, lock it (a second run into it fails at once, exit 1),
+    remove the temporaries that a killed run left there. On Ctrl-C, raise
+    :class:`~fleetform.errors.Interrupted` saying exactly which files were written (or that
+    nothing was, in which case a folder this run created is removed again)."""
+    from .._atomic import locked_folder, remove_stale_temporaries
+    from ..errors import Interrupted
+
+    created = not out.exists()
+    with locked_folder(out):
+        remove_stale_temporaries(out)
+        before = _snapshot(out)
+        try:
+            yield out
+        except BaseException as exc:
+            after = _snapshot(out)
+            if created and not after:  # nothing written: leave no empty folder behind
+                with contextlib.suppress(OSError):
+                    out.rmdir()
+            if not isinstance(exc, KeyboardInterrupt):
+                raise
+            written = sorted(n for n, m in after.items() if before.get(n) != m)
+            if not written:
+                raise Interrupted("interrupted; nothing was written") from None
+            raise Interrupted(f"interrupted; wrote {len(written)} files into {out}/ before stopping: "
+                              f"{', '.join(written)} (an incomplete set)") from None  # fmt: skip
+
+
 def run_and_write(sc, out: Path, quiet: bool = False):
     """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
 
-    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
-    progress bar is shown on a terminal."""
-    from ..sim.dataset import save_netcdf
-    from ..sim.run import run
-    from ..viz.html import write_html_report
-    from ..viz.summary import is_unicycle
+    The folder is held for the whole run (:func:`output_folder`). A faulted run is written as well
+    (the partial result up to the fault). Unless ``quiet``, a progress bar is shown on a terminal."""
+    from ..sim.loop import run
 
-    if is_unicycle(sc):
-        from ..unicycle.run import run as run_unicycle
-        from ..viz.unicycle import plot_unicycle
-
-        result = run_unicycle(sc)
-        out.mkdir(parents=True, exist_ok=True)
-        files = [result.to_netcdf(out / "result.nc"), *plot_unicycle(result, out)]
-        return result, [*files, write_html_report(result, out / "report.html")]
-    bar = Progress(sc.name, quiet)
-    try:
-        result = run(sc, progress=bar)
-    finally:
-        bar.close()
-    out.mkdir(parents=True, exist_ok=True)
-    files = [save_netcdf(result, out / "result.nc")]
-    files += result.plot(out)
-    files.append(write_html_report(result, out / "report.html"))
-    return result, files
+    with output_folder(out):
+        bar = Progress(sc.name, quiet)
+        try:
+            result = run(sc, progress=bar)
+        finally:
+            bar.close()
+        files = [result.to_netcdf(out / "result.nc"), *result.plot(out), result.report(out / "report.html")]
+        return result, files
 
 
 def _result_path(source: str) -> Path:
@@ -174,18 +212,15 @@ def load_result(source: str, dataset_ok: bool = False):
     from) comes back as its xarray Dataset (all that export needs)."""
     from ..errors import ParameterError
     from ..sim.dataset import load_netcdf
-    from ..sim.result import load_result as load_sim_result
+    from ..vehicles.kind import kind
 
     path = _result_path(source)
     try:
         ds = load_netcdf(path)
-        if ds.attrs.get("vehicle") == "unicycle":
-            from ..unicycle.result import unicycle_result_from_dataset
-
-            if dataset_ok and "raw_X" not in ds:
-                return path, ds
-            return path, unicycle_result_from_dataset(ds, f"result: {str(path)!r}")
-        return path, load_sim_result(path)
+        if dataset_ok and "raw_X" not in ds:  # an older file without the packed arrays: export reads it
+            return path, ds
+        vehicle = kind(str(ds.attrs.get("vehicle", "quadrotor")))
+        return path, vehicle.result_type.from_dataset(ds, f"result: {str(path)!r}")
     except ParameterError:
         raise
     except (OSError, ValueError, KeyError) as exc:

@@ -43,15 +43,19 @@ import tomli_w
 from pydantic import BaseModel, ValidationError
 
 from .._atomic import write_text
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling, Edge
 from ..coupling.graph import validate as validate_coupling
 from ..errors import ParameterError
 from ..reference import signals as sig
+from ..sim.limits import MAX_AGENTS, check_agent_count
 from ..sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..unicycle.model import UnicycleScenario
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 from . import schema as S
+from .schema_network import network_from_model, network_out
 
 __all__ = [
     "FILE_KINDS",
@@ -82,6 +86,12 @@ def load(path: str | os.PathLike) -> Scenario | UnicycleScenario:
     """Read, validate and build the scenario in the TOML file ``path`` (name defaults to its stem)."""
     p = Path(path)
     try:
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ParameterError(
+                f"{p}: the scenario file has {size:,} bytes, more than the limit of {MAX_FILE_BYTES:,} "
+                "(docs/scenario-files.md, Limits)"
+            )
         data = p.read_bytes()
     except FileNotFoundError:
         raise ParameterError(f"{p}: no such scenario file") from None
@@ -103,10 +113,21 @@ def loads(
 ) -> Scenario | UnicycleScenario:
     """Parse, validate and build a scenario from TOML ``text``; ``source`` names it in messages.
     ``vehicle = "unicycle"`` gives a UnicycleScenario, else (``"quadrotor"`` or left out) a Scenario."""
+    headers = len(_AGENT_HEADER.findall(text))  # counted before parsing: a fast answer for huge fleets
+    if headers > MAX_AGENTS:
+        check_agent_count(headers)
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{source}: {_toml_error(exc)}") from None
+    except RecursionError:
+        raise ParameterError(
+            f"{source}: invalid TOML: arrays or tables nested too deeply to parse "
+            f"(a scenario file needs at most {MAX_DEPTH} levels)"
+        ) from None
+    _check_depth(raw, source)
+    if isinstance(raw.get("agents"), list):
+        check_agent_count(len(raw["agents"]))
     vehicle = raw.get("vehicle", S.VEHICLES[0])
     if not (isinstance(vehicle, str) and vehicle in S.VEHICLES):
         hint = _suggest(vehicle, S.VEHICLES) if isinstance(vehicle, str) else ""
@@ -117,6 +138,45 @@ def loads(
         return _build_unicycle(model, source, default_name)
     model = _validate(S.ScenarioModel, raw, source, "")
     return _build(model, raw, source, default_name)
+
+
+#: nesting of arrays and tables that a scenario file may use (the schema needs 5)
+MAX_DEPTH = 16
+#: the largest scenario file read (bytes); MAX_AGENTS agents take a few MB
+MAX_FILE_BYTES = 64 * 2**20
+_AGENT_HEADER = re.compile(r"^[ \t]*\[\[[ \t]*agents[ \t]*\]\]", re.MULTILINE)
+
+
+def _check_depth(raw: dict, source: str) -> None:
+    """Reject documents nested deeper than MAX_DEPTH (iteratively: no recursion on hostile input).
+
+    Where the deep part starts at a key the schema does not know, the error is that unknown key."""
+    stack = [(raw, ())]
+    while stack:
+        node, loc = stack.pop()
+        if len(loc) > MAX_DEPTH:
+            raise _deep_error(loc, raw, source)
+        items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+        for key, child in items:
+            if isinstance(child, dict | list):
+                stack.append((child, (*loc, key)))
+
+
+def _deep_error(loc: tuple, raw: dict, source: str) -> ParameterError:
+    vehicle = raw.get("vehicle")
+    model = S.UnicycleScenarioModel if vehicle == "unicycle" else S.ScenarioModel
+    for k, key in enumerate(loc):
+        if isinstance(key, int):
+            continue
+        m = _model_at(model, loc[:k])
+        if m is not None and key not in m.model_fields:
+            known = list(m.model_fields)
+            hint = _suggest(str(key), known) + f" (known keys: {', '.join(known)})"
+            return _err(source, _path("", loc[: k + 1], raw), f"unknown key{hint}")
+        if m is None and k > 0:
+            break
+    shown = _path("", loc[:4], raw)
+    return _err(source, shown, f"arrays or tables nested more than {MAX_DEPTH} levels deep")
 
 
 def _toml_error(exc: tomllib.TOMLDecodeError) -> str:
@@ -144,6 +204,8 @@ def _show(v) -> str:
         text = _value(v, flat=True)
     except TypeError:
         text = repr(v)
+    except RecursionError:
+        text = "a deeply nested value"
     return text if len(text) <= 120 else text[:117] + "…"
 
 
@@ -346,15 +408,21 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
             if not d.t_off > d.t_on:
                 raise _err(source, f"{at}.disturbance.t_off", f"must be > t_on = {d.t_on!r}", d.t_off)
             kw["disturbance"] = d
+        if am.robust is not None:
+            with _at(source, f"{at}.", nm):
+                kw["robust"] = RobustOptions(**am.robust.given(), agent=nm)
         agents.append(Agent(**kw))
 
     skw = {k: v for k, v in model.given().items() if k in ("description", "seed")}
+    if model.safety is not None:
+        skw["safety"] = SafetyFilter(**model.safety.given())
     return Scenario(
         agents=tuple(agents),
         formation=formation,
         integration=integration,
         coupling=coupling,
         name=model.name if model.name is not None else default_name,
+        network=network_from_model(model.network, names),
         **skw,
     )
 
@@ -790,8 +858,21 @@ def _scenario_out(sc: Scenario) -> dict:
                 force=_nums(dist.force), torque=_nums(dist.torque), t_on=_num(dist.t_on),
                 t_off="inf" if t_off == math.inf else t_off,
             )  # fmt: skip
+        if a.robust is not None:
+            if a.robust.plant_feels_estimate:
+                raise ParameterError(
+                    f"{at}.robust.plant_feels_estimate: a test switch cannot be written to a file"
+                )
+            d["robust"] = Table({f: _num(getattr(a.robust, f)) for f in S.RobustModel.model_fields
+                                 if getattr(a.robust, f) is not None})  # fmt: skip
         agents.append(d)
     out["agents"] = agents
+    if sc.safety is not None:
+        out["safety"] = Table(
+            {f.name: _num(getattr(sc.safety, f.name)) for f in dataclasses.fields(sc.safety)}
+        )
+    if sc.network is not None:
+        out["network"] = Table(network_out(sc.network))
     return out
 
 

@@ -1,6 +1,6 @@
 """The schema of scenario files (TOML): pydantic v2 models, one per table, with every field's
-type, unit, default and meaning, and the reference page generated from them
-(:func:`render_docs`, written to ``docs/scenario-files.md``).
+type, unit, default and meaning; the reference page generated from them is
+:func:`fleetform.scenarios.schema_docs.render_docs` (``docs/scenario-files.md``).
 
 The models check what one field can check on its own: its type (strict: ``"1.0"`` is not a
 number, ``1.0`` is not an integer, ``true`` is neither), finiteness and range, vector lengths and
@@ -21,13 +21,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 from pydantic_core import PydanticCustomError, PydanticUndefined, core_schema
 
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling
 from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
@@ -63,7 +64,6 @@ __all__ = [
     "UnicycleParamsModel",
     "UnicycleScenarioModel",
     "all_fields",
-    "render_docs",
 ]
 
 #: agent names: letters, digits, ``_`` and ``-`` (they appear in ``--set agents.NAME.…`` keys)
@@ -454,6 +454,37 @@ class DisturbanceModel(_Model):
     t_off: Annotated[Any, Check("t_off")] = F('end, > t_on; "inf": constant', "s", default=None, show='"inf"')
 
 
+class RobustModel(_Model):
+    """`[agents.robust]`: integral action, attitude-aware thrust, plant mass error (docs/robust.md)."""
+
+    k_i: NonNegative = F("integral gain k_i, bound of the estimated disturbance; 0: off", "m/s²",
+                         lib=(RobustOptions, "k_i"))  # fmt: skip
+    gamma: Positive = F("integration rate γ of ξ̇ = γ(ρ_r − ρ)", "1/s", lib=(RobustOptions, "gamma"))
+    xi_max: Positive = F("radius of the free integrator ξ", "m", lib=(RobustOptions, "xi_max"))
+    xi_band: Positive = F("anti-windup band: ‖ξ‖ ≤ xi_max + xi_band", "m", lib=(RobustOptions, "xi_band"))
+    thrust_alignment: NonNegative = F(
+        "exponent k of the thrust ‖h‖ max(0, α)^k; 0: the thesis f = ‖h‖, else ≥ 1",
+        lib=(RobustOptions, "thrust_alignment"),
+    )
+    plant_mass: Positive = F("mass of the simulated vehicle if not params.mass", "kg", default=None,
+                             show="params.mass")  # fmt: skip
+
+
+class SafetyModel(_Model):
+    """`[safety]`: the CBF safety filter on û of all agents (docs/robust.md)."""
+
+    radius: Positive = F("horizontal radius r of each protected region", "m", lib=(SafetyFilter, "radius"))
+    height: Positive = F("vertical half-height c ≥ r (downwash)", "m", lib=(SafetyFilter, "height"))
+    k0: Positive = F("CBF gain k0 of B̈ + k1 Ḃ + k0 B ≥ 0", "1/s²", lib=(SafetyFilter, "k0"))
+    k1: Positive = F("CBF gain k1", "1/s", lib=(SafetyFilter, "k1"))
+    horizon: Positive = F("pairs farther apart are left out of the QP", "m", lib=(SafetyFilter, "horizon"))
+    thrust_fraction: Positive = F(
+        "ū_i = thrust_fraction · f_r^min/m − k_i bounds ‖û'_i‖", lib=(SafetyFilter, "thrust_fraction")
+    )
+    active_tol: Positive = F("multiplier above which a row is active", lib=(SafetyFilter, "active_tol"))
+    enabled: bool = F("false: run without the filter (same records)", lib=(SafetyFilter, "enabled"))
+
+
 class AgentModel(_Model):
     """`[[agents]]`: one quadrotor; the agents' order is the order of K̃'s rows."""
 
@@ -467,6 +498,7 @@ class AgentModel(_Model):
     )
     initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
+    robust: RobustModel = F("robustness options (issue 13)", default=None, show="all off")
 
 
 _VEHICLE_DOC = (
@@ -489,6 +521,8 @@ class ScenarioModel(_Model):
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+    safety: SafetyModel = F("the safety filter on û", default=None, show="off")
+    network: dict = F("ground station and links (docs/station.md)", default=None, show="none")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
@@ -802,6 +836,8 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
     ("[agents.gains], [defaults.gains]", GainsModel),
     ("[agents.initial]", InitialModel),
     ("[agents.disturbance]", DisturbanceModel),
+    ("[agents.robust]", RobustModel),
+    ("[safety]", SafetyModel),
 )
 
 
@@ -825,67 +861,6 @@ def all_fields() -> dict[str, list[str]]:
     out = {m.__name__: list(m.model_fields) for _, m in TABLES + UNICYCLE_TABLES}
     out.update({m.__name__: list(m.model_fields) for m in SIGNAL_KINDS.values()})
     return out
-
-
-# --- the reference page -------------------------------------------------------------------------
-
-
-def _check_of(info) -> Check | None:
-    for m in info.metadata:
-        if isinstance(m, Check):
-            return m
-    return None
-
-
-def _type_text(info) -> tuple[str, str]:
-    chk = _check_of(info)
-    if chk is not None:
-        return chk.type_text(), chk.rule_text()
-    ann = info.annotation
-    if typing.get_origin(ann) is Literal:
-        return "string", " \\| ".join(f'"{x}"' for x in typing.get_args(ann))
-    if ann is str:
-        return "string", ""
-    if ann is bool:
-        return "boolean", ""
-    if typing.get_origin(ann) is list:
-        (item,) = typing.get_args(ann)
-        extra = f"at least {info.metadata[0].min_length}" if info.metadata else ""
-        return f"array of tables ({item.__name__.removesuffix('Model')})", extra
-    if isinstance(ann, type) and issubclass(ann, BaseModel):
-        return f"table ({ann.__name__.removesuffix('Model')})", ""
-    return str(ann), ""
-
-
-def _default_text(info) -> str:
-    from .files import value_text  # the TOML form of a value, as `save` writes it
-
-    extra = info.json_schema_extra or {}
-    if extra.get("show") is not None:
-        return extra["show"]
-    if extra.get("lib") is not None:
-        cls, name = extra["lib"]
-        return value_text(_doc_default(cls, name))
-    if info.default is PydanticUndefined:
-        return "required"
-    return value_text(info.default)
-
-
-def _table_md(model: type[_Model], skip_kind: bool = False) -> list[str]:
-    lines = ["| key | type | rule | unit | default | meaning |", "|---|---|---|---|---|---|"]
-    for name, info in model.model_fields.items():
-        if skip_kind and name == "kind":
-            continue
-        typ, rule = _type_text(info)
-        unit = (info.json_schema_extra or {}).get("unit", "")
-        meaning = (info.description or "").replace("|", "\\|")
-        lines.append(f"| `{name}` | {typ} | {rule} | {unit} | {_default_text(info)} | {meaning} |")
-    return lines
-
-
-def _doc(model) -> str:
-    text = " ".join((model.__doc__ or "").split())
-    return re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text)  # Sphinx roles as code
 
 
 EXAMPLE = """\
@@ -1008,103 +983,3 @@ rho = [2.5, 1.0]
 phi = 1.2
 v = 1.0
 """
-
-
-def render_docs() -> str:
-    """The reference page ``docs/scenario-files.md``, generated from the models above."""
-    lines = [
-        "# Scenario files",
-        "",
-        "<!-- generated by fleetform.scenarios.schema.render_docs(); do not edit by hand: run "
-        "`python -m fleetform.scenarios.schema > docs/scenario-files.md` -->",
-        "",
-        "A scenario file is a TOML document that describes a complete quadrotor or unicycle simulation: "
-        "the agents with their parameters, gains, shapes, initial states and disturbances, the formation "
-        "reference, the coupling graph and the integration settings. The top-level key `vehicle` selects "
-        'the schema: `"quadrotor"` (the default; the [Tables](#tables) below) or `"unicycle"` '
-        "([Unicycle files](#unicycle-files)). Every command that takes a scenario name also takes a file:",
-        "",
-        "```sh",
-        "fleetform scenarios --export my-scenarios/   # the shipped scenarios as files, to copy",
-        "fleetform check my-scenarios/thesis-4.3-pair-k1.toml",
-        "fleetform check my-scenarios/thesis-3.4-unicycles.toml",
-        "fleetform run my.toml --out out/my --set integration.duration=5",
-        "```",
-        "",
-        "In Python: `fleetform.scenarios.files.load(path)`, `loads(text)`, `dumps(scenario)` and "
-        "`save(scenario, path)` (atomic). Loading and saving are lossless both ways: file → objects → file "
-        "reproduces the objects, objects → file → objects gives equal objects with bit-identical arrays "
-        "(floats are written as `repr`, integers stay integers).",
-        "",
-        "## Rules",
-        "",
-        "- Units are SI, frames NED (z down: an altitude of 1 m is z = −1); see docs/conventions.md.",
-        "- Unknown keys are errors (with the closest known key suggested); so are values of the wrong "
-        'type (`"1.0"` is not a number, `1.0` not an integer), NaN and infinities (except `t_off = '
-        '"inf"`), and values out of range. Every error is one line naming the file, the field as a dotted '
-        "path (agents by name: `agents[uav2].params.mass`) and the value; nothing runs.",
-        "- Fields left out take the defaults below (for an agent's `params`/`gains`: `[defaults.params]`/"
-        "`[defaults.gains]` first, then the library's defaults).",
-        "- Matrices (`inertia`, `K_nu`, `K_omega`) are a number (that times I), three numbers (a diagonal) "
-        "or three rows of three numbers. Vectors are arrays of three numbers (in unicycle files: two, and "
-        "`K_nu` is a number, two numbers or two rows of two).",
-        "- After loading, `fleetform check` does the checks that need the whole scenario: duration ≥ dt, "
-        "signals C⁴, K̃ not singular, the thrust condition (4.19) and the separation of the references "
-        "(for unicycles: reference speeds above `formation.v_min`, wheel forces within the limits, the "
-        "initial headings).",
-        "",
-        "## Signals",
-        "",
-        "`formation.rho_f`, `formation.psi` and each agent's `shape` are signals of time: a number or an "
-        "array of numbers (a constant), a table with a `kind`, or an array of such tables meaning their sum "
-        "(polynomials add; at most one sinusoid and one segment per component). Every table may carry a "
-        "`description` (a label; default: made from the kind). Vectors of a kind are arrays with one value "
-        "per component (a number for a one-component signal such as ψ). In unicycle files the planar "
-        "signals (`formation.rho_f`, `shape`) have two components and `formation.psi` one; `helix`, "
-        "`circle` and `thesis_487a` are three-component kinds and so quadrotor-only.",
-        "",
-    ]
-    for kind, model in SIGNAL_KINDS.items():
-        lines += [f'### kind = "{kind}"', "", _doc(model), ""]
-        fields = [n for n in model.model_fields if n != "kind"]
-        if fields == ["description"]:
-            lines += ["No other keys.", ""]
-            continue
-        lines += _table_md(model, skip_kind=True) + [""]
-    lines += ["## Tables", ""]
-    for header, model in TABLES:
-        lines += [f"### {header}", "", _doc(model), ""] + _table_md(model) + [""]
-    lines += [
-        "## Example",
-        "",
-        "```toml",
-        EXAMPLE.rstrip(),
-        "```",
-        "",
-        "## Unicycle files",
-        "",
-        'A file with `vehicle = "unicycle"` describes differential-drive robots on SE(2) (thesis Chapter 3, '
-        "docs/unicycle.md) and loads as a `fleetform.unicycle.model.UnicycleScenario`. The rules above "
-        "hold; the signals are those above with two components for planar vectors; `[coupling]` and "
-        "`[[coupling.edges]]` are the tables of the quadrotor files. The unicycle tables:",
-        "",
-    ]
-    for header, model in UNICYCLE_TABLES:
-        lines += [f"### {header} (unicycle)", "", _doc(model), ""] + _table_md(model) + [""]
-    lines += [
-        "### Unicycle example",
-        "",
-        "```toml",
-        UNICYCLE_EXAMPLE.rstrip(),
-        "```",
-        "",
-        "The shipped scenarios (`fleetform scenarios --export DIR`) are further examples; they are written "
-        "by `save`, which writes a signal in the friendliest form that reproduces it exactly and the "
-        '`kind = "terms"` table otherwise.',
-        "",
-    ]
-    return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    print(render_docs(), end="")

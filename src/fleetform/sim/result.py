@@ -40,6 +40,8 @@ class SimResult(Result):
     P: np.ndarray
     fault: dict | None = None
     analysis: dict = field(default_factory=dict)
+    #: further result variables, name → (dims, values, units, description) (hardware, measured runs)
+    extra: dict = field(default_factory=dict)
 
     vehicle: ClassVar[str] = "quadrotor"
 
