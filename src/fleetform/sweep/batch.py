@@ -43,6 +43,10 @@ def batch_key(scenario) -> bytes:
     return pickle.dumps((scenario.coupling.law, scenario.formation, c.dt, c.duration, c.control, c.hold))
 
 
+def _pad(a: np.ndarray, width: int) -> np.ndarray:
+    return a if a.shape[1] == width else np.pad(a, ((0, 0), (0, width - a.shape[1])))
+
+
 class _Fleet:
     """The packed arrays of the runs still active in a batch."""
 
@@ -50,8 +54,10 @@ class _Fleet:
         parts = [pack(sc) for sc in scenarios]
         self.scenarios = list(scenarios)
         self.form = parts[0][2]
-        self.X = np.concatenate([p[0] for p in parts])
-        self.P = np.concatenate([p[1] for p in parts])
+        # optional state and parameter blocks are appended columns, zero (off) when unused
+        # (CONTRACTS: a zero feature flag is the bit-identical default path): pad to the widest
+        self.X = np.concatenate([_pad(p[0], max(q[0].shape[1] for q in parts)) for p in parts])
+        self.P = np.concatenate([_pad(p[1], max(q[1].shape[1] for q in parts)) for p in parts])
         self.shapes = np.concatenate([p[3] for p in parts])
         self.dist = np.concatenate([p[4] for p in parts])
         self.runs = np.concatenate(

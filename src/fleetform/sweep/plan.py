@@ -115,6 +115,12 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
                 raise ParameterError(
                     f"sweep: axis {a.dim} index {i} (axis[{j}]) field {a.field}: {exc}"
                 ) from None
+        for what in ("sensing", "safety"):  # runs of their own loops (sim/measured.py, sim/filtered.py)
+            if getattr(sc, what, None) is not None:
+                where = describe_run(spec, dims, values, tuple(int(i[r]) for i in idx))
+                raise ParameterError(
+                    f"sweep: run {r} ({where}): {what}: runs with [{what}] are not batched by sweeps yet"
+                )
         key = tuple(s for s in runs[r] if ".initial." not in s)
         try:
             if key not in checked:
