@@ -92,9 +92,11 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_the_schema_does_not_import_the_file_reader():
-    """scenarios/files imports scenarios/schema; the schema (and the CLI-free layers) must not import
+    """scenarios/reader imports scenarios/schema; the schema (and its base) must not import
     files back, not even inside a function (the reference page lives in scenarios/schema_docs)."""
     pkg = ROOT / "src" / "fleetform" / "scenarios"
-    assert "fleetform.scenarios.schema" in _imports(pkg / "files.py")
-    back = {m for m in _imports(pkg / "schema.py") if m.startswith("fleetform.scenarios.")}
-    assert back == set(), back
+    assert "fleetform.scenarios.schema" in _imports(pkg / "reader.py")
+    reader_side = {f"fleetform.scenarios.{m}" for m in ("files", "reader", "writer", "registry", "catalog")}
+    for schema_module in ("schema.py", "schema_base.py"):
+        back = _imports(pkg / schema_module) & reader_side
+        assert back == set(), (schema_module, back)
