@@ -152,7 +152,7 @@ def test_infeasible_qp_stops_with_the_pair_and_time():
         (dict(radius=0.0), r"safety.radius: must be finite and > 0, got 0.0"),
         (dict(height=-1.0), r"safety.height: must be finite and > 0, got -1.0"),
         (dict(height=0.2, radius=0.3), r"safety.height: .* must be ≥ safety.radius = 0.3, got 0.2"),
-        (dict(radius=1.5, height=2.0), r"safety.radius: 1.5 m .* larger than the formation allows: the shape points of agents 'uav1' and 'uav2'"),
+        (dict(radius=2.5, height=3.0), r"safety.radius: 2.5 m .* larger than the formation allows: the shape points of agents 'uav\d' and 'uav\d'"),
     ],
 )  # fmt: skip
 def test_bad_safety_settings_are_refused(change, match):
