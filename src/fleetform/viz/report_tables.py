@@ -111,7 +111,7 @@ def _tables(run: _Run) -> str:
 
 #: analysis keys shown by the coupling tables
 COUPLING_KEYS = {"law", "edges", "components", "equal_position_velocity_gains"} | {
-    f"K_tilde_{k}_{w}" for k in ("rho", "nu") for w in ("spectrum", "condition")
+    f"K_tilde_{k}_{w}" for k in ("rho", "nu") for w in ("spectrum", "condition", "spectrum_complete")
 }
 
 
@@ -137,6 +137,11 @@ def _coupling_tables(a: dict) -> list[str]:
         )
     if "equal_position_velocity_gains" in a:
         rows.append(["k̃_ρ = k̃_ν on every edge", _f(bool(a["equal_position_velocity_gains"]))])
+    if "K_tilde_nu_spectrum_complete" in a:
+        whole = bool(a["K_tilde_nu_spectrum_complete"])
+        rows.append(
+            ["K̃ spectra", "every eigenvalue" if whole else "extreme eigenvalues only (sparse, large fleet)"]
+        )
     out.append("<h2>Coupling</h2>" + _table(["item", "value"], rows, "table-law"))
     edges = a.get("edges", []) or []
     if edges:
