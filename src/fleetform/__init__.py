@@ -2,12 +2,13 @@
 
 The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform.scenarios()``,
 ``fleetform.load(name_or_file, overrides)``, ``fleetform.check(scenario)``,
-``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``.
+``fleetform.run(scenario)``, ``fleetform.save(scenario, path)``, ``fleetform.load_result(path)``,
+``fleetform.sweep(spec, out)``.
 """
 
 from ._version import __version__ as __version__
 
-_API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios")
+_API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios", "sweep")
 #: classes re-exported at the top level, imported on first use
 _CLASSES = {"Controller": "fleetform.control.controller", "FleetState": "fleetform.control.controller",
             "Commands": "fleetform.control.controller"}  # fmt: skip

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["check", "is_unicycle", "load", "load_result", "run", "save", "scenarios"]
+__all__ = ["check", "is_unicycle", "load", "load_result", "run", "save", "scenarios", "sweep"]
 
 
 def scenarios() -> dict[str, str]:
@@ -26,9 +26,9 @@ def scenarios() -> dict[str, str]:
 def load(name_or_path: str, overrides: Sequence[str] = ()):
     """A shipped scenario by name or a scenario file (.toml), with ``KEY=VALUE`` overrides applied
     (the ``--set`` option, e.g. ``"agents.uav1.params.mass=1.2"``)."""
-    from .scenarios import files, registry
+    from .scenarios import catalog, registry
 
-    return registry.override(files.resolve(str(name_or_path)), list(overrides))
+    return registry.override(catalog.resolve(str(name_or_path)), list(overrides))
 
 
 def save(scenario, path):
@@ -77,3 +77,11 @@ def load_result(path):
     from .vehicles.kind import load_result as _load
 
     return _load(path)
+
+
+def sweep(spec, out=None, **kw):
+    """Run a sweep (``fleetform sweep``) and return its dataset:
+    :func:`fleetform.sweep.engine.sweep` (docs/sweeps.md)."""
+    from .sweep.engine import sweep as _sweep
+
+    return _sweep(spec, out, **kw)

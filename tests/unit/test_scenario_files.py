@@ -22,7 +22,7 @@ from fleetform import cli
 from fleetform.coupling.graph import Coupling, Edge
 from fleetform.errors import ParameterError
 from fleetform.reference import signals as sig
-from fleetform.scenarios import files, registry, schema
+from fleetform.scenarios import catalog, files, registry, schema, schema_docs
 from fleetform.sim.dataset import scenario_sha256
 from fleetform.sim.model import Agent, Disturbance, Formation, InitialState, Integration, Scenario
 from fleetform.sim.run import check
@@ -84,7 +84,7 @@ def test_difference_sees_what_matters():
 def test_every_scenario_has_a_shipped_file():
     assert QUADROTOR, "the registry has quadrotor scenarios"
     assert {"thesis-3.4-unicycles", "thesis-3.4-unicycles-uncoupled"} <= set(UNICYCLE)
-    shipped = files.shipped()
+    shipped = catalog.shipped()
     assert sorted(shipped) == sorted(SHIPPED)
     on_disk = {p.stem for p in files.SHIPPED_DIR.glob("*.toml")}
     assert on_disk == set(SHIPPED), (
@@ -601,14 +601,14 @@ def test_check_shipped_file_and_set(capsys):
 
 def test_name_resolution(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert files.scenario_path("thesis-4.3-single") is None  # a registry name wins
-    assert files.scenario_path("x.toml") == Path("x.toml")  # missing, but a file by its suffix
-    assert files.scenario_path("not-a-name") is None
+    assert catalog.scenario_path("thesis-4.3-single") is None  # a registry name wins
+    assert catalog.scenario_path("x.toml") == Path("x.toml")  # missing, but a file by its suffix
+    assert catalog.scenario_path("not-a-name") is None
     Path("plain").write_text(PAIR.read_text())
-    assert files.scenario_path("plain") == Path("plain")  # an existing file without suffix
-    assert files.resolve("plain").name == "pair"
+    assert catalog.scenario_path("plain") == Path("plain")  # an existing file without suffix
+    assert catalog.resolve("plain").name == "pair"
     with pytest.raises(ParameterError, match=r"x\.toml: no such scenario file"):
-        files.resolve("x.toml")
+        catalog.resolve("x.toml")
 
 
 def test_run_file_writes_results(tmp_path, monkeypatch, capsys):
@@ -626,13 +626,13 @@ def test_run_file_writes_results(tmp_path, monkeypatch, capsys):
 
 def test_docs_page_is_generated_from_the_schema():
     page = (ROOT / "docs" / "scenario-files.md").read_text(encoding="utf-8")
-    assert page == schema.render_docs(), (
-        "regenerate: python -m fleetform.scenarios.schema > docs/scenario-files.md"
+    assert page == schema_docs.render_docs(), (
+        "regenerate: python -m fleetform.scenarios.schema_docs > docs/scenario-files.md"
     )
 
 
 def test_docs_list_every_field_with_unit_and_default():
-    page = schema.render_docs()
+    page = schema_docs.render_docs()
     for model, fields in schema.all_fields().items():
         for f in fields:
             if f == "kind":
@@ -884,7 +884,7 @@ def test_unicycle_documented_defaults_are_the_library_defaults():
             got = files.value_text(getattr(objects[cls], field))
             assert got == files.value_text(schema._doc_default(cls, field)), (cls.__name__, field)
     assert seen == set(objects)
-    page = schema.render_docs()
+    page = schema_docs.render_docs()
     assert "| `wheel_base` | number | > 0, finite | m | 0.5 |" in page
     assert "| `dt` | number | > 0, finite | s | 0.002 |" in page  # the unicycle default, not 0.001
     assert '| `p` | number or "linear" | ≥ 1, finite |  | 1.0 |' in page

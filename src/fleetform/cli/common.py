@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -70,6 +71,19 @@ def set_argument(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def station_process_arguments(p: argparse.ArgumentParser) -> None:
+    """The options shared by ``vehicle`` and ``station`` (docs/station.md)."""
+    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a scenario file")
+    p.add_argument("--keys", default="keys", metavar="DIR", help="key directory (default: %(default)s)")
+    p.add_argument(
+        "--state", default=None, metavar="DIR", help="where the signing stream time stamps persist"
+    )
+    p.add_argument("--record", default=None, metavar="FILE.npz", help="write what this process saw")
+    p.add_argument(
+        "--now", action="store_true", help="start at once instead of waiting for 'start T' on stdin"
+    )
+
+
 def load_scenario(name: str, assignments: Sequence[str]):
     """A shipped scenario by name, or a scenario file (a path, ``.toml``), with --set applied."""
     from ..api import load
@@ -88,7 +102,7 @@ def check_any(sc) -> dict:
 def naming_file(name: str):
     """Bad input found by the checks of a scenario file is reported as ``FILE: …``."""
     from ..errors import ParameterError
-    from ..scenarios.files import scenario_path
+    from ..scenarios.catalog import scenario_path
 
     path = scenario_path(name)
     try:
@@ -125,21 +139,58 @@ class Progress:
             self.bar = None
 
 
+def _snapshot(out: Path) -> dict[str, int]:
+    """name → mtime (ns) of the plain files in ``out``."""
+    try:
+        return {e.name: e.stat().st_mtime_ns for e in os.scandir(out) if e.is_file(follow_symlinks=False)}
+    except FileNotFoundError:
+        return {}
+
+
+@contextlib.contextmanager
+def output_folder(out: Path):
+    """Hold ``out`` for one run: create it, lock it (a second run into it fails at once, exit 1),
+    remove the temporaries that a killed run left there. On Ctrl-C, raise
+    :class:`~fleetform.errors.Interrupted` saying exactly which files were written (or that
+    nothing was, in which case a folder this run created is removed again)."""
+    from .._atomic import locked_folder, remove_stale_temporaries
+    from ..errors import Interrupted
+
+    created = not out.exists()
+    with locked_folder(out):
+        remove_stale_temporaries(out)
+        before = _snapshot(out)
+        try:
+            yield out
+        except BaseException as exc:
+            after = _snapshot(out)
+            if created and not after:  # nothing written: leave no empty folder behind
+                with contextlib.suppress(OSError):
+                    out.rmdir()
+            if not isinstance(exc, KeyboardInterrupt):
+                raise
+            written = sorted(n for n, m in after.items() if before.get(n) != m)
+            if not written:
+                raise Interrupted("interrupted; nothing was written") from None
+            raise Interrupted(f"interrupted; wrote {len(written)} files into {out}/ before stopping: "
+                              f"{', '.join(written)} (an incomplete set)") from None  # fmt: skip
+
+
 def run_and_write(sc, out: Path, quiet: bool = False):
     """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
 
-    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
-    progress bar is shown on a terminal."""
+    The folder is held for the whole run (:func:`output_folder`). A faulted run is written as well
+    (the partial result up to the fault). Unless ``quiet``, a progress bar is shown on a terminal."""
     from ..sim.loop import run
 
-    bar = Progress(sc.name, quiet)
-    try:
-        result = run(sc, progress=bar)
-    finally:
-        bar.close()
-    out.mkdir(parents=True, exist_ok=True)
-    files = [result.to_netcdf(out / "result.nc"), *result.plot(out), result.report(out / "report.html")]
-    return result, files
+    with output_folder(out):
+        bar = Progress(sc.name, quiet)
+        try:
+            result = run(sc, progress=bar)
+        finally:
+            bar.close()
+        files = [result.to_netcdf(out / "result.nc"), *result.plot(out), result.report(out / "report.html")]
+        return result, files
 
 
 def _result_path(source: str) -> Path:

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import difflib
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ..sim.model import Scenario
 from ..vehicles.params import ParameterError
+from .robust import robust_inverted, robust_mass_error, robust_swap, robust_wind
 from .thesis import thesis_line5, thesis_pair, thesis_single
 from .unicycle import thesis_34
 
@@ -67,6 +69,11 @@ for _law, _sfx in (("thesis", ""), ("consensus", "-consensus")):
     )
 
 
+# Appendix A in simulation: sensing, observer, rotor saturation, identification
+from .appendix_a import SCENARIOS as _APPENDIX_A  # noqa: E402
+
+SCENARIOS.update(_APPENDIX_A)
+
 # Section 3.4 (unicycles): the builders return a fleetform.unicycle.model.UnicycleScenario
 SCENARIOS["thesis-3.4-unicycles"] = (
     lambda: thesis_34(coupled=True),
@@ -75,6 +82,24 @@ SCENARIOS["thesis-3.4-unicycles"] = (
 SCENARIOS["thesis-3.4-unicycles-uncoupled"] = (
     lambda: thesis_34(coupled=False),
     "two unicycles from (3.88) on the circle (3.86), shape (3.87), gains (3.89), no coupling (Fig 3.2), 15 s",
+)
+
+# issue 13 (docs/robust.md): integral action, plant mass error, attitude-aware thrust
+SCENARIOS["robust-wind"] = (
+    robust_wind,
+    "one quadrotor on a line, a 0.6 N inertial push from t = 5 s, integral action, 90 s",
+)
+SCENARIOS["robust-mass-error"] = (
+    robust_mass_error,
+    "one quadrotor on a line whose controller believes 20 % less mass than the plant, integral action, 60 s",
+)
+SCENARIOS["robust-swap"] = (
+    robust_swap,
+    "four quadrotors swap places through the formation centre, CBF safety filter on û (downwash regions), 20 s",
+)
+SCENARIOS["robust-inverted"] = (
+    robust_inverted,
+    "200 quadrotors started upside down (seeded), attitude-aware thrust f = ‖h‖ max(0, α)², 30 s",
 )
 
 
@@ -87,6 +112,11 @@ def _entry(name: str) -> tuple[Callable[[], Scenario], str]:
     try:
         return SCENARIOS[name]
     except (KeyError, TypeError):
+        close = difflib.get_close_matches(str(name), list(SCENARIOS), n=1, cutoff=0.6)
+        if close:
+            raise ParameterError(
+                f"scenario: unknown name {name!r}; did you mean '{close[0]}'? ('fleetform scenarios' lists them all)"
+            ) from None
         known = ", ".join(SCENARIOS) or "(none)"
         raise ParameterError(f"scenario: unknown name {name!r}; known: {known}") from None
 
@@ -156,6 +186,8 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     if head not in fields:
         raise ParameterError(f"--set {key}: unknown key '{head}' in '{here}'; known: {', '.join(fields)}")
     current = getattr(obj, head)
+    if last and _declared_float(fields[head]) and isinstance(current, int) and not isinstance(current, bool):
+        current = float(current)  # a float field that a file (or a builder) wrote as ``k = 1`` takes 0.5
     new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
     try:
         return dataclasses.replace(obj, **{head: new})
@@ -163,6 +195,12 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
         raise ParameterError(f"--set {key}: {exc}") from None
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"--set {key}: invalid value {raw!r}: {exc}") from None
+
+
+def _declared_float(f: dataclasses.Field) -> bool:
+    """Whether the field is declared ``float`` (alone or in a union such as ``float | None``)."""
+    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    return "float" in {part.strip() for part in t.split("|")}
 
 
 def _element(items: tuple, head: str, here: str, key: str) -> int:

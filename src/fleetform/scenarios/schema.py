@@ -1,6 +1,6 @@
 """The schema of scenario files (TOML): pydantic v2 models, one per table, with every field's
-type, unit, default and meaning, and the reference page generated from them
-(:func:`render_docs`, written to ``docs/scenario-files.md``).
+type, unit, default and meaning; the reference page generated from them is
+:func:`fleetform.scenarios.schema_docs.render_docs` (``docs/scenario-files.md``).
 
 The models check what one field can check on its own: its type (strict: ``"1.0"`` is not a
 number, ``1.0`` is not an integer, ``true`` is neither), finiteness and range, vector lengths and
@@ -18,21 +18,33 @@ A field of an agent's ``params``/``gains`` left out falls back to ``[defaults.pa
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import re
-import typing
-from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
-from pydantic_core import PydanticCustomError, PydanticUndefined, core_schema
-
+from ..control.robust import RobustOptions
+from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling
 from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
+from .schema_base import (  # noqa: F401 (Check and NAME_PATTERN are public here)
+    NAME_PATTERN,
+    Check,
+    F,
+    Matrix,
+    NonNegative,
+    Number,
+    Positive,
+    SignalSpec,
+    Values,
+    Vec2,
+    Vec3,
+    _doc_default,
+    _fail,
+    _is_number,
+    _Model,
+    _numbers,
+)
 
 __all__ = [
     "GRAPHS",
@@ -63,250 +75,12 @@ __all__ = [
     "UnicycleParamsModel",
     "UnicycleScenarioModel",
     "all_fields",
-    "render_docs",
 ]
 
-#: agent names: letters, digits, ``_`` and ``-`` (they appear in ``--set agents.NAME.…`` keys)
-NAME_PATTERN = re.compile(r"^[^\W][\w\-]*$")
 #: the compact graph form of [coupling] (:meth:`fleetform.coupling.graph.Coupling.uniform`)
 GRAPHS = ("path", "ring", "complete", "star")
 #: the values of the top-level key ``vehicle``, which selects the schema (left out: the first)
 VEHICLES = ("quadrotor", "unicycle")
-
-
-# --- leaf types ---------------------------------------------------------------------------------
-
-
-def _fail(message: str):
-    raise PydanticCustomError("fleetform", message)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _numbers(v, what: str) -> list:
-    if not isinstance(v, list) or not all(_is_number(x) for x in v):
-        _fail(f"must be {what}")
-    if not all(math.isfinite(x) for x in v):
-        _fail("must be finite numbers")
-    return v
-
-
-@dataclass(frozen=True)
-class Check:
-    """A leaf type of the schema: a pydantic validator with the text that the reference shows.
-
-    kind: ``number`` (int or float, kept as written), ``integer``, ``vector`` (``length`` numbers),
-    ``values`` (a number or a non-empty array of numbers), ``matrix`` (a number ×I, three numbers
-    (diagonal) or three rows of three), ``matrix2`` (the same in the plane: a number, two numbers
-    or two rows of two), ``rows`` (three rows of three), ``name``, ``t_off`` (a number or "inf"),
-    ``order`` (a number, or "linear" read as None: the saturation order of the unicycle gains),
-    ``signal`` (see the page), ``poly`` / ``table_rows`` (the terms form).
-    """
-
-    kind: str
-    gt: float | None = None
-    ge: float | None = None
-    length: int | None = None
-    lo: int | None = None
-    hi: int | None = None
-
-    def __get_pydantic_core_schema__(self, source_type, handler):
-        return core_schema.no_info_plain_validator_function(self)
-
-    # the text of the reference page
-    def type_text(self) -> str:
-        return {
-            "number": "number",
-            "integer": "integer",
-            "vector": f"array of {self.length} numbers",
-            "values": "number or array of numbers",
-            "matrix": "number, 3 numbers or 3×3",
-            "matrix2": "number, 2 numbers or 2×2",
-            "order": 'number or "linear"',
-            "rows": "3×3 (three rows)",
-            "name": "string",
-            "t_off": 'number or "inf"',
-            "signal": "signal",
-            "poly": "array of arrays of 1–10 numbers",
-            "table_rows": f"array of arrays of {self.length} numbers",
-        }[self.kind]
-
-    def rule_text(self) -> str:
-        rules = []
-        if self.gt is not None:
-            rules.append(f"> {self.gt:g}")
-        if self.ge is not None:
-            rules.append(f"≥ {self.ge:g}")
-        if self.lo is not None:
-            rules.append(f"{self.lo}..{self.hi}")
-        if self.kind == "name":
-            rules.append("letters, digits, _ and -")
-        if self.kind in (
-            "number",
-            "vector",
-            "values",
-            "matrix",
-            "matrix2",
-            "order",
-            "rows",
-            "poly",
-            "table_rows",
-        ):
-            rules.append("finite")
-        return ", ".join(rules)
-
-    def __call__(self, v):
-        k = self.kind
-        if k == "number":
-            if not _is_number(v):
-                _fail("must be a number")
-            if not math.isfinite(v):
-                _fail("must be finite")
-            self._range(v)
-            return v
-        if k == "integer":
-            if not isinstance(v, int) or isinstance(v, bool):
-                _fail("must be an integer")
-            if self.lo is not None and not self.lo <= v <= self.hi:
-                _fail(f"must be an integer in {self.lo}..{self.hi}")
-            self._range(v)
-            return v
-        if k == "vector":
-            _numbers(v, f"an array of {self.length} numbers")
-            if len(v) != self.length:
-                _fail(f"must be {self.length} numbers")
-            if self.ge is not None and not all(x >= self.ge for x in v):
-                _fail(f"must all be ≥ {self.ge:g}")
-            return list(v)
-        if k == "values":
-            if _is_number(v):
-                v = [v]
-            _numbers(v, "a number or a non-empty array of numbers")
-            if not v:
-                _fail("must be a number or a non-empty array of numbers")
-            return list(v)
-        if k == "matrix":
-            if _is_number(v):
-                if not math.isfinite(v):
-                    _fail("must be finite")
-                return v
-            if isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v):
-                return _numbers(v, "")
-            return self._rows(v, "a number (×I), 3 numbers (diagonal) or 3 rows of 3 numbers")
-        if k == "matrix2":
-            if _is_number(v):
-                if not math.isfinite(v):
-                    _fail("must be finite")
-                return v
-            if isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v):
-                return _numbers(v, "")
-            return self._rows(v, "a number (×I), 2 numbers (diagonal) or 2 rows of 2 numbers", 2)
-        if k == "order":
-            if v == "linear":
-                return None  # the linear virtual input (3.25): UnicycleGains(p=None)
-            if not _is_number(v):
-                _fail('must be a number ≥ 1 or "linear"')
-            if not math.isfinite(v):
-                _fail("must be finite")
-            self._range(v)
-            return v
-        if k == "rows":
-            return self._rows(v, "3 rows of 3 numbers")
-        if k == "name":
-            if not isinstance(v, str):
-                _fail("must be a string")
-            if not NAME_PATTERN.match(v):
-                _fail("must be a non-empty name of letters, digits, _ and - (it is used in --set keys)")
-            return v
-        if k == "t_off":
-            if v == "inf" or (isinstance(v, float) and v == math.inf):
-                return math.inf
-            if not _is_number(v) or not math.isfinite(v):
-                _fail('must be a finite number or "inf"')
-            return v
-        if k == "signal":
-            if _is_number(v) or isinstance(v, dict):
-                return v
-            if (
-                isinstance(v, list)
-                and v
-                and (all(_is_number(x) for x in v) or all(isinstance(x, dict) for x in v))
-            ):
-                return v
-            _fail(
-                "must be a signal: a number, an array of numbers (a constant), a table with a 'kind' or an array of such tables (their sum)"
-            )
-        if k == "poly":
-            if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
-                _fail("must be an array with one array of coefficients c0, c1, … per component")
-            for r in v:
-                _numbers(r, "arrays of numbers")
-                if not 1 <= len(r) <= sig.NPOLY:
-                    _fail(f"each component needs 1..{sig.NPOLY} coefficients c0..c9")
-            return v
-        if k == "table_rows":
-            if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
-                _fail(f"must be an array with one array of {self.length} numbers per component")
-            for r in v:
-                _numbers(r, "arrays of numbers")
-                if len(r) != self.length:
-                    _fail(f"must be an array with one array of {self.length} numbers per component")
-            return v
-        raise AssertionError(k)
-
-    def _range(self, v) -> None:
-        if self.gt is not None and not v > self.gt:
-            _fail(f"must be > {self.gt:g}")
-        if self.ge is not None and not v >= self.ge:
-            _fail(f"must be ≥ {self.ge:g}")
-
-    @staticmethod
-    def _rows(v, what: str, n: int = 3):
-        if not (isinstance(v, list) and len(v) == n and all(isinstance(r, list) and len(r) == n for r in v)):
-            _fail(f"must be {what}")
-        for r in v:
-            _numbers(r, what)
-        return v
-
-
-Number = Annotated[Any, Check("number")]
-Positive = Annotated[Any, Check("number", gt=0)]
-NonNegative = Annotated[Any, Check("number", ge=0)]
-Vec3 = Annotated[Any, Check("vector", length=3)]
-Vec2 = Annotated[Any, Check("vector", length=2)]
-Matrix = Annotated[Any, Check("matrix")]
-SignalSpec = Annotated[Any, Check("signal")]
-Values = Annotated[Any, Check("values")]
-
-
-# --- documentation of fields ----------------------------------------------------------------------
-
-
-def _doc_default(cls, name: str):
-    """The default of dataclass field ``cls.name`` (the value a file that leaves it out gets)."""
-    f = {f.name: f for f in dataclasses.fields(cls)}[name]
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    return f.default_factory()
-
-
-def F(meaning: str, unit: str = "", default=PydanticUndefined, *, lib=None, show: str | None = None, **kw):
-    """A documented field. ``lib = (Dataclass, field)``: left out, the field takes that dataclass's
-    default (documented from it); ``default``: an explicit pydantic default; neither: required."""
-    extra = {"unit": unit, "lib": lib, "show": show}
-    if lib is not None:
-        default = None
-    return Field(default=default, description=meaning, json_schema_extra=extra, **kw)
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-    def given(self) -> dict:
-        """The fields written in the file (not those left to defaults), in schema order."""
-        return {k: getattr(self, k) for k in type(self).model_fields if k in self.model_fields_set}
 
 
 # --- tables ---------------------------------------------------------------------------------------
@@ -454,6 +228,37 @@ class DisturbanceModel(_Model):
     t_off: Annotated[Any, Check("t_off")] = F('end, > t_on; "inf": constant', "s", default=None, show='"inf"')
 
 
+class RobustModel(_Model):
+    """`[agents.robust]`: integral action, attitude-aware thrust, plant mass error (docs/robust.md)."""
+
+    k_i: NonNegative = F("integral gain k_i, bound of the estimated disturbance; 0: off", "m/s²",
+                         lib=(RobustOptions, "k_i"))  # fmt: skip
+    gamma: Positive = F("integration rate γ of ξ̇ = γ(ρ_r − ρ)", "1/s", lib=(RobustOptions, "gamma"))
+    xi_max: Positive = F("radius of the free integrator ξ", "m", lib=(RobustOptions, "xi_max"))
+    xi_band: Positive = F("anti-windup band: ‖ξ‖ ≤ xi_max + xi_band", "m", lib=(RobustOptions, "xi_band"))
+    thrust_alignment: NonNegative = F(
+        "exponent k of the thrust ‖h‖ max(0, α)^k; 0: the thesis f = ‖h‖, else ≥ 1",
+        lib=(RobustOptions, "thrust_alignment"),
+    )
+    plant_mass: Positive = F("mass of the simulated vehicle if not params.mass", "kg", default=None,
+                             show="params.mass")  # fmt: skip
+
+
+class SafetyModel(_Model):
+    """`[safety]`: the CBF safety filter on û of all agents (docs/robust.md)."""
+
+    radius: Positive = F("horizontal radius r of each protected region", "m", lib=(SafetyFilter, "radius"))
+    height: Positive = F("vertical half-height c ≥ r (downwash)", "m", lib=(SafetyFilter, "height"))
+    k0: Positive = F("CBF gain k0 of B̈ + k1 Ḃ + k0 B ≥ 0", "1/s²", lib=(SafetyFilter, "k0"))
+    k1: Positive = F("CBF gain k1", "1/s", lib=(SafetyFilter, "k1"))
+    horizon: Positive = F("pairs farther apart are left out of the QP", "m", lib=(SafetyFilter, "horizon"))
+    thrust_fraction: Positive = F(
+        "ū_i = thrust_fraction · f_r^min/m − k_i bounds ‖û'_i‖", lib=(SafetyFilter, "thrust_fraction")
+    )
+    active_tol: Positive = F("multiplier above which a row is active", lib=(SafetyFilter, "active_tol"))
+    enabled: bool = F("false: run without the filter (same records)", lib=(SafetyFilter, "enabled"))
+
+
 class AgentModel(_Model):
     """`[[agents]]`: one quadrotor; the agents' order is the order of K̃'s rows."""
 
@@ -467,6 +272,7 @@ class AgentModel(_Model):
     )
     initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
+    robust: RobustModel = F("robustness options (issue 13)", default=None, show="all off")
 
 
 _VEHICLE_DOC = (
@@ -489,6 +295,8 @@ class ScenarioModel(_Model):
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
     defaults: DefaultsModel = F("params/gains shared by all agents", default=None, show="none")
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
+    safety: SafetyModel = F("the safety filter on û", default=None, show="off")
+    network: dict = F("ground station and links (docs/station.md)", default=None, show="none")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
@@ -802,6 +610,8 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
     ("[agents.gains], [defaults.gains]", GainsModel),
     ("[agents.initial]", InitialModel),
     ("[agents.disturbance]", DisturbanceModel),
+    ("[agents.robust]", RobustModel),
+    ("[safety]", SafetyModel),
 )
 
 
@@ -825,67 +635,6 @@ def all_fields() -> dict[str, list[str]]:
     out = {m.__name__: list(m.model_fields) for _, m in TABLES + UNICYCLE_TABLES}
     out.update({m.__name__: list(m.model_fields) for m in SIGNAL_KINDS.values()})
     return out
-
-
-# --- the reference page -------------------------------------------------------------------------
-
-
-def _check_of(info) -> Check | None:
-    for m in info.metadata:
-        if isinstance(m, Check):
-            return m
-    return None
-
-
-def _type_text(info) -> tuple[str, str]:
-    chk = _check_of(info)
-    if chk is not None:
-        return chk.type_text(), chk.rule_text()
-    ann = info.annotation
-    if typing.get_origin(ann) is Literal:
-        return "string", " \\| ".join(f'"{x}"' for x in typing.get_args(ann))
-    if ann is str:
-        return "string", ""
-    if ann is bool:
-        return "boolean", ""
-    if typing.get_origin(ann) is list:
-        (item,) = typing.get_args(ann)
-        extra = f"at least {info.metadata[0].min_length}" if info.metadata else ""
-        return f"array of tables ({item.__name__.removesuffix('Model')})", extra
-    if isinstance(ann, type) and issubclass(ann, BaseModel):
-        return f"table ({ann.__name__.removesuffix('Model')})", ""
-    return str(ann), ""
-
-
-def _default_text(info) -> str:
-    from .files import value_text  # the TOML form of a value, as `save` writes it
-
-    extra = info.json_schema_extra or {}
-    if extra.get("show") is not None:
-        return extra["show"]
-    if extra.get("lib") is not None:
-        cls, name = extra["lib"]
-        return value_text(_doc_default(cls, name))
-    if info.default is PydanticUndefined:
-        return "required"
-    return value_text(info.default)
-
-
-def _table_md(model: type[_Model], skip_kind: bool = False) -> list[str]:
-    lines = ["| key | type | rule | unit | default | meaning |", "|---|---|---|---|---|---|"]
-    for name, info in model.model_fields.items():
-        if skip_kind and name == "kind":
-            continue
-        typ, rule = _type_text(info)
-        unit = (info.json_schema_extra or {}).get("unit", "")
-        meaning = (info.description or "").replace("|", "\\|")
-        lines.append(f"| `{name}` | {typ} | {rule} | {unit} | {_default_text(info)} | {meaning} |")
-    return lines
-
-
-def _doc(model) -> str:
-    text = " ".join((model.__doc__ or "").split())
-    return re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text)  # Sphinx roles as code
 
 
 EXAMPLE = """\
@@ -1008,103 +757,3 @@ rho = [2.5, 1.0]
 phi = 1.2
 v = 1.0
 """
-
-
-def render_docs() -> str:
-    """The reference page ``docs/scenario-files.md``, generated from the models above."""
-    lines = [
-        "# Scenario files",
-        "",
-        "<!-- generated by fleetform.scenarios.schema.render_docs(); do not edit by hand: run "
-        "`python -m fleetform.scenarios.schema > docs/scenario-files.md` -->",
-        "",
-        "A scenario file is a TOML document that describes a complete quadrotor or unicycle simulation: "
-        "the agents with their parameters, gains, shapes, initial states and disturbances, the formation "
-        "reference, the coupling graph and the integration settings. The top-level key `vehicle` selects "
-        'the schema: `"quadrotor"` (the default; the [Tables](#tables) below) or `"unicycle"` '
-        "([Unicycle files](#unicycle-files)). Every command that takes a scenario name also takes a file:",
-        "",
-        "```sh",
-        "fleetform scenarios --export my-scenarios/   # the shipped scenarios as files, to copy",
-        "fleetform check my-scenarios/thesis-4.3-pair-k1.toml",
-        "fleetform check my-scenarios/thesis-3.4-unicycles.toml",
-        "fleetform run my.toml --out out/my --set integration.duration=5",
-        "```",
-        "",
-        "In Python: `fleetform.scenarios.files.load(path)`, `loads(text)`, `dumps(scenario)` and "
-        "`save(scenario, path)` (atomic). Loading and saving are lossless both ways: file → objects → file "
-        "reproduces the objects, objects → file → objects gives equal objects with bit-identical arrays "
-        "(floats are written as `repr`, integers stay integers).",
-        "",
-        "## Rules",
-        "",
-        "- Units are SI, frames NED (z down: an altitude of 1 m is z = −1); see docs/conventions.md.",
-        "- Unknown keys are errors (with the closest known key suggested); so are values of the wrong "
-        'type (`"1.0"` is not a number, `1.0` not an integer), NaN and infinities (except `t_off = '
-        '"inf"`), and values out of range. Every error is one line naming the file, the field as a dotted '
-        "path (agents by name: `agents[uav2].params.mass`) and the value; nothing runs.",
-        "- Fields left out take the defaults below (for an agent's `params`/`gains`: `[defaults.params]`/"
-        "`[defaults.gains]` first, then the library's defaults).",
-        "- Matrices (`inertia`, `K_nu`, `K_omega`) are a number (that times I), three numbers (a diagonal) "
-        "or three rows of three numbers. Vectors are arrays of three numbers (in unicycle files: two, and "
-        "`K_nu` is a number, two numbers or two rows of two).",
-        "- After loading, `fleetform check` does the checks that need the whole scenario: duration ≥ dt, "
-        "signals C⁴, K̃ not singular, the thrust condition (4.19) and the separation of the references "
-        "(for unicycles: reference speeds above `formation.v_min`, wheel forces within the limits, the "
-        "initial headings).",
-        "",
-        "## Signals",
-        "",
-        "`formation.rho_f`, `formation.psi` and each agent's `shape` are signals of time: a number or an "
-        "array of numbers (a constant), a table with a `kind`, or an array of such tables meaning their sum "
-        "(polynomials add; at most one sinusoid and one segment per component). Every table may carry a "
-        "`description` (a label; default: made from the kind). Vectors of a kind are arrays with one value "
-        "per component (a number for a one-component signal such as ψ). In unicycle files the planar "
-        "signals (`formation.rho_f`, `shape`) have two components and `formation.psi` one; `helix`, "
-        "`circle` and `thesis_487a` are three-component kinds and so quadrotor-only.",
-        "",
-    ]
-    for kind, model in SIGNAL_KINDS.items():
-        lines += [f'### kind = "{kind}"', "", _doc(model), ""]
-        fields = [n for n in model.model_fields if n != "kind"]
-        if fields == ["description"]:
-            lines += ["No other keys.", ""]
-            continue
-        lines += _table_md(model, skip_kind=True) + [""]
-    lines += ["## Tables", ""]
-    for header, model in TABLES:
-        lines += [f"### {header}", "", _doc(model), ""] + _table_md(model) + [""]
-    lines += [
-        "## Example",
-        "",
-        "```toml",
-        EXAMPLE.rstrip(),
-        "```",
-        "",
-        "## Unicycle files",
-        "",
-        'A file with `vehicle = "unicycle"` describes differential-drive robots on SE(2) (thesis Chapter 3, '
-        "docs/unicycle.md) and loads as a `fleetform.unicycle.model.UnicycleScenario`. The rules above "
-        "hold; the signals are those above with two components for planar vectors; `[coupling]` and "
-        "`[[coupling.edges]]` are the tables of the quadrotor files. The unicycle tables:",
-        "",
-    ]
-    for header, model in UNICYCLE_TABLES:
-        lines += [f"### {header} (unicycle)", "", _doc(model), ""] + _table_md(model) + [""]
-    lines += [
-        "### Unicycle example",
-        "",
-        "```toml",
-        UNICYCLE_EXAMPLE.rstrip(),
-        "```",
-        "",
-        "The shipped scenarios (`fleetform scenarios --export DIR`) are further examples; they are written "
-        "by `save`, which writes a signal in the friendliest form that reproduces it exactly and the "
-        '`kind = "terms"` table otherwise.',
-        "",
-    ]
-    return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    print(render_docs(), end="")

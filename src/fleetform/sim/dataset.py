@@ -32,9 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_path
+from .._atomic import write_netcdf
 from .._version import __version__
 from ..analysis.metrics import shape_error
+from ..control.safety import pair_clearance
 from ..vehicles import layout as L
 from .record import REC_OFFSETS
 
@@ -123,9 +124,28 @@ def _coupled(result) -> bool:
     return str(getattr(result.scenario, "law", "none")) != "none"
 
 
+#: the safety filter's records (issue 13, control/safety.py)
+SAFETY_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "clearance": (("time",), "m", "smallest pairwise clearance to the protected (downwash) regions; < 0 inside"),
+    "filter_active": (SCA, "1", "1 where the safety filter changed the agent's virtual input u"),
+}  # fmt: skip
+
+
+def _safety(result) -> bool:
+    return getattr(result.scenario, "safety", None) is not None
+
+
+def _safety_value(result, name: str) -> np.ndarray:
+    if name == "filter_active":
+        return result.A[:, :, L.A_FILTER]
+    sf = result.scenario.safety
+    return pair_clearance(result.X[:, :, L.RHO : L.RHO + 3], sf.radius, sf.height)[0]
+
+
 #: the optional variables of a quadrotor result, in dataset order (append a VariableGroup here)
 VARIABLE_GROUPS: list[VariableGroup] = [
     VariableGroup(COUPLED_VARIABLES, when=_coupled),  # values: SimResult properties
+    VariableGroup(SAFETY_VARIABLES, when=_safety, value=_safety_value),
 ]
 
 
@@ -216,6 +236,8 @@ def to_dataset(result):
         if values.shape != expect:
             raise ValueError(f"{name}: expected shape {expect}, got {values.shape}")
         data_vars[name] = (dims, values, {"units": units, "description": desc})
+    for name, (dims, values, units, desc) in getattr(result, "extra", {}).items():
+        data_vars[name] = (dims, np.asarray(values), {"units": units, "description": desc, "extra": 1})
     coords = {
         "time": ("time", t.copy(), {"units": "s", "description": "simulation time t"}),
         "agent": ("agent", np.array(names, dtype=object), {"description": "agent name"}),
@@ -315,6 +337,8 @@ def packed_arrays(ds, source: str = "dataset") -> dict:
         scenario=scenario, t=ds["time"].values.copy(), X=_unpacked(ds, "raw_X"), U=_unpacked(ds, "raw_U"),
         A=_unpacked(ds, "raw_A"), S=_unpacked(ds, "raw_S"), P=ds["raw_P"].values.copy(),
         fault=None if fault == "none" else json.loads(fault), analysis=json.loads(ds.attrs.get("analysis", "{}")),
+        extra={k: (v.dims, v.values.copy(), v.attrs["units"], v.attrs["description"])
+               for k, v in ds.data_vars.items() if v.attrs.get("extra")},
     )  # fmt: skip
 
 
@@ -374,9 +398,7 @@ def write_dataset(ds, path) -> Path:
     ds = compact(ds)
     encoding = {name: {**COMPRESSION, "_FillValue": None, **_chunks(ds[name])} for name in ds.data_vars}
     encoding["time"] = {"_FillValue": None}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-    return path
+    return write_netcdf(path, ds, encoding=encoding)  # in memory, then an atomic write (fleetform._atomic)
 
 
 def save_netcdf(result, path) -> Path:

@@ -59,6 +59,10 @@ class Quadrotor:
 
     @staticmethod
     def run(scenario, progress=None) -> SimResult:
+        if getattr(scenario, "sensing", None) is not None:  # a measured run (sim/measured.py)
+            from .measured import run_any
+
+            return run_any(scenario, progress=progress)
         return run(scenario, progress=progress)
 
     view_label: str = "Interactive 3D view"
