@@ -61,7 +61,7 @@ PART_FINAL = 3  # the final sweep (attitude loop)
 PART_UNCOUPLED = 4  # law (4.11), sweeps 1, 2 and the final sweep in turn (law none)
 
 
-@njit(inline="always")
+@njit
 def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
     """Sweep 0 of agent i (reference and errors); returns its fault code, also set in A_STATUS."""
     code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
@@ -70,7 +70,7 @@ def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
     return code
 
 
-@njit(inline="always")
+@njit
 def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
     """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code."""
     if part == PART_UNCOUPLED:
@@ -209,7 +209,7 @@ def _derivative_all(t, X, P, U, A, dist, dX):
         _agent_derivative(X[i], P[i], U[i, L.U_F], (U[i, 1], U[i, 2], U[i, 3]), F_ext, tau_ext, A[i], dX[i])
 
 
-@njit(inline="always")
+@njit
 def rk4_agent(i, t, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs):
     """One RK4 step of agent i with its inputs U[i] held (zero-order hold), re-projected onto SO(3);
     returns False if the new state is not finite. The arithmetic of the fleet-wide stages."""
