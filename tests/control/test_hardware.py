@@ -112,7 +112,8 @@ def test_motor_lag_is_a_first_order_response():
 def test_shipped_vehicle_sets_hover(name):
     body, hw = vehicle_set(name)
     hw.check_hover(body["mass"], 9.81)
-    assert np.all(np.linalg.eigvalsh(body["inertia"]) > 0)
+    J = np.asarray(body["inertia"])
+    assert np.all(np.linalg.eigvalsh(np.diag(J) if J.ndim == 1 else J) > 0)
     if hw.pwm is not None:
         assert hw.thrust_from_pwm(hw.pwm_from_thrust(0.5 * hw.limits()[1])) == pytest.approx(
             0.5 * hw.limits()[1]
