@@ -56,7 +56,7 @@ import argparse  # noqa: E402
 import traceback  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
-from .. import __version__  # noqa: E402
+from .._version import __version__  # noqa: E402
 from . import (  # noqa: E402
     bench,
     check,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .. import __version__
+from .._version import __version__
 from .common import EXIT_OK
 
 HELP = "print the fleetform version"

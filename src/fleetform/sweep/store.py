@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .. import __version__
 from .._atomic import write_text
+from .._version import __version__
 from ..errors import ParameterError
 from .plan import Plan
 from .spec import difference, digest
