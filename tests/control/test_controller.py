@@ -36,10 +36,28 @@ def test_update_replays_the_compiled_loop_bit_for_bit(name):
     res = run(sc)
     assert res.fault is None
     ctl = fleetform.Controller.from_scenario(sc)
+    own_state = res.X.shape[2] >= L.NX_ROBUST  # the integral action's ξ is in the recorded rows
     for k in range(0, len(res.t), 3):
-        cmd = ctl.update(res.t[k], FleetState.from_packed(res.X[k]))
+        cmd = ctl.update(res.t[k], res.X[k] if own_state else FleetState.from_packed(res.X[k]))
         np.testing.assert_array_equal(cmd.U, res.U[k])
         np.testing.assert_array_equal(cmd.f, res.U[k][:, L.U_F])
+
+
+@pytest.mark.parametrize("name", ["robust-wind", "robust-mass-error"])
+def test_integral_action_state_is_kept_by_the_controller(name):
+    """With integral action the integrator ξ is the controller's own state: called at every
+    control step with the plant state only (no ξ), update advances ξ itself and gives run's inputs
+    bit for bit; a controller that never advanced ξ (a fresh one each call) does not."""
+    sc = _short(registry.get(name), duration=0.3, record_every=1)
+    res = run(sc)
+    assert res.fault is None and res.X.shape[2] >= L.NX_ROBUST
+    ctl = Controller.from_scenario(sc)
+    for k in range(len(res.t) - 1):
+        cmd = ctl.update(res.t[k], FleetState.from_packed(res.X[k]))
+        np.testing.assert_array_equal(cmd.U, res.U[k])
+    assert np.any(res.X[-1][:, L.X_XI : L.X_XI + 3] != 0.0)
+    fresh = Controller.from_scenario(sc).update(res.t[-2], FleetState.from_packed(res.X[-2]))
+    assert not np.array_equal(fresh.U, res.U[-2])
 
 
 def test_zero_order_hold_timing_matches():

@@ -233,6 +233,9 @@ class Controller:
         self._Rf_id = np.zeros((5, 9))  # the formation frame of an external reference: R_f = I
         self._Rf_id[0] = np.eye(3).ravel()
         self._wf_id = np.zeros((4, 3))
+        #: time of the last evaluation: the integral action's ξ (X_XI, issue 13) is the
+        #: controller's own state, advanced between calls (:meth:`_advance_integrators`)
+        self._t_last: float | None = None
 
     # ---- construction ----
     @classmethod
@@ -313,6 +316,7 @@ class Controller:
         if isinstance(state, FleetState):
             if state.n != self.n:
                 raise ParameterError(f"state: has {state.n} agents, the controller {self.n}")
+            self._advance_integrators(t)
             state.pack_into(X)
         else:
             Xs = np.asarray(state, dtype=float)
@@ -320,11 +324,28 @@ class Controller:
                 raise ParameterError(
                     f"state: packed rows must have shape ({self.n}, ≥{L.NX}), got {Xs.shape}"
                 )
+            if Xs.shape[1] < min(self.nx, L.NX_ROBUST):  # rows without the integrator columns
+                self._advance_integrators(t)
             X[:, : min(self.nx, Xs.shape[1])] = Xs[:, : self.nx]
         code, agent = self.evaluate(t, X, reference)
+        self._t_last = float(t)
         if code != 0:
             raise fault_error(code, self.names[agent] if agent >= 0 else None, t)
         return self.commands()
+
+    def _advance_integrators(self, t: float) -> None:
+        """Advance the integral action's ξ (X_XI, control/integral.py) from the last evaluation to
+        t with its rate held, in the integrator steps dt of the scenario, with the arithmetic of
+        run's RK4 (a held rate d gives ξ += dt/6 (d + 2d + 2d + d) per step): the commands then
+        equal those of ``run`` bit for bit. Packed rows that carry the ξ columns override it."""
+        if self.nx <= L.NX or self._t_last is None:
+            return
+        dt = self.scenario.integration.dt
+        steps = int(round((float(t) - self._t_last) / dt))
+        xi = self._X[:, L.X_XI : L.X_XI + 3]
+        d = self._A[:, L.A_XI_DOT : L.A_XI_DOT + 3].copy()
+        for _ in range(max(steps, 0)):
+            xi += dt / 6.0 * (d + 2.0 * d + 2.0 * d + d)
 
     def commands(self) -> Commands:
         """The :class:`Commands` of the last evaluation (copies)."""

@@ -1,10 +1,10 @@
 """The plant alone: RK4 steps of the fleet's dynamics with the inputs held, for loops outside
 :func:`fleetform.sim.integrate.simulate` (measured runs, the software-in-the-loop vehicle).
 
-The same dynamics code as ``simulate`` (:func:`fleetform.sim.integrate._derivative_all`, thesis
-(4.1) with the optional rotor states), the same RK4 stages and the same re-orthonormalisation of
-R after every step: ``simulate`` with a hold of ``nsteps`` and ``step_plant`` for ``nsteps``
-steps give the same state bit for bit.
+The same RK4 step as ``simulate`` under a zero-order hold
+(:func:`fleetform.sim.integrate.rk4_fleet`: thesis (4.1) with the optional appended state blocks,
+re-orthonormalisation of R after every step): ``simulate`` with a hold of ``nsteps`` and
+``step_plant`` for ``nsteps`` steps give the same state bit for bit.
 """
 
 from __future__ import annotations
@@ -12,10 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit
-from ..geometry.so3 import orthonormalize
-from ..geometry.vec import load9, store9
 from ..vehicles import layout as L
-from .integrate import _derivative_all
+from .integrate import rk4_fleet
 
 
 @njit
@@ -33,31 +31,9 @@ def step_plant(X, P, U, dist, t0, dt, nsteps):
     k3 = np.empty((n, nx))
     k4 = np.empty((n, nx))
     Xs = np.empty((n, nx))
+    ok = np.empty(n, dtype=np.bool_)
     for step in range(nsteps):
-        t = t0 + step * dt
-        _derivative_all(t, X, P, U, A, dist, k1)
-        for i in range(n):
-            for j in range(nx):
-                Xs[i, j] = X[i, j] + 0.5 * dt * k1[i, j]
-        _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k2)
-        for i in range(n):
-            for j in range(nx):
-                Xs[i, j] = X[i, j] + 0.5 * dt * k2[i, j]
-        _derivative_all(t + 0.5 * dt, Xs, P, U, A, dist, k3)
-        for i in range(n):
-            for j in range(nx):
-                Xs[i, j] = X[i, j] + dt * k3[i, j]
-        _derivative_all(t + dt, Xs, P, U, A, dist, k4)
-        bad = -1
-        for i in range(n):
-            for j in range(nx):
-                X[i, j] += dt / 6.0 * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
-            store9(X[i], L.ROT, orthonormalize(load9(X[i], L.ROT)))
-            s = 0.0
-            for j in range(nx):
-                s += X[i, j]
-            if not np.isfinite(s) and bad < 0:
-                bad = i
+        bad = rk4_fleet(t0 + step * dt, dt, X, P, U, A, dist, k1, k2, k3, k4, Xs, ok)  # simulate's ZOH step
         if bad >= 0:
             return step + 1, L.FAULT_NAN, bad
     return nsteps, 0, -1
