@@ -30,6 +30,7 @@ from ..unicycle.model import UnicycleScenario
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
 from . import schema as S
 from .schema_network import network_from_model
+from .schema_sensing import hardware_from_model, sensing_from_model
 from .toml_text import _value
 
 __all__ = ["load", "loads"]
@@ -369,11 +370,20 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
         if am.robust is not None:
             with _at(source, f"{at}.", nm):
                 kw["robust"] = RobustOptions(**am.robust.given(), agent=nm)
+        if am.hardware is not None:
+            with _at(source, f"{at}.", nm):
+                kw["hardware"] = hardware_from_model(am.hardware, nm)
         agents.append(Agent(**kw))
 
     skw = {k: v for k, v in model.given().items() if k in ("description", "seed")}
     if model.safety is not None:
         skw["safety"] = SafetyFilter(**model.safety.given())
+    if model.sensing is not None:
+        with _at(source, "sensing."):
+            sensing = sensing_from_model(model.sensing)
+        with _at(source, ""):
+            sensing.validate(integration.dt, integration.duration)
+        skw["sensing"] = sensing
     return Scenario(
         agents=tuple(agents),
         formation=formation,

@@ -27,6 +27,7 @@ from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
+from .schema_sensing import HardwareModel, ImuModel, LocalizationModel, ObserverModel, SensingModel
 from .schema_base import (  # noqa: F401 (Check and NAME_PATTERN are public here)
     NAME_PATTERN,
     Check,
@@ -273,6 +274,7 @@ class AgentModel(_Model):
     initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
     robust: RobustModel = F("robustness options (issue 13)", default=None, show="all off")
+    hardware: HardwareModel = F("rotors, mixer, on-board saturation", default=None, show="ideal f, τ (4.1)")
 
 
 _VEHICLE_DOC = (
@@ -297,6 +299,7 @@ class ScenarioModel(_Model):
     agents: list[AgentModel] = F("the quadrotors, at least one", min_length=1)
     safety: SafetyModel = F("the safety filter on û", default=None, show="off")
     network: dict = F("ground station and links (docs/station.md)", default=None, show="none")
+    sensing: SensingModel = F("what the controller sees (Appendix A)", default=None, show="the true state")
 
 
 # --- unicycle tables (vehicle = "unicycle") -------------------------------------------------------
@@ -611,7 +614,12 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
     ("[agents.initial]", InitialModel),
     ("[agents.disturbance]", DisturbanceModel),
     ("[agents.robust]", RobustModel),
+    ("[agents.hardware]", HardwareModel),
     ("[safety]", SafetyModel),
+    ("[sensing]", SensingModel),
+    ("[sensing.localization]", LocalizationModel),
+    ("[sensing.imu], [sensing.observer.imu]", ImuModel),
+    ("[sensing.observer]", ObserverModel),
 )
 
 

@@ -22,6 +22,7 @@ from ..unicycle.model import UnicycleScenario
 from . import schema as S
 from .reader import _ERROR_KEYS, _STATE_KEYS, _TERM_SLOTS, HEADER, _signal
 from .schema_network import network_out
+from .schema_sensing import hardware_out, sensing_out
 from .toml_text import LINE, _value
 
 __all__ = ["Inline", "Table", "dumps", "save", "value_text"]
@@ -265,6 +266,8 @@ def _scenario_out(sc: Scenario) -> dict:
                 )
             d["robust"] = Table({f: _num(getattr(a.robust, f)) for f in S.RobustModel.model_fields
                                  if getattr(a.robust, f) is not None})  # fmt: skip
+        if a.hardware is not None:
+            d["hardware"] = Table(hardware_out(a.hardware))
         agents.append(d)
     out["agents"] = agents
     if sc.safety is not None:
@@ -273,7 +276,14 @@ def _scenario_out(sc: Scenario) -> dict:
         )
     if sc.network is not None:
         out["network"] = Table(network_out(sc.network))
+    if sc.sensing is not None:
+        out["sensing"] = _tables(sensing_out(sc.sensing))
     return out
+
+
+def _tables(d: dict) -> Table:
+    """``d`` with its nested tables written under headers (``[sensing.imu]``)."""
+    return Table({k: _tables(v) if isinstance(v, dict) else v for k, v in d.items()})
 
 
 def _shared_out(sc, params_model, gains_model, out: dict):
