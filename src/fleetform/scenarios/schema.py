@@ -27,7 +27,6 @@ from ..reference import signals as sig
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
-from .schema_sensing import HardwareModel, ImuModel, LocalizationModel, ObserverModel, SensingModel
 from .schema_base import (  # noqa: F401 (Check and NAME_PATTERN are public here)
     NAME_PATTERN,
     Check,
@@ -46,6 +45,7 @@ from .schema_base import (  # noqa: F401 (Check and NAME_PATTERN are public here
     _Model,
     _numbers,
 )
+from .schema_sensing import HardwareModel, ImuModel, LocalizationModel, ObserverModel, SensingModel
 
 __all__ = [
     "GRAPHS",
