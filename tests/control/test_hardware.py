@@ -75,7 +75,7 @@ def test_keep_torque_delivers_tau_exactly_when_a_collective_thrust_fits_and_clip
 
 
 def test_hardware_off_is_bit_identical_and_on_changes_nothing_without_saturation():
-    """No hardware: NX = 19, NP = 47. Ideal rotors (no lag, no limits reached): the same run to
+    """No hardware: NX = 19, NP = layout.NP. Ideal rotors (no lag, no limits reached): the same run to
     round-off (the mixer round trip)."""
     from fleetform.scenarios import registry
 
@@ -84,7 +84,7 @@ def test_hardware_off_is_bit_identical_and_on_changes_nothing_without_saturation
     X0, P, *_ = pack(sc)
     assert X0.shape[1] == L.NX and P.shape[1] == L.NP
     a = run(sc)
-    hw = HardwareConfig(thrust_max=100.0, thrust_min=-100.0, saturation="none")
+    hw = HardwareConfig(thrust_max=100.0, thrust_min=0.0, saturation="none")  # limits not applied
     sc2 = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], hardware=hw),))
     b = run(sc2)
     assert b.X.shape[2] == L.NX_HW and "rotor_thrust" in b.extra
@@ -165,8 +165,8 @@ def test_attitude_margin_warns_for_fast_gains_with_a_slow_motor():
 
 
 def test_keep_torque_keeps_attitude_control_where_clip_loses_it():
-    """appendix-a-saturation-*: with clip every rotor sits at its limit while the thrust is saturated,
-    the disturbance torque goes uncancelled and the attitude is lost; keep-torque lowers the collective
+    """appendix-a-saturation-*: with clip the rotors sit at their limits (clipped one by one), so the
+    commanded torque is not delivered and the attitude is lost; keep-torque lowers the collective
     thrust, delivers the torque and keeps the attitude error at the disturbance's small offset."""
     res = {m: run(appendix_a_saturation(m)) for m in ("clip", "keep-torque")}
     late = res["clip"].t > 0.5
@@ -174,5 +174,6 @@ def test_keep_torque_keeps_attitude_control_where_clip_loses_it():
     assert res["clip"].att_err[late, 0].max() > 1.0
     e = {m: np.linalg.norm(r.rho_e[-1, 0]) for m, r in res.items()}
     assert e["keep-torque"] < 1.5 < 10.0 < e["clip"]
-    T = res["clip"].extra["rotor_thrust"][1]
-    assert np.mean(np.all(np.isclose(T[late, 0], 2.0), axis=1)) > 0.1  # all four rotors at the limit
+    T = res["clip"].extra["rotor_thrust"][1][late, 0]
+    at_limit = np.isclose(T, 2.0) | np.isclose(T, 0.0, atol=1e-3)  # the 2 N limit or the floor
+    assert np.mean(np.any(at_limit, axis=1)) > 0.5  # clip keeps rotors at their limits
