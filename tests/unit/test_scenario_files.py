@@ -658,8 +658,11 @@ def test_documented_defaults_are_the_library_defaults():
                 Integration: sc.integration, Formation: sc.formation, Coupling: sc.coupling,
                 QuadrotorParams: sc.agents[0].params, QuadrotorGains: sc.agents[0].gains,
                 InitialState: sc.agents[0].initial, Scenario: sc, Disturbance: Disturbance(),
-            }[cls]  # fmt: skip
-            assert files.value_text(getattr(obj, field)) == files.value_text(schema._doc_default(cls, field))
+            }.get(cls)  # fmt: skip
+            want = schema._doc_default(cls, field)
+            if obj is None:  # the defaults of a table's own dataclass, as its validation normalizes them
+                obj, want = cls(), getattr(cls(**{field: want}), field)
+            assert files.value_text(getattr(obj, field)) == files.value_text(want)
 
 
 def test_schema_covers_the_dataclasses():
