@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -175,10 +176,14 @@ def test_mismatched_scenario_refused_at_handshake(tmp_path):
         for p in veh:
             p.kill()
             p.wait()
+    # whichever vehicle's handshake the station reads first is named (the two start concurrently)
     assert (
         code == 2
         and len(err) == 1
-        and err[0].startswith("error: handshake: vehicle 1 (uav1) flies scenario ")
+        and re.match(
+            r"error: handshake: vehicle ([12]) \(uav\1\) flies scenario [0-9a-f]+, the station [0-9a-f]+$",
+            err[0],
+        )
     )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fleetform.errors import ParameterError
-from fleetform.scenarios import files
+from fleetform.scenarios import catalog, files
 from fleetform.station.network import LinkImpairment
 from fleetform.station.protocol import bind_udp
 from fleetform.station.relay import Impairment, Relay, RelayHub
@@ -119,7 +119,7 @@ def test_relay_port_in_use_refused():
 
 
 def _with_network(text: str) -> str:
-    base = files.dumps(files.resolve("thesis-4.3-pair-k1"))
+    base = files.dumps(catalog.resolve("thesis-4.3-pair-k1"))
     return base + "\n[network]\n" + text
 
 
