@@ -30,7 +30,7 @@ from typing import Annotated, Any, Literal
 from ..estimation.observer import ObserverConfig
 from ..sensing.imu import ImuConfig
 from ..sensing.localization import LocalizationConfig
-from ..sim.measured import ESTIMATORS, IDENTIFY, SensingConfig
+from ..sim.sensing_config import ESTIMATORS, IDENTIFY, SensingConfig
 from ..vehicles.hardware import SETS, HardwareConfig, vehicle_set
 from ..vehicles.mixer import SATURATIONS
 from .schema_base import Check, F, NonNegative, Positive, Values, _Model
