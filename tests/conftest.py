@@ -107,3 +107,14 @@ def defects_away_from(res, dt, cross):
 
 
 __all__ = ["defects_away_from", "omega_d_defects", "random_agents", "random_spd", "scenario", "thesis_gains"]
+
+
+def assert_attitude_energy_balance(res) -> None:
+    """Along a continuous-mode run from a non-zero attitude error, the attitude Lyapunov function
+    V = ½ω_eᵀJω_e + κΣ k_s(1 − e_sᵀR_e e_s) never increases (≤ 1e-12) and V(t) − V(0) + W(t) − W(0)
+    (W the accumulated ∫ω_eᵀK_ωω_e dt) stays at round-off (≤ 1e-9)."""
+    assert res.ok, res.fault
+    V, W = res.V_att, res.dissipated
+    assert float(np.max(np.diff(V, axis=0))) <= 1e-12
+    assert float(np.max(np.abs(V - V[0] + (W - W[0])))) <= 1e-9
+    assert np.all(V[0] > 1e-2)

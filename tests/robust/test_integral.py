@@ -9,7 +9,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import defects_away_from, omega_d_defects, random_agents, scenario
+from conftest import (
+    assert_attitude_energy_balance,
+    defects_away_from,
+    omega_d_defects,
+    random_agents,
+    scenario,
+)
 from fleetform.control.robust import RobustOptions
 from fleetform.errors import ParameterError
 from fleetform.scenarios.robust import WIND_T_ON, robust_mass_error, robust_wind
@@ -118,11 +124,7 @@ def test_attitude_lyapunov_non_increasing_with_integral_action():
     rng = np.random.default_rng(7)
     agents = _integrating(random_agents(rng, 4, inertia=(0.5, 1.5)))
     res = run(scenario(agents, duration=3.0, control="continuous", record_every=1))
-    assert res.ok, res.fault
-    V, W = res.V_att, res.dissipated
-    assert float(np.max(np.diff(V, axis=0))) <= 1e-12
-    assert float(np.max(np.abs(V - V[0] + (W - W[0])))) <= 1e-9
-    assert np.all(V[0] > 1e-2)
+    assert_attitude_energy_balance(res)
 
 
 def test_off_is_bit_identical():

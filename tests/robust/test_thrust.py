@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import defects_away_from, random_agents, scenario
+from conftest import assert_attitude_energy_balance, defects_away_from, random_agents, scenario
 from fleetform.control.robust import RobustOptions
 from fleetform.scenarios.robust import robust_inverted
 from fleetform.sim.run import aligned_initial_state, controller_snapshot, run
@@ -75,11 +75,7 @@ def test_attitude_lyapunov_non_increasing_with_attitude_aware_thrust():
     rng = np.random.default_rng(7)
     agents = _aligned(random_agents(rng, 4, inertia=(0.5, 1.5)))
     res = run(scenario(agents, duration=3.0, control="continuous", record_every=1))
-    assert res.ok, res.fault
-    V, W = res.V_att, res.dissipated
-    assert float(np.max(np.diff(V, axis=0))) <= 1e-12
-    assert float(np.max(np.abs(V - V[0] + (W - W[0])))) <= 1e-9
-    assert np.all(V[0] > 1e-2)
+    assert_attitude_energy_balance(res)
 
 
 def test_thrust_equals_thesis_when_aligned_and_zero_when_turned_away():
