@@ -42,7 +42,7 @@ def test_truth_estimator_reproduces_the_compiled_loop_with_the_same_hold():
     [
         (lambda: SensingConfig(control_rate_hz=0.0), "sensing.control_rate_hz: must be finite and > 0"),
         (lambda: SensingConfig(control_rate_hz=-5.0), "sensing.control_rate_hz"),
-        (lambda: SensingConfig(imu=ImuConfig(rate_hz=50.0)), "imu.rate_hz"),
+        (lambda: SensingConfig(imu=ImuConfig(rate_hz=50.0)), "sensing.imu.rate_hz"),
         (
             lambda: SensingConfig(localization=LocalizationConfig(search_min_s=2.0, search_max_s=2.0)),
             "worst_delay_s",

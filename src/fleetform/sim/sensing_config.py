@@ -38,14 +38,14 @@ class SensingConfig:
         r = self.control_rate_hz
         if not (isinstance(r, int | float) and math.isfinite(r) and r > 0):
             raise ParameterError(f"sensing.control_rate_hz: must be finite and > 0, got {r!r}")
-        for name, rate in (("sensing.control_rate_hz", r), ("imu.rate_hz", self.imu.rate_hz)):
+        for name, rate in (("sensing.control_rate_hz", r), ("sensing.imu.rate_hz", self.imu.rate_hz)):
             steps = 1.0 / rate / dt
             if abs(steps - round(steps)) > 1e-6 * steps or round(steps) < 1:
                 raise ParameterError(
                     f"{name}: its period 1/{rate:g} s must be a whole number of integration.dt = {dt:g} s steps"
                 )
-        check_imu_rate(self.imu, r)
-        check_delay(self.localization, duration)
+        check_imu_rate(self.imu, r, field="sensing.imu.rate_hz")
+        check_delay(self.localization, duration, field="sensing.localization")
         if self.estimator not in ESTIMATORS:
             raise ParameterError(
                 f"sensing.estimator: must be one of {list(ESTIMATORS)}, got {self.estimator!r}"
