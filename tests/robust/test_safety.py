@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import omega_d_defects
-from fleetform.control.safety import pair_clearance
+from fleetform.control.safety import FilterInfeasible, SafetyQP, pair_clearance
 from fleetform.errors import ParameterError
 from fleetform.reference import signals as sig
 from fleetform.scenarios.robust import BRISK_GAINS, SWAP_SAFETY, robust_swap
@@ -96,24 +96,22 @@ def test_filter_inactive_when_all_pairs_are_far():
     np.testing.assert_allclose(on.X, off.X, rtol=0, atol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="regression found when round 2's branches were merged (hot-path restructure, hardware and "
-    "integral-action blocks): one component of ω_d is off by 2.5 % between active-set switches; "
-    "open for the next round (docs/robust.md)",
-)
 def test_omega_d_exact_between_active_set_switches():
     """Along the filtered swap, ω_d and ω̇_d match finite differences except next to the samples
-    where some agent's filter activity switches (there λ̇ jumps: docs/robust.md)."""
+    where some agent's active set switches (there λ̇ jumps: docs/robust.md). A switch can keep every
+    agent active (four active pairs becoming two), so it is read from filter_set, not filter_active."""
     dt = 1e-3
     sc = robust_swap(duration=9.0)
     sc = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=1))
     res = run(sc)
     assert res.ok, res.fault
-    active = res.filter_active
+    active, sets = res.filter_active, res.filter_set
     k0, k1 = 4000, 8000  # the crossing
     assert active[k0:k1].any()
-    switch = np.nonzero(np.any(np.diff(active, axis=0) != 0, axis=1))[0]
+    np.testing.assert_array_equal(active, sets != 0)
+    switch = np.nonzero(np.any(np.diff(sets, axis=0) != 0, axis=1))[0]
+    # the crossing has a switch that leaves all four agents active (the activity does not show it)
+    assert np.any(np.all(active[switch[(switch > k0) & (switch < k1)]], axis=1))
     defects = []
     lo = k0
     for s in [*switch[(switch > k0) & (switch < k1)], k1]:
@@ -131,14 +129,11 @@ def test_omega_d_exact_between_active_set_switches():
     assert d[:, 1].max() / scale < 1e-5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="regression found when round 2's branches were merged: the infeasible QP no longer stops the "
-    "run (it completes without a fault); open for the next round (docs/robust.md)",
-)
 def test_infeasible_qp_stops_with_the_pair_and_time():
     """Two agents rushing at each other with almost no thrust margin for the filter: the run stops
-    with FAULT_QP_INFEASIBLE, names the pair and keeps the partial result."""
+    with FAULT_QP_INFEASIBLE, names the pair and keeps the partial result. (Every QP of this run is
+    feasible: the pair closes in too fast for the barrier condition, whose row stays slack until the
+    pair is inside; the filter stops there, docs/robust.md.)"""
     sc = robust_swap(duration=6.0)
     a, b = sc.agents[0], sc.agents[2]
     a = dataclasses.replace(a, shape=sig.constant((-2.0, 0.0, 0.0)),
@@ -155,6 +150,25 @@ def test_infeasible_qp_stops_with_the_pair_and_time():
         and "t = " in res.fault["diagnosis"]
     )
     assert res.t.size > 1
+    # it stopped where the pair entered the region, before flying through it
+    assert res.clearance[:-1].min() >= 0.0 > res.clearance[-1]
+
+
+def test_qp_without_solution_names_the_pair():
+    """A pair just outside its region closing in at 0.5 m/s needs a relative deceleration of
+    −β/‖a‖ = 0.24 m/s² along the line of centres; each agent may use ū = 0.1 m/s²: no û' meets both the
+    pair row and the thrust bounds, and the filter says so with the pair and the time."""
+    cfg = SWAP_SAFETY  # r = 0.3 m, c = 0.75 m, k0 = 1/s², k1 = 2/s
+    qp = SafetyQP(cfg, np.array([0.1, 0.1]), ["a", "b"])
+    Rf = (np.eye(3), np.zeros((3, 3)), np.zeros((3, 3)))
+    rho = (np.array([[0.35, 0.0, 0.0], [0.0, 0.0, 0.0]]), np.array([[-0.25, 0.0, 0.0], [0.25, 0.0, 0.0]]))
+    rr = tuple(np.zeros((2, 3)) for _ in range(3))
+    with pytest.raises(FilterInfeasible, match=r"t = 1\.5 s.*\('a', 'b'\)") as exc:
+        qp.solve(1.5, np.zeros((2, 3)), Rf, rho, rr)
+    assert exc.value.pair == ("a", "b") and exc.value.time == 1.5
+    # with ū = 0.15 m/s² (0.3 > 0.24 together) the same pair is kept apart: its row holds
+    x = SafetyQP(cfg, np.array([0.15, 0.15]), ["a", "b"]).solve(1.5, np.zeros((2, 3)), Rf, rho, rr)
+    assert x[0, 0] - x[1, 0] <= -0.239 and np.all(np.linalg.norm(x, axis=1) <= 0.15 * (1 + 1e-6))
 
 
 @pytest.mark.parametrize(

@@ -123,6 +123,11 @@ class SafetyQP:
         self.names = names
         self.n = len(names)
         self.active = np.zeros(self.n, dtype=bool)
+        #: per agent, the index of its active set: 0 while the filter leaves its û unchanged, else
+        #: a counter raised whenever the set of active rows touching the agent changes (a switch)
+        self.set_index = np.zeros(self.n)
+        self._rows_of = [frozenset()] * self.n
+        self._switches = np.zeros(self.n)
 
     # --- rows of the pair constraints and their jets --------------------------------------------
     def _pair_rows(self, Rf, rho, rho_r, k):
@@ -168,6 +173,7 @@ class SafetyQP:
     def solve(self, t, u, Rf, rho, rho_r):
         """û' (n, 3) at order 0; fixes the active set. Raises FilterInfeasible."""
         self.pi, self.pj = _pairs(rho[0], self.cfg.horizon)
+        self._check_outside(t, rho[0])
         a, beta = self._pair_rows(Rf, rho, rho_r, 0)
         G = self._G(a[0])
         w = beta[0]
@@ -222,7 +228,48 @@ class SafetyQP:
         rows = Gall[act]
         if rows.size:
             self.active = np.abs(rows.reshape(len(act), self.n, 3)).sum(axis=(0, 2)) > 0
+        self._index_active_sets()
         return x.reshape(self.n, 3)
+
+    def _index_active_sets(self):
+        """Update :attr:`set_index` from the active pair rows and thrust cuts of this solve.
+
+        A switch can leave every agent active (four active pairs becoming two), so the activity
+        alone does not show it; the index does (ω_d jumps there: λ̇ is discontinuous)."""
+        rows_of = [set() for _ in range(self.n)]
+        for p in self.act_pairs:
+            key = ("pair", int(self.pi[p]), int(self.pj[p]))
+            rows_of[self.pi[p]].add(key)
+            rows_of[self.pj[p]].add(key)
+        for b in self._cut_agent():
+            rows_of[b].add(("cut", int(b)))
+        for i in range(self.n):
+            rows = frozenset(rows_of[i])
+            if rows != self._rows_of[i]:
+                self._switches[i] += 1.0
+                self._rows_of[i] = rows
+            self.set_index[i] = self._switches[i] if rows else 0.0
+
+    def _check_outside(self, t, rho):
+        """Raise FilterInfeasible if a kept pair is inside a protected region (B = dᵀQd − 1 < 0).
+
+        A feasible QP at every step does not keep B ≥ 0 from every state: B̈ + k1Ḃ + k0B ≥ 0 keeps
+        B ≥ 0 only while ψ = Ḃ + pB ≥ 0 (p a pole: k1 = p + p', k0 = pp'), and a pair that closes in
+        fast enough starts with ψ < 0, its row slack (the 2ḋᵀQḋ term of β) until the pair is inside.
+        Within the thrust bound the filter cannot keep such a pair apart: the run stops with the
+        pair and the time instead of flying on through the region."""
+        if not self.pi.size:
+            return
+        d = rho[self.pi] - rho[self.pj]
+        B = np.einsum("pa,ab,pb->p", d, self.Q, d) - 1.0
+        p = int(np.argmin(B))
+        if B[p] < 0.0:
+            a, b = self.names[self.pi[p]], self.names[self.pj[p]]
+            clearance = float(np.linalg.norm(d[p]) * (1.0 - 1.0 / np.sqrt(max(B[p] + 1.0, 1e-300))))
+            raise FilterInfeasible((a, b), t, f"safety filter: agents '{a}' and '{b}' are inside each other's "
+                                   f"protected region at t = {t:.4g} s (clearance {clearance:.3g} m): the pair "
+                                   "cannot be kept apart within the thrust bound (it closed in faster than the "
+                                   "barrier condition can brake)")  # fmt: skip
 
     def _qp(self, x0, G, w, cuts, cw, t):
         import osqp
@@ -237,8 +284,9 @@ class SafetyQP:
         if any(w in status for w in ("infeasible", "invalid", "non-convex")) or not np.all(np.isfinite(r.x)):
             # primal/dual infeasible (or inaccurate), non-convex, invalid: no usable point; a point
             # from a run out of iterations is used if it meets the rows (checked by the caller)
-            p = int(np.argmax(A @ x0 - ub))
-            pair = (self.names[self.pi[p]], self.names[self.pj[p]]) if p < G.shape[0] else None
+            # name the pair whose row the nominal input violates most (a cut row names no pair)
+            p = int(np.argmax(G @ x0 - w)) if G.shape[0] else -1
+            pair = (self.names[self.pi[p]], self.names[self.pj[p]]) if p >= 0 else None
             raise FilterInfeasible(
                 pair, t, f"safety filter: QP {r.info.status} at t = {t:.4g} s, pair {pair}"
             )

@@ -128,6 +128,8 @@ def _coupled(result) -> bool:
 SAFETY_VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "clearance": (("time",), "m", "smallest pairwise clearance to the protected (downwash) regions; < 0 inside"),
     "filter_active": (SCA, "1", "1 where the safety filter changed the agent's virtual input u"),
+    "filter_set": (SCA, "1", "index of the agent's active constraint set (0: filter inactive); it changes at every "
+                   "active-set switch, where omega_d jumps"),
 }  # fmt: skip
 
 
@@ -137,6 +139,8 @@ def _safety(result) -> bool:
 
 def _safety_value(result, name: str) -> np.ndarray:
     if name == "filter_active":
+        return (result.A[:, :, L.A_FILTER] != 0.0).astype(float)
+    if name == "filter_set":
         return result.A[:, :, L.A_FILTER]
     sf = result.scenario.safety
     return pair_clearance(result.X[:, :, L.RHO : L.RHO + 3], sf.radius, sf.height)[0]

@@ -50,14 +50,14 @@ def filtered_control(qp, law_code, t, X, P, form, shapes, law, ws, S, U, A):
         nominal.append(S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3].copy())
         Rf, rho, rr = _jets(ws, S, X, k)
         S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3] = qp.rate(k, nominal, Rf, rho, rr)
-    A[:, L.A_FILTER] = qp.active
+    A[:, L.A_FILTER] = qp.set_index  # 0: û unchanged; else the index of the agent's active set
     return stage(3, law_code, t, X, P, form, shapes, law, ws, S, U, A)
 
 
 def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, hold, record_every,
                       S_cols, Xrec, Urec, Arec, Srec, trec):  # fmt: skip
-    """RK4 with the filtered controller under zero-order hold (the filter's activity is recorded in
-    A[:, A_FILTER]). Returns (steps, code, agent, time, records, diagnosis or None)."""
+    """RK4 with the filtered controller under zero-order hold (the filter's activity and active-set
+    index are recorded in A[:, A_FILTER]). Returns (steps, code, agent, time, records, diagnosis or None)."""
     n, nx = X.shape
     ws = make_workspace()
     S = np.zeros((n, L.NS))

@@ -109,7 +109,8 @@ A_DISS = 22  # ω_eᵀ K_ω ω_e
 A_STATUS = 23  # 0 ok, else a FAULT_* code
 A_XI_DOT = 24  # ξ̇ (3): rate of the integrator state, integrated with the plant (0 when off)
 A_DHAT = 27  # D̂ (3, I, m/s²): the estimated disturbance acceleration (0 when off)
-A_FILTER = 30  # 1 where the safety filter changed the agent's û at this evaluation (control/safety.py)
+A_FILTER = 30  # 0: the safety filter left the agent's û unchanged; k ≥ 1: changed it, k the index of the
+# agent's active set, raised at every switch of the active rows touching it (control/safety.py)
 NA = 31
 
 # --- fault codes (A_STATUS) ---
