@@ -100,3 +100,14 @@ def test_the_schema_does_not_import_the_file_reader():
     for schema_module in ("schema.py", "schema_base.py"):
         back = _imports(pkg / schema_module) & reader_side
         assert back == set(), (schema_module, back)
+
+
+def test_no_signing_key_or_stray_scenario_is_tracked():
+    """Keys are made per installation by ``fleetform keys`` (owner-only files) and never committed; the
+    repository root holds only the project's own folders and files (a scenario written there by a
+    test or a session is a leftover)."""
+    tracked = [p.relative_to(ROOT) for p in _tracked()]
+    keys = [str(p) for p in tracked if p.suffix == ".key"]
+    assert not keys, f"signing keys tracked: {keys}"
+    loose = [str(p) for p in tracked if len(p.parts) == 1 and p.suffix in (".toml", ".nc", ".json")]
+    assert loose == ["pyproject.toml"], f"loose files at the repository root: {loose}"
