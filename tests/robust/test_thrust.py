@@ -1,5 +1,6 @@
-"""Attitude-aware thrust f = ‖h‖ max(0, α)^k (issue 13, docs/robust.md): upside-down starts lose far
-less altitude than with the thesis thrust f = ‖h‖ and all converge; ω_d, ω̇_d stay exact and the
+"""Attitude-aware thrust f = ‖h‖ max(0, α)^k (issue 13, docs/robust.md): upside-down starts fall
+freely while turned away, brake within the position loop's bound, lose less altitude than with the
+thesis thrust f = ‖h‖ (within the derived bound) and all converge; ω_d, ω̇_d stay exact and the
 attitude Lyapunov function non-increasing."""
 
 from __future__ import annotations
@@ -10,44 +11,85 @@ import numpy as np
 import pytest
 
 from conftest import assert_attitude_energy_balance, defects_away_from, random_agents, scenario
+from fleetform.analysis.recovery import recovery_of
 from fleetform.control.robust import RobustOptions
-from fleetform.scenarios.robust import robust_inverted
+from fleetform.scenarios.robust import BRISK_GAINS, robust_inverted
 from fleetform.sim.run import aligned_initial_state, controller_snapshot, run
 from fleetform.vehicles import layout as L
 
+#: the first 30 of the 200 starts of robust-inverted (agent 7, the worst of the 200 with both
+#: thrusts, rotated 179.96° from its desired attitude, is among them), 120 s
+INVERTED_SUBSET = 30
+INVERTED_DURATION = 120.0
+#: ū = k_ρ + ‖K_ν‖₂: the bound of ‖û‖ of the saturated position loop (4.11) with the scenario's gains
+U_BAR = BRISK_GAINS["k_rho"] + float(np.linalg.norm(BRISK_GAINS["K_nu"], 2))
 
-def inverted_study(res):
-    """(altitude loss per agent (m, the largest descent below the start), time to converge per agent
-    (s, the last time an error norm exceeded 1e-2), final error per agent)."""
-    z = res.rho[:, :, 2]
-    loss = (z - z[0]).max(axis=0)
-    err = np.maximum.reduce(list(res.error_norms().values()))
-    bad = err > 1e-2
-    t_conv = np.array(
-        [res.t[np.nonzero(bad[:, i])[0].max()] if bad[:, i].any() else 0.0 for i in range(z.shape[1])]
-    )
-    return loss, t_conv, err[-1]
+
+def _inverted(alignment):
+    sc = robust_inverted(alignment=alignment, duration=INVERTED_DURATION)
+    integ = dataclasses.replace(sc.integration, record_every=50)
+    res = run(dataclasses.replace(sc, agents=sc.agents[:INVERTED_SUBSET], integration=integ))
+    assert res.ok, res.fault
+    return res
+
+
+@pytest.fixture(scope="module")
+def inverted_runs():
+    """(aware k = 2, thesis f = ‖h‖) results and their recovery figures on the subset."""
+    aware, thesis = _inverted(2.0), _inverted(0.0)
+    return aware, thesis, recovery_of(aware), recovery_of(thesis)
+
+
+def _vz(res):
+    return np.einsum("tnj,tnj->tn", res.R[:, :, 2, :], res.nu)
+
+
+def test_inverted_aware_thrust_falls_freely_while_turned_away_and_converges(inverted_runs):
+    """While α ≤ 0 the aware thrust is exactly 0, so the agent (started at rest) falls freely,
+    vz = g t; every start converges (‖ρ_e‖ ≤ 1 cm at 120 s)."""
+    aware, _, rec, _ = inverted_runs
+    alpha = aware.A[:, :, L.A_RE + 8]
+    assert np.all(aware.f[alpha <= 0.0] == 0.0)
+    vz, g = _vz(aware), aware.P[0, L.P_G]
+    i_turn = np.argmax(alpha > 0.0, axis=0)
+    assert i_turn.min() > 5  # the turns last several samples
+    for i, k in enumerate(i_turn):
+        np.testing.assert_allclose(vz[:k, i], g * aware.t[:k], rtol=1e-9, atol=1e-9)
+    assert rec.converged.all(), np.nonzero(~rec.converged)[0]
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["aware", "thesis"])
+def test_braking_never_exceeds_the_position_loop_bound(inverted_runs, which):
+    """Upward acceleration = (e3ᵀRe3) f/m − g ≤ ‖h‖/m − g ≤ ‖û‖ < ū = k_ρ + ‖K_ν‖₂ (ρ̈_r = 0 here):
+    the saturated position loop limits the braking, whatever the thrust shaping."""
+    res = inverted_runs[which]
+    up = -np.diff(_vz(res), axis=0) / np.diff(res.t)[:, None]  # mean upward acceleration per sample
+    assert up.max() < U_BAR, up.max()
+    assert up.max() > 0.9 * U_BAR  # and it brakes close to the bound
+
+
+def test_thesis_loss_within_the_derived_bound(inverted_runs):
+    """docs/robust.md: with 0 ≤ f ≤ ‖h‖ ≤ m(g + ū) the thesis thrust falls at most r = 2 + ū/g times
+    faster during the turn than the free-falling aware agent and both brake at most at ū, so
+    L_thesis ≤ r² L_aware per start. With ū = 2 m/s², r² = 4.86 < 5."""
+    _, _, ra, rt = inverted_runs
+    r = 2.0 + U_BAR / 9.81
+    assert np.all(rt.loss <= r**2 * ra.loss), (rt.loss / ra.loss).max()
+    assert np.all(rt.loss > ra.loss)
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured on 30 starts: worst loss 136 m (k = 2) vs 430 m (thesis), a factor 3.2 < 5, and "
-    "not all converged within 40 s: the issue's factor 5 is not reached (docs/robust.md)",
+    reason="unreachable with ū = k_ρ + ‖K_ν‖ = 2 m/s²: the ratio is bounded by (2 + ū/g)² = 4.86 for "
+    "any thrust 0 ≤ f ≤ ‖h‖ (docs/robust.md); measured on the 200 starts: worst loss 225.3 m (k = 2) "
+    "vs 769.9 m (thesis), a factor 3.42",
 )
-def test_inverted_starts_lose_five_times_less_altitude():
-    """30 seeded upside-down starts: the worst altitude loss with k = 2 is at most a fifth of the
-    thesis thrust's, and every run converges."""
-    sc = robust_inverted(n=30, duration=40.0)
-    aware = run(sc)
-    assert aware.ok, aware.fault
-    thesis = run(robust_inverted(n=30, duration=40.0, alignment=0.0))
-    assert thesis.ok, thesis.fault
-    la, ta, ea = inverted_study(aware)
-    lt, tt, et = inverted_study(thesis)
-    print(f"\ninverted (30 starts): worst altitude loss {la.max():.3g} m (aware) vs {lt.max():.3g} m (thesis); "
-          f"slowest convergence {ta.max():.3g} s vs {tt.max():.3g} s")  # fmt: skip
-    assert lt.max() >= 5.0 * la.max()
-    assert np.all(ea < 1e-3), ea.max()
+def test_inverted_starts_lose_five_times_less_altitude(inverted_runs):
+    """Issue 13: the worst altitude loss with k = 2 is at most a fifth of the thesis thrust's."""
+    _, _, ra, rt = inverted_runs
+    print(f"\ninverted ({INVERTED_SUBSET} starts): worst altitude loss {ra.loss.max():.4g} m (aware) vs "
+          f"{rt.loss.max():.4g} m (thesis)")  # fmt: skip
+    assert rt.loss.max() >= 5.0 * ra.loss.max()
 
 
 def _aligned(agents, k=2.0):
