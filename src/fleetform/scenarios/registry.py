@@ -99,7 +99,7 @@ SCENARIOS["robust-swap"] = (
 )
 SCENARIOS["robust-inverted"] = (
     robust_inverted,
-    "200 quadrotors started upside down (seeded), attitude-aware thrust f = ‖h‖ max(0, α)², 30 s",
+    "200 quadrotors started upside down (seeded), attitude-aware thrust f = ‖h‖ max(0, α)², 120 s",
 )
 
 

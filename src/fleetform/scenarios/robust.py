@@ -9,7 +9,9 @@
   hovering it lacks g(1/0.8 − 1) = 2.45 m/s², beyond k_ρ; gains k_ρ = 2, K_ν = 3 I, k_i = 4, γ = 0.2/s.
 - ``robust-inverted``: 200 agents, each started upside down (tilted 150°–175° from level about a
   random horizontal axis, random yaw, seeded), with the attitude-aware thrust f = ‖h‖ max(0, α)²;
-  ``--set agents.*.robust.thrust_alignment=0`` is the thesis thrust f = ‖h‖.
+  ``--set agents.*.robust.thrust_alignment=0`` is the thesis thrust f = ‖h‖. The study (altitude
+  loss, turn, braking, convergence of all 200 with both thrusts): docs/robust.md and
+  examples/06_robust_inverted_study.py.
 """
 
 from __future__ import annotations
@@ -95,9 +97,11 @@ def inverted_attitudes(n: int, seed: int) -> np.ndarray:
 
 
 def robust_inverted(n: int = INVERTED_N, seed: int = INVERTED_SEED, alignment: float = 2.0,
-                    duration: float = 30.0) -> Scenario:  # fmt: skip
+                    duration: float = 120.0) -> Scenario:  # fmt: skip
     """``robust-inverted`` (module docstring): n agents hovering at their own points of a grid
-    (1 m apart, so no references meet), each started upside down and at rest on its point."""
+    (1 m apart, so no references meet), each started upside down and at rest on its point.
+    120 s: every start has converged (‖ρ_e‖ ≤ 1 cm) with the aware thrust by 103 s; the thesis
+    thrust needs 223 s (``--set integration.duration=240``), docs/robust.md."""
     Rs = inverted_attitudes(n, seed)
     side = math.ceil(math.sqrt(n))
     agents = []
@@ -115,7 +119,7 @@ def robust_inverted(n: int = INVERTED_N, seed: int = INVERTED_SEED, alignment: f
     return Scenario(
         agents=tuple(agents),
         formation=Formation(rho_f=sig.constant((0.0, 0.0, -1.0)), psi=sig.scalar_constant(0.0)),
-        integration=Integration(duration=duration, record_every=20),
+        integration=Integration(duration=duration, record_every=100),
         name="robust-inverted",
         description=f"{n} quadrotors started upside down (seed {seed}), attitude-aware thrust k = {alignment:g}",
         seed=seed,
