@@ -78,3 +78,27 @@ def test_a_lost_track_stops_the_run_with_a_diagnosis_and_keeps_the_partial_resul
     ds = r.to_dataset()
     assert ds.attrs["complete"] == 0 and {"rho_hat", "est_err", "meas_id"} <= set(ds.data_vars)
     assert ds["est_err"].attrs["units"] == "m"
+
+
+def _tail_rms(r, t0):
+    e = np.linalg.norm(r.rho_e, axis=2)
+    tail = r.t >= t0
+    return float(np.sqrt((e[tail] ** 2).mean()))
+
+
+def test_appendix_a_pair_observer_meets_the_5_cm_goal_where_the_latest_measurement_does_not():
+    """Issue 9's goal: tracking error below 5 cm RMS after the transient with the observer; the thesis's
+    set-up (the controller on the latest, 0.2–0.43 s old camera fix) is far worse. 20 s runs, window
+    [10, 20] s; the perfect-state run of the same scenario has settled by then (its own error < 5 mm)."""
+    sc = appendix_a_pair("observer", duration=20.0)
+    perfect = dataclasses.replace(
+        sc, sensing=None, integration=dataclasses.replace(sc.integration, hold=8, record_every=8)
+    )
+    assert _tail_rms(run(perfect), 10.0) < 0.005
+    rms = {}
+    for est in ("observer", "latest"):
+        r = run_any(appendix_a_pair(est, duration=20.0))
+        assert r.fault is None
+        rms[est] = _tail_rms(r, 10.0)
+    assert rms["observer"] < 0.05
+    assert rms["latest"] > 10.0 * rms["observer"]

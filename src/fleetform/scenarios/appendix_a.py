@@ -1,6 +1,7 @@
 """The scenarios of thesis Appendix A in simulation (issue: flyable under the thesis's real conditions).
 
-- ``appendix-a-pair-no-observer`` / ``-observer``: the thesis pair (4.83)–(4.87), coupled k̃ = 1, with
+- ``appendix-a-pair-no-observer`` / ``-observer``: the thesis pair (4.83)–(4.87), coupled k̃ = 1 (with a
+  faster attitude loop, :data:`PAIR_GAINS`), with
   the overhead camera of A.1.1/A.3 (5 Hz, frame age ≤ 1/5 s, image search 1/5 s, three 1/100 s hops:
   worst case 0.43 s; 1 cm noise), the IMU at 400 Hz and the controller at 100 Hz (A.2), acting on the
   latest measurement (what the thesis's set-up did) or on the delay-compensated observer (its
@@ -33,15 +34,32 @@ from .thesis import thesis_pair
 DT = 1.0 / 800.0
 
 
-def appendix_a_pair(estimator: str, duration: float = 30.0, **localization) -> Scenario:
-    """The thesis pair with the Appendix A sensing; ``estimator`` ``latest`` or ``observer``."""
+#: gains of the measured pair: the thesis's k_s and σ_p, a position loop at ω_n = √2 rad/s (ζ = 1/√2) and
+#: an attitude loop at ω_n = 4 rad/s (ζ = 0.6: κ(k_j + k_k) = J ω_n², K_ω = 2ζω_n J), see appendix_a_pair
+PAIR_GAINS = {"k_rho": 2.0, "K_nu": 2.0, "kappa": 8.0, "K_omega": 4.8}
+
+
+def appendix_a_pair(
+    estimator: str, duration: float = 30.0, gains: dict | None = None, **localization
+) -> Scenario:
+    """The thesis pair with the Appendix A sensing; ``estimator`` ``latest`` or ``observer``.
+
+    The gains are :data:`PAIR_GAINS` instead of (4.84) (``gains`` overrides them; ``{}`` keeps (4.84)):
+    the thesis's attitude loop (κ = 0.5, K_ω = 1.2: ω_n ≈ 1 rad/s) is as slow as its position loop, and
+    on estimates this cascade turns the observer's few-mrad tilt error into a force error that it
+    barely resists (a constant 2 mrad error of R̂ alone gives 6 cm): 11 cm RMS with (4.84) against
+    3.9 cm with these gains (docs/sensing.md, "Measured runs")."""
     sc = thesis_pair(1.0, duration=duration, dt=DT, record_every=1)
+    g = PAIR_GAINS if gains is None else gains
+    if g:
+        agents = tuple(dataclasses.replace(a, gains=dataclasses.replace(a.gains, **g)) for a in sc.agents)
+        sc = dataclasses.replace(sc, agents=agents)
     tag = "no-observer" if estimator == "latest" else "observer"
     sensing = SensingConfig(control_rate_hz=100.0, localization=LocalizationConfig(**localization),
                             estimator=estimator, identify="marker", seed=1)  # fmt: skip
     return dataclasses.replace(
         sc, sensing=sensing, name=f"appendix-a-pair-{tag}",
-        description=f"thesis pair (k̃ = 1) with the Appendix A camera (5 Hz, ≤ 0.43 s late, 1 cm), "
+        description=f"thesis pair (k̃ = 1; k_ρ = 2, K_ν = 2, attitude loop 4 rad/s) with the Appendix A camera (5 Hz, ≤ 0.43 s late, 1 cm), "
                     f"IMU 400 Hz, control 100 Hz, on {'the latest measurement' if tag == 'no-observer' else 'the observer'}",
     )  # fmt: skip
 
