@@ -2,7 +2,8 @@
 ``plot`` of :mod:`fleetform.outputs` behind ``result.plot(outdir)``.
 
 - quadrotor: ``errors`` and ``paths`` (:mod:`fleetform.viz.plots`), and for a fleet the thesis's
-  Figures 4.3–4.7 (:func:`fleetform.viz.fleet.fleet_figures`, prefix ``fleet``);
+  Figures 4.3–4.7 (:func:`fleetform.viz.fleet.fleet_figures`, prefix ``fleet``), and for a measured
+  run ``estimation`` and ``measured-positions`` (:func:`fleetform.viz.measured.measured_figures`);
 - unicycle: ``errors``, ``paths`` and ``wheels`` (:func:`fleetform.viz.unicycle.plot_unicycle`);
 - a kind without an entry in :data:`FIGURES`: the error norms of ``result.error_norms()``
   (:func:`fleetform.viz.plots.plot_errors`).
@@ -14,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .fleet import fleet_figures
+from .measured import measured_figures
 from .plots import plot_errors, plot_paths
 from .unicycle import plot_unicycle
 
@@ -26,7 +28,7 @@ def quadrotor_figures(result, outdir) -> list[Path]:
     files = plot_errors(result, out / "errors") + plot_paths(result, out / "paths")
     if result.X.shape[1] > 1:
         files += fleet_figures(result, out, prefix="fleet")
-    return files
+    return files + measured_figures(result, out)
 
 
 def generic_figures(result, outdir) -> list[Path]:
