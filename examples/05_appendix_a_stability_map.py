@@ -3,11 +3,13 @@ survives, with the controller on the latest measurement and with the delay-compe
 
 Each cell flies ``appendix-a-pair-*`` with the camera at ``rate`` Hz and a fixed capture-to-arrival
 delay (frame age 0, image search = delay, no hops), IMU 400 Hz, control 100 Hz, and reports the RMS
-tracking error ‖ρ_e‖ over the last third of the run (a cell that faulted is marked ✗). Writes
-OUT/stability-map.png/.pdf and OUT/stability-map.csv and prints the table.
+tracking error ‖ρ_e‖ over the last third of the run. A cell *converged* when that error is below
+CONVERGED_M (10 cm) without a fault; a cell that faulted is marked ✗. Writes OUT/stability-map.png/.pdf
+and OUT/stability-map.csv and prints the table.
 
-    python examples/05_appendix_a_stability_map.py OUT            # coarse grid (a few minutes)
-    python examples/05_appendix_a_stability_map.py OUT --full     # rates 1–30 Hz × delays 0–0.5 s
+    python examples/05_appendix_a_stability_map.py OUT            # 4 × 4 grid, 12 s runs (a few minutes)
+    python examples/05_appendix_a_stability_map.py OUT --quick    # 2 × 2 grid, 4 s runs (the test suite)
+    python examples/05_appendix_a_stability_map.py OUT --full     # 5 × 5 grid, 20 s runs
 """
 
 from __future__ import annotations
@@ -21,6 +23,14 @@ import numpy as np
 from fleetform.scenarios.appendix_a import appendix_a_pair
 from fleetform.sensing.localization import LocalizationConfig
 from fleetform.sim.measured import run_any
+
+#: a cell converged when its RMS tracking error over the last third of the run is below this (m)
+CONVERGED_M = 0.1
+GRIDS = {  # name: (rates Hz, delays s, duration s)
+    "quick": ([2.0, 10.0], [0.0, 0.4], 4.0),
+    "coarse": ([1.0, 3.0, 10.0, 30.0], [0.0, 0.15, 0.3, 0.5], 12.0),
+    "full": ([1.0, 2.0, 5.0, 10.0, 30.0], [0.0, 0.1, 0.2, 0.3, 0.5], 20.0),
+}
 
 
 def cell(estimator: str, rate: float, delay: float, duration: float) -> float:
@@ -37,22 +47,24 @@ def cell(estimator: str, rate: float, delay: float, duration: float) -> float:
     return float(np.sqrt((e[tail] ** 2).mean()))
 
 
-def main(out: Path, full: bool) -> None:
-    rates = [1.0, 2.0, 5.0, 10.0, 30.0] if full else [2.0, 10.0]
-    delays = [0.0, 0.1, 0.2, 0.3, 0.5] if full else [0.0, 0.4]
-    duration = 20.0 if full else 4.0
+def main(out: Path, grid: str) -> None:
+    rates, delays, duration = GRIDS[grid]
     table = {}
     for est in ("latest", "observer"):
         for r in rates:
             for d in delays:
                 table[est, r, d] = cell(est, r, d, duration)
+                v = table[est, r, d]
+                verdict = (
+                    "converged" if v < CONVERGED_M else ("faulted" if not np.isfinite(v) else "not converged")
+                )
                 print(
-                    f"{est:9s} rate {r:5.1f} Hz delay {d:4.2f} s: RMS ‖ρ_e‖ = {table[est, r, d]:.4g} m",
+                    f"{est:9s} rate {r:5.1f} Hz delay {d:4.2f} s: RMS ‖ρ_e‖ = {v:.4g} m ({verdict})",
                     flush=True,
                 )
     out.mkdir(parents=True, exist_ok=True)
-    rows = ["estimator,rate_hz,delay_s,rms_tracking_error_m"] + [
-        f"{e},{r},{d},{v}" for (e, r, d), v in table.items()
+    rows = ["estimator,rate_hz,delay_s,rms_tracking_error_m,converged"] + [
+        f"{e},{r},{d},{v},{int(v < CONVERGED_M)}" for (e, r, d), v in table.items()
     ]
     (out / "stability-map.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
     import matplotlib
@@ -68,8 +80,9 @@ def main(out: Path, full: bool) -> None:
         im = ax.imshow(finite, origin="lower", cmap="viridis", norm=LogNorm(1e-3, 10.0), aspect="auto")
         for i, _ in enumerate(delays):
             for j, _ in enumerate(rates):
-                ax.text(j, i, "✗" if not np.isfinite(Z[i, j]) else f"{Z[i, j]:.2g}", ha="center", va="center",
-                        color="w", fontsize=8)  # fmt: skip
+                z = Z[i, j]
+                label = "✗" if not np.isfinite(z) else f"{z:.2g}" + ("" if z < CONVERGED_M else "\nnot conv.")
+                ax.text(j, i, label, ha="center", va="center", color="w", fontsize=8)
         ax.set_xticks(range(len(rates)), [f"{r:g}" for r in rates])
         ax.set_yticks(range(len(delays)), [f"{d:g}" for d in delays])
         ax.set_xlabel("localization rate (Hz)")
@@ -77,7 +90,11 @@ def main(out: Path, full: bool) -> None:
         ax.set_title(
             "controller on the latest measurement" if est == "latest" else "delay-compensated observer"
         )
-    fig.colorbar(im, ax=axes, label="RMS tracking error, last third (m)")
+    fig.colorbar(
+        im,
+        ax=axes,
+        label=f"RMS tracking error, last third of {duration:g} s (m); converged < {CONVERGED_M:g} m",
+    )
     for ext in ("png", "pdf"):
         fig.savefig(out / f"stability-map.{ext}", dpi=120)
     print(f"wrote {out / 'stability-map.png'}")
@@ -85,4 +102,5 @@ def main(out: Path, full: bool) -> None:
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(Path(args[0] if args else "out-stability-map"), "--full" in sys.argv)
+    grid = "full" if "--full" in sys.argv else "quick" if "--quick" in sys.argv else "coarse"
+    main(Path(args[0] if args else "out-stability-map"), grid)

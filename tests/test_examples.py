@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.py"))
+#: smaller studies than the scripts' defaults, so that the suite stays fast
+ARGS = {"05_appendix_a_stability_map.py": ["--quick"], "06_appendix_a_crossing.py": ["--runs", "3"]}
 
 
 def test_there_are_examples():
@@ -20,7 +22,7 @@ def test_there_are_examples():
 def test_example_runs(script, tmp_path):
     env = dict(os.environ, PYTHONIOENCODING="utf-8", MPLBACKEND="Agg")
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, str(script), str(out)], cwd=tmp_path, env=env,
+    proc = subprocess.run([sys.executable, str(script), str(out), *ARGS.get(script.name, [])], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Traceback" not in proc.stderr

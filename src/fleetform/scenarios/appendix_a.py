@@ -124,16 +124,71 @@ def appendix_a_crossing(duration: float = 6.0) -> Scenario:
     )  # fmt: skip
 
 
-def crossing_study(runs: int = 200, seed: int = 0):
-    """ID swaps of the thesis rule and of the robust tracker on the references of
-    ``appendix-a-crossing`` over ``runs`` seeded camera realisations (:mod:`fleetform.sensing.identify`)."""
+def crossing_study(runs: int = 200, seed: int = 0, scenario: Scenario | None = None):
+    """ID swaps of the thesis rule and of the robust tracker on the references of ``scenario`` (default
+    ``appendix-a-crossing``) seen by its camera (``sensing.localization``) over ``runs`` seeded camera
+    realisations: the kinematic study of :func:`fleetform.sensing.identify.crossing_study`."""
     from ..sensing.identify import crossing_study as study
     from ..sim.run import _reference_rows
 
-    sc = appendix_a_crossing()
+    sc = scenario or appendix_a_crossing()
     t = np.arange(0.0, sc.integration.duration + 1e-9, 0.005)
     rho = np.stack([_reference_rows(sc, float(x))[:, :3] for x in t])
     return study(t, rho, runs=runs, seed=seed, camera=sc.sensing.localization)
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosedLoopCrossing:
+    """Per rule (``nearest``, ``tracker``) and run (runs,): ``swaps`` the ID-swap events of the rows the
+    rule labelled, ``wrong`` the fraction of rows labelled with another agent's ID, ``ends_swapped``
+    whether the last frame is wrong, ``faulted`` whether the run stopped with a fault."""
+
+    runs: int
+    swaps: dict
+    wrong: dict
+    ends_swapped: dict
+    faulted: dict
+
+    def summary(self) -> str:
+        return "\n".join(
+            f"{rule:8s} swaps {int(self.swaps[rule].sum()):5d} in {int((self.swaps[rule] > 0).sum()):4d}/{self.runs} runs, "
+            f"mislabelled rows {100 * float(self.wrong[rule].mean()):5.1f} %, runs ending swapped "
+            f"{int(self.ends_swapped[rule].sum())}, runs faulted {int(self.faulted[rule].sum())}"
+            for rule in self.swaps
+        )  # fmt: skip
+
+
+def crossing_closed_loop(runs: int = 200, seed: int = 0, scenario: Scenario | None = None,
+                         rules: tuple[str, ...] = ("nearest", "tracker")) -> ClosedLoopCrossing:  # fmt: skip
+    """The crossing flown: ``runs`` measured runs of ``scenario`` (default ``appendix-a-crossing``) per
+    identification rule, run r with ``sensing.seed = seed + r`` (the same sensor draws for every rule),
+    the controllers acting on the observer fed by the rule's labels. Counts the rule's ID swaps on the
+    recorded detections (``meas_id`` against ``meas_truth``, in arrival order)."""
+    from ..sensing.identify import score_labels
+    from ..sensing.localization import Detections, frames_of
+    from ..sim.measured import run_any
+
+    sc = scenario or appendix_a_crossing()
+    if isinstance(runs, bool) or int(runs) != runs or runs < 1:
+        from ..errors import ParameterError
+
+        raise ParameterError(f"crossing.runs: must be an integer ≥ 1, got {runs!r}")
+    n = len(sc.agents)
+    out = {k: {rule: np.zeros(int(runs)) for rule in rules} for k in ("swaps", "wrong", "ends", "fault")}
+    for r in range(int(runs)):
+        for rule in rules:
+            res = run_any(
+                dataclasses.replace(sc, sensing=dataclasses.replace(sc.sensing, identify=rule, seed=seed + r))
+            )
+            ex = {k: np.asarray(v[1]) for k, v in res.extra.items() if k.startswith("meas_")}
+            det = Detections(ex["meas_t_capture"], ex["meas_t_arrival"], ex["meas_position"], ex["meas_yaw"],
+                             ex["meas_id"], ex["meas_truth"])  # fmt: skip
+            s, w, e = score_labels(list(frames_of(det)), n)
+            out["swaps"][rule][r], out["wrong"][rule][r], out["ends"][rule][r] = s, w, e
+            out["fault"][rule][r] = res.fault is not None
+    return ClosedLoopCrossing(int(runs), {k: v.astype(int) for k, v in out["swaps"].items()}, out["wrong"],
+                              {k: v.astype(bool) for k, v in out["ends"].items()},
+                              {k: v.astype(bool) for k, v in out["fault"].items()})  # fmt: skip
 
 
 SCENARIOS = {

@@ -61,6 +61,7 @@ __all__ = [
     "Tracker",
     "TrackerConfig",
     "crossing_pair",
+    "score_labels",
     "crossing_study",
     "nearest_previous",
 ]
@@ -289,7 +290,9 @@ class CrossingStudy:
         return "\n".join(lines)
 
 
-def _score(frames: list[Detections], n: int) -> tuple[int, float, bool]:
+def score_labels(frames: list[Detections], n: int) -> tuple[int, float, bool]:
+    """(ID-swap events, fraction of rows labelled with another agent's ID, whether the last frame is
+    wrong) of labelled frames (``id`` assigned by a rule, ``truth`` the agent really seen), in order."""
     label_ok = np.ones(n, dtype=bool)
     swaps, wrong, total = 0, 0, 0
     last_wrong = False
@@ -335,9 +338,9 @@ def crossing_study(t, rho, runs: int = 200, seed: int = 0, camera: LocalizationC
             frames.append(cam.observe(tc, pos, np.zeros(n)))
         near = NearestRule(rho[0])
         track = Tracker(tracker, rho[0], t0=t[0])
-        s, w, e = _score([near.assign(f) for f in frames], n)
+        s, w, e = score_labels([near.assign(f) for f in frames], n)
         out["sn"][r], out["wn"][r], out["en"][r] = s, w, e
-        s, w, e = _score([track.assign(f) for f in frames], n)
+        s, w, e = score_labels([track.assign(f) for f in frames], n)
         out["sr"][r], out["wr"][r], out["er"][r] = s, w, e
     return CrossingStudy(int(runs), out["sn"].astype(int), out["sr"].astype(int), out["wn"], out["wr"],
                          out["en"].astype(bool), out["er"].astype(bool))  # fmt: skip
