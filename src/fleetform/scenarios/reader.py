@@ -349,6 +349,7 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
     coupling = _coupling(model.coupling, names, source)
 
     agents = []
+    shared_hw = model.defaults.hardware if model.defaults is not None else None
     for am, at, kw in _agent_common(model, QuadrotorParams, QuadrotorGains, 3, source):
         nm = am.name
         if am.initial is not None:
@@ -373,6 +374,9 @@ def _build(model: S.ScenarioModel, raw: dict, source: str, default_name: str) ->
         if am.hardware is not None:
             with _at(source, f"{at}.", nm):
                 kw["hardware"] = hardware_from_model(am.hardware, nm)
+        elif shared_hw is not None:
+            with _at(source, "defaults.", nm):
+                kw["hardware"] = hardware_from_model(shared_hw, nm)
         agents.append(Agent(**kw))
 
     skw = {k: v for k, v in model.given().items() if k in ("description", "seed")}

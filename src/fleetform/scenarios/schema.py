@@ -198,10 +198,15 @@ class GainsModel(_Model):
 
 
 class DefaultsModel(_Model):
-    """`[defaults]`: params and gains every agent gets unless its own table sets the field."""
+    """`[defaults]`: params and gains every agent gets unless its own table sets the field, and the
+    hardware of every agent without its own `[agents.hardware]`."""
 
     params: ParamsModel = F("defaults of every agent's `params`", default=None, show="library defaults")
     gains: GainsModel = F("defaults of every agent's `gains`", default=None, show="library defaults")
+    hardware: HardwareModel = F(
+        "the `hardware` of every agent without its own table (which replaces it whole)", default=None,
+        show="none: ideal f, τ (4.1)",
+    )  # fmt: skip
 
 
 class InitialModel(_Model):
@@ -274,7 +279,9 @@ class AgentModel(_Model):
     initial: InitialModel = F("initial state", default=None, show="at rest at the origin, level")
     disturbance: DisturbanceModel = F("external force and torque", default=None, show="none")
     robust: RobustModel = F("robustness options (issue 13)", default=None, show="all off")
-    hardware: HardwareModel = F("rotors, mixer, on-board saturation", default=None, show="ideal f, τ (4.1)")
+    hardware: HardwareModel = F(
+        "rotors, mixer, on-board saturation", default=None, show="[defaults.hardware], else ideal f, τ (4.1)"
+    )
 
 
 _VEHICLE_DOC = (
@@ -614,7 +621,7 @@ TABLES: tuple[tuple[str, type[_Model]], ...] = (
     ("[agents.initial]", InitialModel),
     ("[agents.disturbance]", DisturbanceModel),
     ("[agents.robust]", RobustModel),
-    ("[agents.hardware]", HardwareModel),
+    ("[agents.hardware], [defaults.hardware]", HardwareModel),
     ("[safety]", SafetyModel),
     ("[sensing]", SensingModel),
     ("[sensing.localization]", LocalizationModel),

@@ -226,6 +226,11 @@ def _scenario_out(sc: Scenario) -> dict:
     out["coupling"] = _coupling_out(sc.coupling, names)
 
     params, gains, shared = _shared_out(sc, S.ParamsModel, S.GainsModel, out)
+    # the same hardware on every agent (more than one) goes to [defaults.hardware]
+    hws = [None if a.hardware is None else hardware_out(a.hardware) for a in sc.agents]
+    shared_hw = len(hws) > 1 and hws[0] is not None and all(repr(h) == repr(hws[0]) for h in hws)
+    if shared_hw:
+        out.setdefault("defaults", Table())["hardware"] = Table(hws[0])
 
     agents = []
     for a, pa, ga in zip(sc.agents, params, gains, strict=True):
@@ -266,7 +271,7 @@ def _scenario_out(sc: Scenario) -> dict:
                 )
             d["robust"] = Table({f: _num(getattr(a.robust, f)) for f in S.RobustModel.model_fields
                                  if getattr(a.robust, f) is not None})  # fmt: skip
-        if a.hardware is not None:
+        if a.hardware is not None and not shared_hw:
             d["hardware"] = Table(hardware_out(a.hardware))
         agents.append(d)
     out["agents"] = agents
