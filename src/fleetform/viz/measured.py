@@ -29,6 +29,14 @@ def _extra(result, name):
     return None if v is None else np.asarray(v[1])
 
 
+def _figure(result, size):
+    """(agent names, their colours, an Agg figure of ``size`` inches)."""
+    names = agent_names(result)
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return names, agent_colors(len(names)), fig
+
+
 def is_measured(result) -> bool:
     """True for the result of a measured run (it carries ``est_err`` and ``rho_hat``)."""
     return _extra(result, "est_err") is not None and _extra(result, "rho_hat") is not None
@@ -40,11 +48,8 @@ def plot_estimation(result, path_stem) -> list[Path]:
     err = positive_for_log(_extra(result, "est_err"))
     track = positive_for_log(np.linalg.norm(np.asarray(result.rho_e, dtype=float), axis=-1))
     t_cap, ids = _extra(result, "meas_t_capture"), _extra(result, "meas_id")
-    names = agent_names(result)
+    names, colors, fig = _figure(result, (10, 5.5))
     n = len(names)
-    colors = agent_colors(n)
-    fig = Figure(figsize=(10, 5.5), layout="constrained")
-    FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     for i in range(n):
         ax.plot(t, err[:, i], color=colors[i], lw=1.2, label=rf"{names[i]} $\|\hat\rho - \rho\|$")
@@ -76,11 +81,8 @@ def plot_measured_positions(result, path_stem) -> list[Path]:
     rho_hat = _extra(result, "rho_hat")
     t_cap, pos = _extra(result, "meas_t_capture"), _extra(result, "meas_position")
     ids, truth = _extra(result, "meas_id"), _extra(result, "meas_truth")
-    names = agent_names(result)
+    names, colors, fig = _figure(result, (10, 8))
     n = len(names)
-    colors = agent_colors(n)
-    fig = Figure(figsize=(10, 8), layout="constrained")
-    FigureCanvasAgg(fig)
     axes = fig.subplots(3, 1, sharex=True)
     for k, ax in enumerate(axes):
         for i in range(n):
