@@ -102,3 +102,32 @@ def test_appendix_a_pair_observer_meets_the_5_cm_goal_where_the_latest_measureme
         rms[est] = _tail_rms(r, 10.0)
     assert rms["observer"] < 0.05
     assert rms["latest"] > 10.0 * rms["observer"]
+
+
+def test_with_precise_undelayed_measurements_the_measured_run_follows_the_perfect_state_run():
+    """Issue 9: with perfect, undelayed measurements the measured run equals the perfect-state run within
+    the estimation noise. Camera 1 mm at 50 Hz without delay, a noise-free IMU, the observer's prior
+    matched to its exact initialisation: the estimate stays within 3 mm and the flown paths within 1 cm
+    of the perfect-state run through a transient of 1.5 m (the controller amplifies the estimate's
+    error, docs/sensing.md)."""
+    from fleetform.estimation.observer import ObserverConfig
+
+    imu = ImuConfig(gyro_noise_density=0.0, accel_noise_density=0.0, gyro_bias_std=0.0, gyro_bias_rw=0.0,
+                    accel_bias_std=0.0, accel_bias_rw=0.0)  # fmt: skip
+    cam = LocalizationConfig(rate_hz=50.0, frame_age_max_s=0.0, search_min_s=0.0, search_max_s=0.0, n_hops=0,
+                             noise_std=1e-3, yaw_noise_std=1e-3)  # fmt: skip
+    obs = ObserverConfig.matching(imu, cam, init_att_std=1e-3, init_vel_std=1e-3, init_pos_std=1e-3)
+    sc = appendix_a_pair("observer", duration=6.0)
+    sc = dataclasses.replace(
+        sc, sensing=dataclasses.replace(sc.sensing, localization=cam, imu=imu, observer=obs)
+    )
+    m = run_any(sc)
+    p = run(
+        dataclasses.replace(
+            sc, sensing=None, integration=dataclasses.replace(sc.integration, hold=8, record_every=8)
+        )
+    )
+    assert m.fault is None and m.t.shape == p.t.shape
+    assert np.linalg.norm(p.rho_e, axis=2)[0].max() > 1.0  # a real transient, not a hover
+    assert m.extra["est_err"][1].max() < 0.003
+    assert np.linalg.norm(m.rho - p.rho, axis=2).max() < 0.01
