@@ -207,6 +207,33 @@ def sweep2(i, X, P, Rf_jet, wf_jet, S):
 
 
 @njit(inline="always")
+def attitude_torque(R, om, R_r, om_r, omd_r, R_d, om_d, omd_d, J, K_om, kappa, k1, k2, k3, no_j):
+    """The attitude law (4.29)–(4.32) corrected (docs/thesis-errata.md): τ (N m, B) from the
+    attitude R (body→inertial) and rate ω (rad/s, B), the reference frame R_r with its rate ω_r and
+    ω̇_r (in R), the desired rotation R_d relative to it with ω_d, ω̇_d (in D), the inertia J,
+    the gains K_ω, κ, k_1..k_3; ``no_j``: the printed form without J (negative control).
+
+    Returns (τ, R_e (4.29a), ω_e (4.29b)). The final sweep calls it with the reference frame of the
+    flatness; an on-board attitude loop (station split mode) calls it with R_r = I, ω_r = ω̇_r = 0
+    and the desired frame R_r R_d with its rates in that frame (control/controller.py), which is
+    the same law: R_eᵀ(R_dᵀω_r + ω_d) = RᵀR_rω_r + R_eᵀω_d."""
+    Rt = matTmat(R_r, R)  # R_rᵀ R
+    R_e = matTmat(R_d, Rt)  # (4.29a)
+    om_rB = matTvec(Rt, om_r)  # Rᵀ R_r ω_r
+    om_dB = matTvec(R_e, om_d)  # R_eᵀ ω_d
+    om_e = sub(sub(om, om_rB), om_dB)  # (4.29b)
+    # bracket of (4.30b) corrected: S(ω)RᵀR_rω_r − RᵀR_rω̇_r + S(ω_e)R_eᵀω_d − R_eᵀω̇_d
+    br = add(sub(cross(om, om_rB), matTvec(Rt, omd_r)), sub(cross(om_e, om_dB), matTvec(R_e, omd_d)))
+    Jom = matvec(J, om)
+    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, docs/thesis-errata.md)
+    tau = sub(
+        sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
+        br if no_j else matvec(J, br),
+    )
+    return tau, R_e, om_e
+
+
+@njit(inline="always")
 def final_sweep(i, X, P, Rf_jet, S, U, A):
     """Desired attitude and its exact rates, attitude error and the torque (4.32) corrected.
 
@@ -246,24 +273,14 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     omd_d = minimal_tilt_acc(fd_, fdd_, fddd_)  # d/dt of (4.27) corrected
     R = load9(X[i], L.ROT)
     om = load3(X[i], L.OMEGA)
-    Rt = matTmat(R_r, R)  # R_rᵀ R
-    R_e = matTmat(R_d, Rt)  # (4.29a)
-    om_rB = matTvec(Rt, om_r)  # Rᵀ R_r ω_r
-    om_dB = matTvec(R_e, om_d)  # R_eᵀ ω_d
-    om_e = sub(sub(om, om_rB), om_dB)  # (4.29b)
     J = load9(P[i], L.P_J)
     K_om = load9(P[i], L.P_KOM)
     kappa = P[i, L.P_KAPPA]
     k1 = P[i, L.P_KS]
     k2 = P[i, L.P_KS + 1]
     k3 = P[i, L.P_KS + 2]
-    # bracket of (4.30b) corrected: S(ω)RᵀR_rω_r − RᵀR_rω̇_r + S(ω_e)R_eᵀω_d − R_eᵀω̇_d
-    br = add(sub(cross(om, om_rB), matTvec(Rt, omd_r)), sub(cross(om_e, om_dB), matTvec(R_e, omd_d)))
-    Jom = matvec(J, om)
-    # τ = −K_ω ω_e + κ Σ k_s e_s × R_eᵀ e_s − S(Jω)ω − J[…]   ((4.32) corrected, docs/thesis-errata.md)
-    tau = sub(
-        sub(axpy(kappa, attitude_error_torque(R_e, k1, k2, k3), neg(matvec(K_om, om_e))), cross(Jom, om)),
-        br if _printed(P, i, L.PRINTED_NO_J) else matvec(J, br),
+    tau, R_e, om_e = attitude_torque(
+        R, om, R_r, om_r, omd_r, R_d, om_d, omd_d, J, K_om, kappa, k1, k2, k3, _printed(P, i, L.PRINTED_NO_J)
     )
     if P[i, L.P_ALIGN] > 0.0:  # the attitude-aware thrust of sweep 1; ‖h‖ = ‖F‖ is checked below
         U[i, L.U_F] = row[L.S_F]

@@ -106,17 +106,10 @@ def check_rate(what: str, period: float, cost: float, share: float = 0.5) -> Non
         )
 
 
-def require_central(net: NetworkConfig) -> None:
-    """Only the central architecture flies in this version (docs/station.md)."""
-    if net.mode != "central":
-        raise ParameterError(f'network.mode: {net.mode!r} is not implemented yet; use "central"')
-
-
 def control_period(net: NetworkConfig, dt: float) -> tuple[float, int, int]:
     """(control period T (s), plant steps per vehicle tick, ticks per control period): the vehicle
     ticks at about imu_rate with a whole number of plant steps dt, and T is a whole number of
     ticks and of milliseconds (states are stamped in ms)."""
-    require_central(net)
     T = 1.0 / net.control_rate
     steps = max(1, int(round(1.0 / (net.imu_rate * dt))))
     tick = steps * dt

@@ -3,7 +3,8 @@ the control rate on the flight clock, from the vehicles' state reports (central 
 
 Cycle k at flight time t_k = k T: wait (up to half a period) for every active vehicle's report
 stamped t_k, evaluate :meth:`Controller.update` (the compiled function of ``run``) on the newest
-reports, send each vehicle its SET_ACTUATOR_CONTROL_TARGET, record. A vehicle silent for
+reports, send each vehicle its SET_ACTUATOR_CONTROL_TARGET (central) or its attitude setpoint
+SET_ATTITUDE_TARGET + DEBUG_VECT of ω̇_D (split: f, R_D, ω_D, ω̇_D of :class:`Commands`), record. A vehicle silent for
 ``network.lost_after`` s, or reporting a failsafe mode, is marked lost and the fleet goes on
 with :meth:`Controller.without` (K̃ refactored, checks re-run); if those checks fail the station
 stops commanding and every vehicle lands on its watchdog. A controller fault stops commanding
@@ -62,14 +63,25 @@ class Station:
         self.active = list(keys)
         self.lost: dict[str, float] = {}
         self.handshake_s = handshake_s
+        self.split = self.net.mode == "split"
 
         def cycle():  # one cycle's work: the controller and every vehicle's signed command
             cmd = self.ctrl.update(0.0, FleetState.from_packed(X0))
             for v, s in self.senders.items():
-                s.pack(wire.command_message(s.mav, v, 0.0, 0, cmd.f[v - 1], cmd.tau[v - 1], 1.0, 1.0))
+                for msg in self.commands(s.mav, v, 0.0, 0, v - 1, cmd):
+                    s.pack(msg)
 
         X0 = pack(scenario)[0]
         check_rate("control_rate", self.T, measure(cycle, 50))
+
+    def commands(self, mav, v: int, tk: float, k: int, j: int, cmd) -> tuple:
+        """The messages commanding vehicle v (row j of ``cmd``) for the state of tk (cycle k)."""
+        f_full = self.f_full[v - 1]
+        if self.split:
+            return wire.attitude_target_messages(
+                mav, v, tk, cmd.f[j], cmd.R_d[j], cmd.omega_d[j], cmd.omega_dot_d[j], f_full
+            )
+        return (wire.command_message(mav, v, tk, k, cmd.f[j], cmd.tau[j], f_full, self.tau_full),)
 
     def _take(self, msgs, now: float) -> None:
         for msg in msgs:
@@ -192,11 +204,8 @@ class Station:
                     compute[k] = time.perf_counter() - c0
                     for j, v in enumerate(self.active):
                         s = self.senders[v]
-                        f_full = self.f_full[v - 1]
-                        msg = wire.command_message(
-                            s.mav, v, tk, k, cmd.f[j], cmd.tau[j], f_full, self.tau_full
-                        )
-                        self.end.send(s, msg, self.to[v])
+                        for msg in self.commands(s.mav, v, tk, k, j, cmd):
+                            self.end.send(s, msg, self.to[v])
                     rec_X[k, idx] = state.packed()
                     rec_U[k, idx] = cmd.U
                 waited[k] = time.monotonic() - t_cycle

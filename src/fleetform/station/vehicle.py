@@ -11,6 +11,12 @@ therefore applied on exactly [t_k, t_k + T): the zero-order hold of ``run``. Wit
 vehicle waits up to that long past t_k for the command of t_k before integrating on; a real
 vehicle cannot wait, and the default 0 is strict real time.
 
+Split mode (``network.mode = "split"``): the command is an attitude setpoint (f, R_D, ω_D, ω̇_D;
+SET_ATTITUDE_TARGET and DEBUG_VECT, :mod:`fleetform.station.wire`) and every tick the vehicle
+evaluates the attitude law (4.32) on board from its own R, ω
+(:func:`fleetform.control.onboard.onboard_attitude`, the compiled law of ``run``), carrying the
+setpoint on between control instants with its own rates.
+
 Watchdog (times from ``[network]``): no valid command for ``hold_after`` s → hold: level at the
 position and heading where it fired and hover; for ``land_after`` s → descend at
 ``descent_rate`` m/s and stop the motors at the ground (NED z = ``ground``). Hold and landing use a
@@ -27,6 +33,7 @@ import time
 import numpy as np
 
 from ..control.controller import Controller, FleetState
+from ..control.onboard import onboard_attitude
 from ..coupling.graph import Coupling
 from ..errors import ControllerFault, ParameterError
 from ..reference import signals as sig
@@ -101,11 +108,25 @@ class Vehicle:
         self.late = 0
         self.commands = 0
         self.last_k = -1
+        self.split = self.net.mode == "split"
+        self.T_ms = int(round(self.T * 1000))
+        # split mode: the attitude setpoint held (f, R_D, ω_D, ω̇_D) and its instant (ms)
+        self.sp_ms = -1
+        self.sp_f = np.array([self.m_g])
+        self.R_D = np.eye(3).reshape(1, 9).copy()
+        self.om_D = np.zeros((1, 3))
+        self.omd_D = np.zeros((1, 3))
+        self.omd_ms = -1  # the instant of the ω̇_D held (−1: none yet for this setpoint)
+        self.omd_pending: dict[int, np.ndarray] = {}  # ω̇_D that came before its setpoint
         # a rate the machine cannot hold is refused before the flight
         Xt = self.X.copy()
 
         def period():  # one control period's work: the plant's ticks and one signed report
-            step_plant(Xt, self.P, self.U, self.dist, 0.0, self.dt, self.steps * self.ticks)
+            Ut = self.U.copy()
+            for _ in range(self.ticks):
+                if self.split:
+                    onboard_attitude(Xt, self.P, self.R_D, self.om_D, self.omd_D, self.sp_f, 0.0, Ut)
+                step_plant(Xt, self.P, Ut, self.dist, 0.0, self.dt, self.steps)
             s = FleetState.from_packed(Xt)
             for msg in wire.state_messages(self.sender.mav, 0.0, s.rho[0], s.nu[0], s.R[0], s.omega[0]):
                 self.sender.pack(msg)
@@ -136,20 +157,43 @@ class Vehicle:
                     raise ParameterError(
                         f"handshake: vehicle {self.vid} ({self.name}) flies scenario {self.hash}, the station {h}"
                     )
-            elif typ == "SET_ACTUATOR_CONTROL_TARGET" and self.mode in ("fly", "hold"):
+            elif typ == "SET_ACTUATOR_CONTROL_TARGET" and not self.split and self.mode in ("fly", "hold"):
                 tk, f, tau, k = wire.read_command(msg, self.f_full, self.tau_full)
-                if k <= self.last_k:
+                if not self._accept(k, tk, t):
                     continue  # an older command overtaken by a newer one
-                self.last_k = k
                 got = now
-                self.commands += 1
-                if t - tk > self.T + 1e-9:
-                    self.late += 1
-                if self.mode == "hold":
-                    self._event(t, "fly")
                 self.U[0, L.U_F] = f
                 self.U[0, L.U_TAU : L.U_TAU + 3] = tau
+            elif typ == "SET_ATTITUDE_TARGET" and self.split and self.mode in ("fly", "hold"):
+                ms, f, R_D, w = wire.read_attitude_target(msg, self.f_full)
+                if not self._accept(int(round(ms / self.T_ms)), ms * 1e-3, t):
+                    continue
+                got = now
+                self.sp_ms, self.sp_f[0] = ms, f
+                self.R_D[0], self.om_D[0] = R_D.ravel(), w
+                self.omd_ms = ms if ms in self.omd_pending else -1
+                self.omd_D[0] = self.omd_pending.pop(ms, 0.0)  # ω̇_D = 0 until (unless) it comes
+                self.omd_pending = {m: v for m, v in self.omd_pending.items() if m > ms}
+            elif typ == "DEBUG_VECT" and self.split:
+                r = wire.read_omega_dot(msg)
+                if r is not None and r[0] == self.sp_ms:
+                    self.omd_D[0], self.omd_ms = r[1], r[0]
+                elif r is not None and r[0] > self.sp_ms and len(self.omd_pending) < 16:
+                    self.omd_pending[r[0]] = r[1]
         return got
+
+    def _accept(self, k: int, tk: float, t: float) -> bool:
+        """Book a command of cycle k computed from the state of tk, received at flight time t;
+        False for one overtaken by a newer command."""
+        if k <= self.last_k:
+            return False
+        self.last_k = k
+        self.commands += 1
+        if t - tk > self.T + 1e-9:
+            self.late += 1
+        if self.mode == "hold":
+            self._event(t, "fly")
+        return True
 
     def _event(self, t: float, mode: str) -> None:
         self.mode = mode
@@ -212,7 +256,7 @@ class Vehicle:
                     j = (k - 1) // self.ticks  # the control period this tick belongs to
                     if (k - 1) % self.ticks == 0 and self.mode == "fly":
                         due_cmd = start + j * self.T + self.net.command_wait
-                        while self.last_k < j and time.monotonic() < due_cmd:
+                        while (self.last_k < j or self.omd_ms != self.sp_ms) and time.monotonic() < due_cmd:
                             got = self.handle(
                                 self.end.poll(min(0.002, max(0.0, due_cmd - time.monotonic()))),
                                 t,
@@ -221,6 +265,11 @@ class Vehicle:
                             if got is not None:
                                 last_cmd = got
                     self.watchdog(t, time.monotonic() - last_cmd)
+                    if self.split and self.mode == "fly" and self.sp_ms >= 0:
+                        s = max(0.0, t - self.tick - self.sp_ms * 1e-3)  # the setpoint's age
+                        onboard_attitude(
+                            self.X, self.P, self.R_D, self.om_D, self.omd_D, self.sp_f, s, self.U
+                        )
                     if self.mode != "landed":
                         step_plant(self.X, self.P, self.U, self.dist, t - self.tick, self.dt, self.steps)
                 if k % self.ticks == 0:

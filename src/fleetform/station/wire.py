@@ -10,7 +10,13 @@ as in the thesis and PX4; docs/station.md has the table).
 - station → vehicle at the control rate, ``central`` mode: SET_ACTUATOR_CONTROL_TARGET, group 0,
   controls = (τ_x / τ_full, τ_y / τ_full, τ_z / τ_full, f / f_full, 0, 0, 0, k mod 2²⁴)
   normalised through the vehicle's calibration (f_full = thrust_full_scale · m g, τ_full =
-  torque_full_scale), ``time_usec`` = flight time of the state the command was computed from.
+  torque_full_scale), ``time_usec`` = flight time of the state the command was computed from;
+- station → vehicle at the control rate, ``split`` mode: SET_ATTITUDE_TARGET (``time_boot_ms`` =
+  flight time of the state, type_mask 0, q = R_D = R_r R_d body→inertial (w, x, y, z), body rates
+  = ω_D (rad/s, in the desired frame), thrust = f / f_full) and, for ω̇_D (no field of the common
+  dialect carries it), DEBUG_VECT named ``omega_dot_D`` (``time_usec`` = the same instant, x, y,
+  z = ω̇_D in rad/s², desired frame); the vehicle pairs them by instant and uses ω̇_D = 0 for a
+  setpoint whose DEBUG_VECT was lost.
 MAVLink carries float32: positions lose nothing above 1 µm at the scales flown.
 """
 
@@ -24,7 +30,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
 
 __all__ = [
+    "OMEGA_DOT_NAME",
     "MODE_STATUS",
+    "attitude_target_messages",
     "STATION_SYSTEM",
     "command_message",
     "read_command",
@@ -35,6 +43,8 @@ __all__ = [
 STATION_SYSTEM, STATION_COMPONENT = 255, mavlink2.MAV_COMP_ID_MISSIONPLANNER
 LOCATE_SYSTEM, LOCATE_COMPONENT = 254, mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
+#: the DEBUG_VECT name that carries ω̇_D in split mode (at most 10 characters)
+OMEGA_DOT_NAME = "omega_dotD"
 
 #: vehicle mode → HEARTBEAT system_status
 MODE_STATUS = {
@@ -115,3 +125,34 @@ def read_command(msg, f_full: float, tau_full: float) -> tuple[float, float, np.
     f = min(max(c[3], 0.0), 1.0) * f_full
     tau = np.clip(np.array(c[:3], dtype=float), -1.0, 1.0) * tau_full
     return msg.time_usec * 1e-6, f, tau, int(c[7])
+
+
+def attitude_target_messages(mav, target: int, t: float, f: float, R_D, omega_D, omega_dot_D, f_full: float):
+    """The DEBUG_VECT of ω̇_D and the SET_ATTITUDE_TARGET of split mode (module docstring)."""
+    ms = int(round(t * 1000))
+    q = quaternion_from_matrix(np.asarray(R_D))
+    w = [float(x) for x in omega_D]
+    return (  # ω̇_D first: on an ordered link it is there when the setpoint comes
+        mav.debug_vect_encode(OMEGA_DOT_NAME.encode(), ms * 1000, *(float(x) for x in omega_dot_D)),
+        mav.set_attitude_target_encode(
+            ms, target, VEHICLE_COMPONENT, 0, [float(x) for x in q], *w, float(f) / f_full
+        ),
+    )
+
+
+def read_attitude_target(msg, f_full: float) -> tuple[int, float, np.ndarray, np.ndarray]:
+    """(ms of the state it was computed from, f, R_D (3, 3), ω_D (3,)) with the vehicle's thrust
+    saturation: the normalised thrust clipped to [0, 1]."""
+    q = np.array(msg.q, dtype=float)
+    q /= np.linalg.norm(q)
+    f = min(max(msg.thrust, 0.0), 1.0) * f_full
+    w = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
+    return msg.time_boot_ms, f, matrix_from_quaternion(q), w
+
+
+def read_omega_dot(msg) -> tuple[int, np.ndarray] | None:
+    """(ms, ω̇_D) of a DEBUG_VECT carrying ω̇_D, else None."""
+    name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
+    if name.rstrip("\x00") != OMEGA_DOT_NAME:
+        return None
+    return int(round(msg.time_usec / 1000)), np.array([msg.x, msg.y, msg.z])

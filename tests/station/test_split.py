@@ -1,0 +1,90 @@
+"""Split mode (docs/station.md): the station sends f, R_D, ω_D, ω̇_D and each vehicle runs the
+attitude law (4.32) on board at its tick rate, the compiled function of ``run``
+(control/onboard.py). Real processes on loopback, on a free block of ports, a few seconds of
+flight; the shared machine flies at 25 Hz with ``command_wait`` like test_processes.py."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import socket
+
+import numpy as np
+
+from fleetform.api import load
+from fleetform.sim.result import SimResult
+from fleetform.sim.run import run
+from fleetform.station import fly as fly_mod
+from fleetform.station.network import NetworkConfig
+from fleetform.station.runtime import Ports
+from fleetform.vehicles import layout as L
+
+PAIR = "thesis-4.3-pair-k1"
+
+
+def free_base(n: int, tries: int = 50) -> int:
+    """A port base B (network.port) whose station, vehicle and relay ports are all free: B from a
+    port the kernel hands out (bind port 0), every port of the block checked by binding it."""
+    for _ in range(tries):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            base = s.getsockname()[1] // 10 * 10
+        if not 1024 <= base <= 60000 - 300:
+            continue
+        p = Ports(base)
+        want = [p.station, p.localization_relay]
+        want += [f(v) for v in range(1, n + 1) for f in (p.vehicle, p.uplink_relay, p.downlink_relay)]
+        socks = []
+        try:
+            for port in want:
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free block of ports on 127.0.0.1")
+
+
+def _rho_at(result, t):
+    idx = np.searchsorted(result.t, t - 1e-9)
+    assert np.allclose(result.t[idx], t)
+    return result.X[idx][:, :, L.RHO : L.RHO + 3]
+
+
+def test_split_mode_converges_and_follows_run(tmp_path):
+    """thesis-4.3-pair-k1 in split mode at 25 Hz, 6 s: the formation converges (tracking error
+    from 1.5 m to below 0.15 m, as run does) and the flight stays within 4 cm of the offline run
+    at the same control rate (hold = T/dt; measured 2.1 cm), less than half of what the 25 Hz
+    sampling itself changes (run at 25 Hz against run at every 1 ms step: 6.3 cm); every command
+    is a signed attitude setpoint, none late."""
+    duration, rate = 6.0, 25.0
+    sc = load(PAIR, [f"integration.duration={duration}", "integration.hold=40"])  # dt = 1 ms
+    net = NetworkConfig(mode="split", control_rate=rate, imu_rate=100.0, port=free_base(2),
+                        command_wait=0.2, ground=1.0, descent_rate=1.0)  # fmt: skip
+    sc = dataclasses.replace(sc, network=net)
+    out = tmp_path / "flight"
+    code = fly_mod.fly(sc, out)
+    stats = json.loads((out / "flight.json").read_text())
+    assert code == 0, stats
+    res = SimResult.from_netcdf(out / "result.nc")
+    off = run(dataclasses.replace(sc, network=None))
+    every = run(
+        dataclasses.replace(sc, network=None, integration=dataclasses.replace(sc.integration, hold=1))
+    )
+    rho = res.X[:, :, L.RHO : L.RHO + 3]
+    dev = np.linalg.norm(rho - _rho_at(off, res.t), axis=-1).max()
+    sampling = np.linalg.norm(_rho_at(every, res.t) - _rho_at(off, res.t), axis=-1).max()
+    e = np.linalg.norm(res.rho_e, axis=-1).max(axis=1)
+    print(f"split vs run at {rate:g} Hz: max {dev:.3g} m (25 Hz vs 1 kHz run: {sampling:.3g} m); "
+          f"tracking {e[0]:.3g} → {e[-1]:.3g} m")  # fmt: skip
+    assert e[0] > 1.0 and e[-1] < 0.15
+    assert dev < 0.04 and dev < 0.5 * sampling, stats["vehicles"]
+    for nm in sc.names:
+        v = stats["vehicles"][nm]
+        assert v["events"] == [] and v["commands"] >= 0.9 * duration * rate and v["late_commands"] == 0
+    assert stats["station"]["lost"] == {}
+    assert {k: v for k, v in stats["station"]["counts"].items() if k != "accepted" and v} == {}
