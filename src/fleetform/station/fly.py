@@ -3,7 +3,7 @@ loopback, the impairment relays of non-ideal links in a thread, one flight, one 
 
 Order: keys (DIR/keys, made if absent), scenario file (DIR/scenario.toml: every process reads
 the same file, and the handshake compares its hash), relays bound, vehicles started and ready,
-station started (handshake) and ready, one start instant sent to all, the flight, every child
+with ``[sensing]`` the localization source (``fleetform locate``) started and ready, station started (handshake) and ready, one start instant sent to all, the flight, every child
 reaped (SIGKILL after a grace period; children also die with this process, PR_SET_PDEATHSIG).
 The result (DIR/result.nc, the format of ``run``: ``plot``, ``report`` and ``export`` read it)
 holds the vehicles' true states at the control instants and the commands they applied; the
@@ -138,6 +138,17 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
                     Impairment(down, rng.spawn(1)[0]),
                 )
             )
+    loc_port = ports.station
+    if scenario.sensing is not None and not net.localization.ideal:
+        loc_port = ports.localization_relay
+        relays.append(
+            Relay(
+                "localization",
+                loc_port,
+                ("127.0.0.1", ports.station),
+                Impairment(net.localization, rng.spawn(1)[0]),
+            )
+        )
     hub = RelayHub(relays)
     children: dict[str, _Child] = {}
     common = ["--keys", str(keys_dir), "--state", str(state)]
@@ -150,6 +161,11 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
             children[nm] = _Child(nm, argv, out / "logs" / f"vehicle-{v}.log")
         for nm in names:
             children[nm].wait_ready(ready_timeout)
+        if scenario.sensing is not None:
+            argv = ["locate", str(scen), *common, "--to-port", str(loc_port),
+                    "--record", str(out / "records" / "locate.npz")]  # fmt: skip
+            children["locate"] = _Child("locate", argv, out / "logs" / "locate.log")
+            children["locate"].wait_ready(ready_timeout)
         argv = ["station", str(scen), *common, "--record", str(out / "records" / "station.npz")]
         argv += [x for v in vids for x in ("--down-port", f"{v}={down_port[v]}")]
         children["station"] = _Child("station", argv, out / "logs" / "station.log")
@@ -247,5 +263,13 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
             "counts": dict(zip(r["count_names"].tolist(), r["counts"].tolist(), strict=True)),
             "lost": dict(zip(r["lost_names"].tolist(), r["lost_t"].tolist(), strict=True)),
             "fault": str(r["fault"]),
+            "localization_events": [
+                [float(a), str(b)] for a, b in zip(r["loc_events_t"], r["loc_events"], strict=True)
+            ],
+            "detections_applied": int(r["detections"]),
+            "imu_samples": int(r["imu_samples"]),
         }
+    lp = out / "records" / "locate.npz"
+    if lp.exists():
+        stats["locate"] = {"sent": int(np.load(lp)["sent"])}
     write_text(out / "flight.json", json.dumps(stats, indent=2) + "\n")

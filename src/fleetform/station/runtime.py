@@ -31,7 +31,7 @@ __all__ = ["Ports", "die_with_parent", "measure", "save_record", "wait_start"]
 class Ports:
     """Loopback ports of a fleet from ``network.port`` = B: the station listens on B, vehicle N on
     B + N, the relays of vehicle N on B + 100 + N (uplink) and B + 200 + N (downlink), the
-    localization relay on B + 99."""
+    localization relay on B + 99, the localization source's truth port on B + 300."""
 
     base: int
 
@@ -51,6 +51,11 @@ class Ports:
     @property
     def localization_relay(self) -> int:
         return self.base + 99
+
+    @property
+    def locate(self) -> int:
+        """The localization source's truth port (simulation only, station/locate.py)."""
+        return self.base + 300
 
 
 def die_with_parent() -> None:

@@ -9,6 +9,14 @@ SET_ATTITUDE_TARGET + DEBUG_VECT of ω̇_D (split: f, R_D, ω_D, ω̇_D of :clas
 with :meth:`Controller.without` (K̃ refactored, checks re-run); if those checks fail the station
 stops commanding and every vehicle lands on its watchdog. A controller fault stops commanding
 likewise, with a diagnosis.
+
+With ``[sensing]`` the controller acts on the observer's estimates (station/observe.py) from the
+vehicles' HIGHRES_IMU and the localization's ATT_POS_MOCAP (station/locate.py) instead of the
+state reports (which then serve as liveness and as the flight's record). No detection of some
+agent for ``network.localization_timeout`` s → every agent holds at its estimated position on the
+observer (the same controller on a constant external reference); no detection for
+``sensing.track_timeout_s`` (the observer's timeout) → the station stops commanding and the
+vehicles land on their watchdogs. Detections of every agent again end a hold.
 """
 
 from __future__ import annotations
@@ -20,10 +28,12 @@ import numpy as np
 
 from ..control.controller import Controller, FleetState
 from ..errors import ControllerFault, ParameterError
+from ..reference.external import ExternalReference
 from ..sim.run import pack
 from ..vehicles import layout as L
 from . import wire
 from .keys import LOCATE_LINK_ID, read_key
+from .locate import read_detection
 from .protocol import REASONS, LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
 
@@ -64,6 +74,16 @@ class Station:
         self.lost: dict[str, float] = {}
         self.handshake_s = handshake_s
         self.split = self.net.mode == "split"
+        X0 = pack(scenario)[0]
+        self.observer = None
+        self.start = None
+        if scenario.sensing is not None:
+            from .observe import StationObserver
+
+            _, steps, _ = control_period(self.net, scenario.integration.dt)
+            self.observer = StationObserver(scenario, steps * scenario.integration.dt, X0)
+        self.loc_events: list[tuple[float, str]] = []
+        self.hold_ref: ExternalReference | None = None
 
         def cycle():  # one cycle's work: the controller and every vehicle's signed command
             cmd = self.ctrl.update(0.0, FleetState.from_packed(X0))
@@ -71,7 +91,6 @@ class Station:
                 for msg in self.commands(s.mav, v, 0.0, 0, v - 1, cmd):
                     s.pack(msg)
 
-        X0 = pack(scenario)[0]
         check_rate("control_rate", self.T, measure(cycle, 50))
 
     def commands(self, mav, v: int, tk: float, k: int, j: int, cmd) -> tuple:
@@ -86,9 +105,13 @@ class Station:
     def _take(self, msgs, now: float) -> None:
         for msg in msgs:
             v = msg.get_srcSystem()
+            typ = msg.get_type()
+            if v == wire.LOCATE_SYSTEM and typ == "ATT_POS_MOCAP" and self.observer is not None:
+                if self.start is not None:
+                    self.observer.take_detection(read_detection(msg, len(self.names), now - self.start))
+                continue
             if v not in self.heard:
                 continue
-            typ = msg.get_type()
             self.heard[v] = now
             if typ == "LOCAL_POSITION_NED":
                 ms, rho, vel = wire.read_position(msg)
@@ -98,6 +121,9 @@ class Station:
                 ms, R, om = wire.read_attitude(msg)
                 if ms > self.att[v][0]:
                     self.att[v] = (ms, R, om)
+            elif typ == "HIGHRES_IMU" and self.observer is not None:
+                t, gyro, accel = wire.read_imu(msg)
+                self.observer.take_imu(v - 1, t, gyro, accel)
             elif typ == "HEARTBEAT":
                 self.vmode[v] = wire.STATUS_MODE.get(msg.system_status, "fly")
             elif typ == "STATUSTEXT":
@@ -131,6 +157,7 @@ class Station:
             self.lost[nm] = t
         print(f"station: t = {t:.2f} s: {', '.join(names)} lost ({why})", file=sys.stderr, flush=True)
         self.active = [v for v in self.active if v not in vs]
+        self.hold_ref = None  # a localization hold is rebuilt for the remaining agents
         if not self.active:
             return False
         try:
@@ -146,6 +173,7 @@ class Station:
             now_start, lambda: (self._take(self.end.poll(), time.monotonic()), self.announce())
         )
         self.heard = {v: max(start, h) for v, h in self.heard.items()}  # silence counts from the start
+        self.start = start
         duration = self.sc.integration.duration
         K = int(round(duration / self.T))
         n = len(self.names)
@@ -185,13 +213,20 @@ class Station:
                     idx = [v - 1 for v in self.active]
                     for v in self.active:
                         fresh[k, v - 1] = self.pos[v][0] == ms and self.att[v][0] == ms
-                    state = FleetState.from_inertial_velocity(
-                        [self.pos[v][1] for v in self.active], [self.pos[v][2] for v in self.active],
-                        [self.att[v][1] for v in self.active], [self.att[v][2] for v in self.active],
-                    )  # fmt: skip
+                    if self.observer is None:
+                        state = FleetState.from_inertial_velocity(
+                            [self.pos[v][1] for v in self.active], [self.pos[v][2] for v in self.active],
+                            [self.att[v][1] for v in self.active], [self.att[v][2] for v in self.active],
+                        )  # fmt: skip
+                    else:
+                        self.observer.advance(tk)
+                        state = self.observer.estimate(tk, idx)
+                        commanding = self._watch_localization(tk, idx, state)
+                        if not commanding:
+                            continue
                     c0 = time.perf_counter()
                     try:
-                        cmd = self.ctrl.update(tk, state)
+                        cmd = self.ctrl.update(tk, state, reference=self.hold_ref)
                     except ControllerFault as exc:
                         fault = str(exc)
                         print(
@@ -227,10 +262,42 @@ class Station:
                     counts=np.array([c[r] for r in ("accepted", *REASONS)]),
                     lost_names=np.array(list(self.lost), dtype=str), lost_t=np.array(list(self.lost.values())),
                     fault=np.array(fault or ""),
+                    loc_events_t=np.array([e[0] for e in self.loc_events]),
+                    loc_events=np.array([e[1] for e in self.loc_events], dtype=str),
+                    detections=np.array(0 if self.observer is None else self.observer.applied),
+                    imu_samples=np.array(0 if self.observer is None else self.observer.imu_count),
                     cycles=np.array(k + 1),
                 )  # fmt: skip
             self.end.close()
         return 1 if fault else 0
+
+    def _watch_localization(self, tk: float, idx, state) -> bool:
+        """Hold on the observer when localization of some agent is lost, land after the observer's
+        timeout (module docstring); False: stop commanding."""
+        age = tk - self.observer.last_seen[idx]
+        lost = age > self.net.localization_timeout
+        if lost.any() and self.hold_ref is None:
+            m = len(idx)
+            rho = np.zeros((m, 5, 3))
+            rho[:, 0] = state.rho
+            psi = np.zeros((m, 3))
+            psi[:, 0] = np.arctan2(state.R[:, 1, 0], state.R[:, 0, 0])
+            self.hold_ref = ExternalReference(rho, psi)
+            who = ", ".join(self.names[i] for i in np.asarray(idx)[lost])
+            self._loc_event(tk, "hold", f"localization lost ({who}): all hold on the observer")
+        elif not lost.any() and self.hold_ref is not None:
+            self.hold_ref = None
+            self._loc_event(tk, "fly", "localization back: formation resumed")
+        if self.hold_ref is not None and age.max() > self.sc.sensing.track_timeout_s:
+            self._loc_event(
+                tk, "land", "no localization for the observer's timeout: stopped commanding, vehicles land"
+            )
+            return False
+        return True
+
+    def _loc_event(self, t: float, what: str, text: str) -> None:
+        self.loc_events.append((t, what))
+        print(f"station: t = {t:.2f} s: {text}", file=sys.stderr, flush=True)
 
     def status_line(self, t: float, late: np.ndarray) -> str:
         c = self.end.receiver.counts

@@ -17,6 +17,11 @@ evaluates the attitude law (4.32) on board from its own R, ω
 (:func:`fleetform.control.onboard.onboard_attitude`, the compiled law of ``run``), carrying the
 setpoint on between control instants with its own rates.
 
+With ``[sensing]`` the vehicle also samples its IMU (:class:`fleetform.sensing.imu.Imu`, the
+scenario's noise model at the tick rate, seeded from ``sensing.seed`` and the id) at the end of
+every tick and sends HIGHRES_IMU to the station, and sends its true state on the simulation-only
+truth link to ``fleetform locate`` (station/locate.py).
+
 Watchdog (times from ``[network]``): no valid command for ``hold_after`` s → hold: level at the
 position and heading where it fired and hover; for ``land_after`` s → descend at
 ``descent_rate`` m/s and stop the motors at the ground (NED z = ``ground``). Hold and landing use a
@@ -132,6 +137,25 @@ class Vehicle:
                 self.sender.pack(msg)
 
         check_rate("control_rate", self.T, measure(period, 50))
+        self.imu = None
+        if scenario.sensing is not None:
+            from ..sensing.imu import Imu
+
+            cfg = scenario.sensing
+            imu_cfg = dataclasses.replace(cfg.imu, rate_hz=1.0 / self.tick)
+            self.imu = Imu(imu_cfg, 1, np.random.default_rng([cfg.seed, vid]))
+            self.to_locate = ("127.0.0.1", ports.locate)
+
+    def sense(self, t: float) -> None:
+        """At the end of a tick: the IMU sample to the station, the truth to the localization."""
+        from ..sim.measured import _specific_force
+
+        fB = _specific_force(t, self.X, self.P, self.U, self.dist)
+        gyro, accel = self.imu.sample(t, fB, self.X[:, L.OMEGA : L.OMEGA + 3])
+        self.send(wire.imu_message(self.sender.mav, t, gyro[0], accel[0]))
+        s = FleetState.from_packed(self.X)
+        for msg in wire.state_messages(self.sender.mav, t, s.rho[0], s.R[0] @ s.nu[0], s.R[0], s.omega[0]):
+            self.end.send(self.sender, msg, self.to_locate)
 
     def send(self, msg) -> None:
         self.end.send(self.sender, msg, self.to)
@@ -272,6 +296,8 @@ class Vehicle:
                         )
                     if self.mode != "landed":
                         step_plant(self.X, self.P, self.U, self.dist, t - self.tick, self.dt, self.steps)
+                    if self.imu is not None:
+                        self.sense(t)
                 if k % self.ticks == 0:
                     self.report(t)  # at the control instants (what the station's cycle reads)
                 if k % self.ticks == 0 and r < nrec:

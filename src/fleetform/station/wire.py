@@ -7,6 +7,9 @@ as in the thesis and PX4; docs/station.md has the table).
   the first 16 hex digits of the SHA-256 of the canonical scenario file);
 - vehicle → station at the vehicle rate: LOCAL_POSITION_NED (ρ, ρ̇ in I) and ATTITUDE_QUATERNION
   (q = (w, x, y, z) body→inertial, ω in B), both stamped with ``time_boot_ms`` = flight time;
+- vehicle → station at every vehicle tick, with ``[sensing]``: HIGHRES_IMU (``time_usec`` =
+  flight time, xacc..zacc = specific force a_B (m/s², FRD), xgyro..zgyro = ω (rad/s, FRD));
+- locate → station: ATT_POS_MOCAP, one per detection (station/locate.py);
 - station → vehicle at the control rate, ``central`` mode: SET_ACTUATOR_CONTROL_TARGET, group 0,
   controls = (τ_x / τ_full, τ_y / τ_full, τ_z / τ_full, f / f_full, 0, 0, 0, k mod 2²⁴)
   normalised through the vehicle's calibration (f_full = thrust_full_scale · m g, τ_full =
@@ -156,3 +159,19 @@ def read_omega_dot(msg) -> tuple[int, np.ndarray] | None:
     if name.rstrip("\x00") != OMEGA_DOT_NAME:
         return None
     return int(round(msg.time_usec / 1000)), np.array([msg.x, msg.y, msg.z])
+
+
+def imu_message(mav, t: float, gyro, accel):
+    """HIGHRES_IMU of one IMU sample at flight time t (s): accel a_B (m/s²), gyro (rad/s), FRD."""
+    a = [float(x) for x in accel]
+    g = [float(x) for x in gyro]
+    return mav.highres_imu_encode(int(round(t * 1e6)), *a, *g, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0b111111)
+
+
+def read_imu(msg) -> tuple[float, np.ndarray, np.ndarray]:
+    """(t (s), gyro (3,), accel (3,)) of a HIGHRES_IMU."""
+    return (
+        msg.time_usec * 1e-6,
+        np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
+        np.array([msg.xacc, msg.yacc, msg.zacc]),
+    )

@@ -1,0 +1,26 @@
+"""``fleetform locate``: the external localization source, the simulated overhead camera (docs/station.md)."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import load_scenario, station_process_arguments
+
+HELP = "the external localization: the simulated overhead camera over signed MAVLink 2"
+DESCRIPTION = "The localization source: the scenario's simulated camera (rate, delays, noise, misses) on the vehicles' truth link, each detection sent to the station as a signed ATT_POS_MOCAP with its capture time (docs/station.md)."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    station_process_arguments(p)
+    p.add_argument(
+        "--to-port", type=int, default=None, help="station (or relay) UDP port (default: network.port)"
+    )
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ..station.locate import Locate
+    from ..station.runtime import die_with_parent
+
+    die_with_parent()
+    sc = load_scenario(args.scenario, [])
+    return Locate(sc, args.keys, args.state, args.to_port).fly(args.now, args.record)

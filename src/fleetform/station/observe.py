@@ -1,0 +1,86 @@
+"""The observer inside the station (scenarios with ``[sensing]``): per agent the ESKF of
+:mod:`fleetform.estimation.observer` fed from the vehicles' HIGHRES_IMU and the localization's
+ATT_POS_MOCAP, with the identification rule of the scenario, the same parts as the measured run
+(:mod:`fleetform.sim.measured`: ``ObserverConfig.matching``, its identifier); the station's
+controller then acts on the estimates instead of the vehicles' state reports.
+
+IMU samples come stamped with the vehicle tick they end (flight time); before each control
+instant t_k the observer is propagated through every tick up to t_k, all agents at once: an
+agent whose sample of a tick was lost (or not yet received) holds its previous one (zero-order
+hold of the IMU, as the filter does between samples). Detections are identified and corrected
+(delay compensated from their capture time, the observer's buffer) after that propagation.
+``last_seen`` (n,) is the latest capture time applied per agent: the station's localization-lost
+watch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..control.controller import FleetState
+from ..sensing.localization import Detections
+from ..vehicles import layout as L
+
+__all__ = ["StationObserver"]
+
+
+class StationObserver:
+    def __init__(self, scenario, tick: float, X0: np.ndarray):
+        from ..estimation.observer import Observer, ObserverConfig
+        from ..sim.measured import _identifier
+
+        cfg = scenario.sensing
+        n = X0.shape[0]
+        imu = dataclasses.replace(cfg.imu, rate_hz=1.0 / tick)  # the vehicles sample at their tick
+        oc = cfg.observer or ObserverConfig.matching(imu, cfg.localization)
+        self.obs = Observer(n, oc, FleetState.from_packed(X0))
+        self.identify = _identifier(cfg, X0)
+        self.n, self.tick = n, tick
+        self.samples: list[dict[int, tuple[np.ndarray, np.ndarray]]] = [{} for _ in range(n)]
+        # until an agent's first sample: its initial rate and the specific force of hover, Rᵀ(−g e3)
+        R0 = X0[:, L.ROT : L.ROT + 9].reshape(n, 3, 3)
+        g = oc.g
+        self.held = [(X0[i, L.OMEGA : L.OMEGA + 3].copy(), -g * R0[i, 2, :]) for i in range(n)]
+        self.newest = np.full(n, -1)  # newest tick index received per agent
+        self.j = 0  # ticks propagated
+        self.pending: list[Detections] = []
+        self.last_seen = np.zeros(n)
+        self.applied = 0
+        self.imu_count = 0
+
+    def take_imu(self, i: int, t: float, gyro, accel) -> None:
+        j = int(round(t / self.tick))
+        if j > self.j:
+            self.samples[i][j] = (gyro, accel)
+            self.newest[i] = max(self.newest[i], j)
+            self.imu_count += 1
+
+    def take_detection(self, d: Detections) -> None:
+        self.pending.append(d)
+
+    def advance(self, t: float) -> None:
+        """Propagate through the ticks up to t, then apply the detections that have arrived."""
+        jk = int(round(t / self.tick))
+        for j in range(self.j + 1, jk + 1):
+            for i in range(self.n):
+                s = self.samples[i].pop(j, None)
+                if s is not None:
+                    self.held[i] = s
+            G = np.array([h[0] for h in self.held])
+            A = np.array([h[1] for h in self.held])
+            self.obs.propagate_imu(j * self.tick, G, A)
+        self.j = max(self.j, jk)
+        if self.pending:
+            det = self.identify(Detections.concatenate(self.pending), t)
+            self.pending = []
+            self.obs.correct(det)
+            ok = (det.id >= 0) & (det.id < self.n)
+            for i in np.unique(det.id[ok]):
+                self.last_seen[i] = max(self.last_seen[i], det.t_capture[ok & (det.id == i)].max())
+            self.applied += int(ok.sum())
+
+    def estimate(self, t: float, rows) -> FleetState:
+        rho, nu, R, om = self.obs.estimate(t)
+        return FleetState(rho[rows], nu[rows], R[rows], om[rows])
