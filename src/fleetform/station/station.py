@@ -92,6 +92,18 @@ class Station:
                     s.pack(msg)
 
         check_rate("control_rate", self.T, measure(cycle, 50))
+        if self.observer is not None:  # compile the localization hold's path now, not mid-flight
+            self.ctrl.evaluate(0.0, X0.copy(), self._hold_reference(FleetState.from_packed(X0)))
+
+    @staticmethod
+    def _hold_reference(state) -> ExternalReference:
+        """Every agent of ``state`` at rest where it is, heading kept (the localization hold)."""
+        m = state.n
+        rho = np.zeros((m, 5, 3))
+        rho[:, 0] = state.rho
+        psi = np.zeros((m, 3))
+        psi[:, 0] = np.arctan2(state.R[:, 1, 0], state.R[:, 0, 0])
+        return ExternalReference(rho, psi)
 
     def commands(self, mav, v: int, tk: float, k: int, j: int, cmd) -> tuple:
         """The messages commanding vehicle v (row j of ``cmd``) for the state of tk (cycle k)."""
@@ -277,12 +289,7 @@ class Station:
         age = tk - self.observer.last_seen[idx]
         lost = age > self.net.localization_timeout
         if lost.any() and self.hold_ref is None:
-            m = len(idx)
-            rho = np.zeros((m, 5, 3))
-            rho[:, 0] = state.rho
-            psi = np.zeros((m, 3))
-            psi[:, 0] = np.arctan2(state.R[:, 1, 0], state.R[:, 0, 0])
-            self.hold_ref = ExternalReference(rho, psi)
+            self.hold_ref = self._hold_reference(state)
             who = ", ".join(self.names[i] for i in np.asarray(idx)[lost])
             self._loc_event(tk, "hold", f"localization lost ({who}): all hold on the observer")
         elif not lost.any() and self.hold_ref is not None:
