@@ -8,9 +8,11 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 from test_split import free_base
 
 from fleetform.api import load
+from fleetform.errors import ParameterError
 from fleetform.sim.result import SimResult
 from fleetform.station import fly as fly_mod
 from fleetform.station.network import LinkImpairment, NetworkConfig
@@ -80,3 +82,13 @@ def test_camera_observer_and_localization_lost(tmp_path):
         modes = [m for _, m in stats["vehicles"][nm]["events"]]
         assert modes[-3:] == ["hold", "land", "landed"], (nm, modes)
     assert np.allclose(res.X[-1, :, L.RHO + 2], net.ground)
+
+
+def test_locate_needs_a_camera(tmp_path):
+    """A scenario without [sensing] has no camera to simulate: one line, before binding a port."""
+    from fleetform.station.locate import Locate
+
+    with pytest.raises(
+        ParameterError, match=r"^locate: scenario 'thesis-4.3-pair-k1' has no \[sensing\] table"
+    ):
+        Locate(load("thesis-4.3-pair-k1"), tmp_path)
