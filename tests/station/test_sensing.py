@@ -5,16 +5,13 @@ of ports, a few seconds of flight at 25 Hz."""
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
-from test_split import free_base
+from test_split import flown, free_base
 
 from fleetform.api import load
 from fleetform.errors import ParameterError
-from fleetform.sim.result import SimResult
-from fleetform.station import fly as fly_mod
 from fleetform.station.network import LinkImpairment, NetworkConfig
 from fleetform.vehicles import layout as L
 
@@ -27,19 +24,16 @@ def test_camera_observer_and_localization_lost(tmp_path):
     Before: locate sends about 5 frames/s of both agents, each stamped with its capture time,
     late by the A.3 chain (0.2 s to 0.43 s) and within a few noise σ (1 cm) of the vehicle's true
     position at that time; the station's observer, from HIGHRES_IMU and those detections, keeps
-    its estimate as close to the truth as the measured run's observer (median below 8 cm). After: the station holds everyone on the
-    observer once no detection is newer than network.localization_timeout, stops commanding after
+    its estimate as close to the truth as the measured run's observer (median below 8 cm).
+    After: the station holds everyone on the observer once no detection is newer than network.localization_timeout, stops commanding after
     the observer's timeout (sensing.track_timeout_s), and every vehicle lands on its watchdog."""
     t_b = 2.0
     sc = load(OBS, ["integration.duration=8.0"])
     net = NetworkConfig(mode="split", control_rate=25.0, imu_rate=100.0, port=free_base(2), command_wait=0.2,
                         ground=1.0, descent_rate=1.0, localization=LinkImpairment(blackouts=((t_b, 100.0),)))  # fmt: skip
     sc = dataclasses.replace(sc, network=net)
+    res, stats = flown(tmp_path, sc)
     out = tmp_path / "flight"
-    code = fly_mod.fly(sc, out)
-    stats = json.loads((out / "flight.json").read_text())
-    assert code == 0, stats
-    res = SimResult.from_netcdf(out / "result.nc")
     cam = sc.sensing.localization
     # -- the detections locate sent (its record), against the vehicles' truth
     d = np.load(out / "records" / "locate.npz")

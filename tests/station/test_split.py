@@ -49,6 +49,15 @@ def free_base(n: int, tries: int = 50) -> int:
     raise RuntimeError("no free block of ports on 127.0.0.1")
 
 
+def flown(tmp_path, sc):
+    """``fly`` sc into tmp_path/flight: (result, flight statistics); the flight must succeed."""
+    out = tmp_path / "flight"
+    code = fly_mod.fly(sc, out)
+    stats = json.loads((out / "flight.json").read_text())
+    assert code == 0, stats
+    return SimResult.from_netcdf(out / "result.nc"), stats
+
+
 def _rho_at(result, t):
     idx = np.searchsorted(result.t, t - 1e-9)
     assert np.allclose(result.t[idx], t)
@@ -66,11 +75,7 @@ def test_split_mode_converges_and_follows_run(tmp_path):
     net = NetworkConfig(mode="split", control_rate=rate, imu_rate=100.0, port=free_base(2),
                         command_wait=0.2, ground=1.0, descent_rate=1.0)  # fmt: skip
     sc = dataclasses.replace(sc, network=net)
-    out = tmp_path / "flight"
-    code = fly_mod.fly(sc, out)
-    stats = json.loads((out / "flight.json").read_text())
-    assert code == 0, stats
-    res = SimResult.from_netcdf(out / "result.nc")
+    res, stats = flown(tmp_path, sc)
     off = run(dataclasses.replace(sc, network=None))
     every = run(
         dataclasses.replace(sc, network=None, integration=dataclasses.replace(sc.integration, hold=1))

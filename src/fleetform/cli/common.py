@@ -71,8 +71,9 @@ def set_argument(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def station_process_arguments(p: argparse.ArgumentParser) -> None:
-    """The options shared by ``vehicle`` and ``station`` (docs/station.md)."""
+def station_process_arguments(p: argparse.ArgumentParser, to_port: bool = False) -> None:
+    """The options shared by ``vehicle``, ``station`` and ``locate`` (docs/station.md); ``to_port``:
+    also ``--to-port`` (where a vehicle or the localization sends to the station)."""
     p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a scenario file")
     p.add_argument("--keys", default="keys", metavar="DIR", help="key directory (default: %(default)s)")
     p.add_argument(
@@ -82,6 +83,10 @@ def station_process_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--now", action="store_true", help="start at once instead of waiting for 'start T' on stdin"
     )
+    if to_port:
+        p.add_argument(
+            "--to-port", type=int, default=None, help="station (or relay) UDP port (default: network.port)"
+        )
 
 
 def load_scenario(name: str, assignments: Sequence[str]):

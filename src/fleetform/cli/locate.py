@@ -11,10 +11,7 @@ DESCRIPTION = "The localization source: the scenario's simulated camera (rate, d
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    station_process_arguments(p)
-    p.add_argument(
-        "--to-port", type=int, default=None, help="station (or relay) UDP port (default: network.port)"
-    )
+    station_process_arguments(p, to_port=True)
 
 
 def handler(args: argparse.Namespace) -> int:

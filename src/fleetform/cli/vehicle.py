@@ -12,10 +12,7 @@ DESCRIPTION = "One software-in-the-loop vehicle: the plant of run in real time, 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", type=int, required=True, metavar="N", help="vehicle id: the N-th agent (1-based)")
-    station_process_arguments(p)
-    p.add_argument(
-        "--to-port", type=int, default=None, help="station (or relay) UDP port (default: network.port)"
-    )
+    station_process_arguments(p, to_port=True)
 
 
 def handler(args: argparse.Namespace) -> int:
