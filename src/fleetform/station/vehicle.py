@@ -15,7 +15,7 @@ Split mode (``network.mode = "split"``): the command is an attitude setpoint (f,
 SET_ATTITUDE_TARGET and DEBUG_VECT, :mod:`fleetform.station.wire`) and every tick the vehicle
 evaluates the attitude law (4.32) on board from its own R, ω
 (:func:`fleetform.control.onboard.onboard_attitude`, the compiled law of ``run``), carrying the
-setpoint on between control instants with its own rates.
+setpoint on between control instants with its own rates (for at most ``HOLDOVER`` periods).
 
 With ``[sensing]`` the vehicle also samples its IMU (:class:`fleetform.sensing.imu.Imu`, the
 scenario's noise model at the tick rate, seeded from ``sensing.seed`` and the id) at the end of
@@ -54,6 +54,9 @@ from .runtime import Ports, check_rate, control_period, measure, save_record, wa
 __all__ = ["MODES", "run_vehicle", "vehicle_index"]
 
 MODES = ("fly", "hold", "land", "landed")
+#: split mode: how many control periods a setpoint is carried on with its own rates (a lost
+#: setpoint or two is bridged; beyond, the extrapolation's s² term is not trusted)
+HOLDOVER = 3
 
 
 def vehicle_index(scenario, vid: int) -> int:
@@ -196,7 +199,8 @@ class Vehicle:
                 self.sp_ms, self.sp_f[0] = ms, f
                 self.R_D[0], self.om_D[0] = R_D.ravel(), w
                 self.omd_ms = ms if ms in self.omd_pending else -1
-                self.omd_D[0] = self.omd_pending.pop(ms, 0.0)  # ω̇_D = 0 until (unless) it comes
+                if ms in self.omd_pending:  # else the previous ω̇_D until (unless) its own comes
+                    self.omd_D[0] = self.omd_pending.pop(ms)
                 self.omd_pending = {m: v for m, v in self.omd_pending.items() if m > ms}
             elif typ == "DEBUG_VECT" and self.split:
                 r = wire.read_omega_dot(msg)
@@ -290,7 +294,8 @@ class Vehicle:
                                 last_cmd = got
                     self.watchdog(t, time.monotonic() - last_cmd)
                     if self.split and self.mode == "fly" and self.sp_ms >= 0:
-                        s = max(0.0, t - self.tick - self.sp_ms * 1e-3)  # the setpoint's age
+                        # the setpoint's age; carried on for at most HOLDOVER periods, then held
+                        s = min(max(0.0, t - self.tick - self.sp_ms * 1e-3), HOLDOVER * self.T)
                         onboard_attitude(
                             self.X, self.P, self.R_D, self.om_D, self.omd_D, self.sp_f, s, self.U
                         )
