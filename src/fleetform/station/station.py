@@ -312,6 +312,7 @@ class Station:
         p99 = np.percentile(late, 99) * 1e3 if late.size else 0.0
         return (
             f"t={t:6.2f}s agents {len(self.active)}/{len(self.names)}"
-            f"{' lost ' + ','.join(self.lost) if self.lost else ''} late p99 {p99:.2f} ms "
+            f"{' lost ' + ','.join(self.lost) if self.lost else ''}"
+            f"{' LOCALIZATION LOST: holding' if self.hold_ref is not None else ''} late p99 {p99:.2f} ms "
             f"accepted {c['accepted']} refused {self.end.receiver.refused()} {refused}"
         )
