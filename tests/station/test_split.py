@@ -15,7 +15,7 @@ from fleetform.api import load
 from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
 from fleetform.station import fly as fly_mod
-from fleetform.station.network import NetworkConfig
+from fleetform.station.network import LinkImpairment, NetworkConfig
 from fleetform.station.runtime import Ports
 from fleetform.vehicles import layout as L
 
@@ -93,3 +93,22 @@ def test_split_mode_converges_and_follows_run(tmp_path):
         assert v["events"] == [] and v["commands"] >= 0.9 * duration * rate and v["late_commands"] == 0
     assert stats["station"]["lost"] == {}
     assert {k: v for k, v in stats["station"]["counts"].items() if k != "accepted" and v} == {}
+
+
+def test_split_mode_flies_through_30_percent_loss(tmp_path):
+    """30 % of the datagrams lost on every vehicle's uplink and downlink, strict real time: the
+    vehicles bridge lost setpoints on board (no watchdog hold), about 70 % of the setpoints
+    arrive, and the formation still converges from 1.5 m to below 0.3 m in 8 s (measured
+    0.19 m; central mode under the same loss 0.16 m; run at 25 Hz 0.14 m)."""
+    duration, rate = 8.0, 25.0
+    sc = load(PAIR, [f"integration.duration={duration}", "integration.hold=40"])
+    lossy = LinkImpairment(loss=0.3)
+    net = NetworkConfig(mode="split", control_rate=rate, imu_rate=100.0, port=free_base(2), ground=1.0,
+                        descent_rate=1.0, uplink=lossy, downlink=lossy)  # fmt: skip
+    res, stats = flown(tmp_path, dataclasses.replace(sc, network=net))
+    e = np.linalg.norm(res.rho_e, axis=-1).max(axis=1)
+    assert e[0] > 1.0 and e[-1] < 0.3, e[-1]
+    for nm in sc.names:
+        v = stats["vehicles"][nm]
+        assert v["events"] == [], v["events"]
+        assert 0.5 < v["commands"] / (duration * rate) < 0.9
