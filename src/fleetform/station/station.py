@@ -3,11 +3,20 @@ the control rate on the flight clock, from the vehicles' state reports (central 
 
 Cycle k at flight time t_k = k T: wait (up to half a period) for every active vehicle's report
 stamped t_k, evaluate :meth:`Controller.update` (the compiled function of ``run``) on the newest
-reports, send each vehicle its SET_ACTUATOR_CONTROL_TARGET, record. A vehicle silent for
+reports, send each vehicle its SET_ACTUATOR_CONTROL_TARGET (central) or its attitude setpoint
+SET_ATTITUDE_TARGET + DEBUG_VECT of ω̇_D (split: f, R_D, ω_D, ω̇_D of :class:`Commands`), record. A vehicle silent for
 ``network.lost_after`` s, or reporting a failsafe mode, is marked lost and the fleet goes on
 with :meth:`Controller.without` (K̃ refactored, checks re-run); if those checks fail the station
 stops commanding and every vehicle lands on its watchdog. A controller fault stops commanding
 likewise, with a diagnosis.
+
+With ``[sensing]`` the controller acts on the observer's estimates (station/observe.py) from the
+vehicles' HIGHRES_IMU and the localization's ATT_POS_MOCAP (station/locate.py) instead of the
+state reports (which then serve as liveness and as the flight's record). No detection of some
+agent for ``network.localization_timeout`` s → every agent holds at its estimated position on the
+observer (the same controller on a constant external reference); no detection for
+``sensing.track_timeout_s`` (the observer's timeout) → the station stops commanding and the
+vehicles land on their watchdogs. Detections of every agent again end a hold.
 """
 
 from __future__ import annotations
@@ -19,10 +28,12 @@ import numpy as np
 
 from ..control.controller import Controller, FleetState
 from ..errors import ControllerFault, ParameterError
+from ..reference.external import ExternalReference
 from ..sim.run import pack
 from ..vehicles import layout as L
 from . import wire
 from .keys import LOCATE_LINK_ID, read_key
+from .locate import read_detection
 from .protocol import REASONS, LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
 
@@ -62,21 +73,57 @@ class Station:
         self.active = list(keys)
         self.lost: dict[str, float] = {}
         self.handshake_s = handshake_s
+        self.split = self.net.mode == "split"
+        X0 = pack(scenario)[0]
+        self.observer = None
+        self.start = None
+        if scenario.sensing is not None:
+            from .observe import StationObserver
+
+            _, steps, _ = control_period(self.net, scenario.integration.dt)
+            self.observer = StationObserver(scenario, steps * scenario.integration.dt, X0)
+        self.loc_events: list[tuple[float, str]] = []
+        self.hold_ref: ExternalReference | None = None
 
         def cycle():  # one cycle's work: the controller and every vehicle's signed command
             cmd = self.ctrl.update(0.0, FleetState.from_packed(X0))
             for v, s in self.senders.items():
-                s.pack(wire.command_message(s.mav, v, 0.0, 0, cmd.f[v - 1], cmd.tau[v - 1], 1.0, 1.0))
+                for msg in self.commands(s.mav, v, 0.0, 0, v - 1, cmd):
+                    s.pack(msg)
 
-        X0 = pack(scenario)[0]
         check_rate("control_rate", self.T, measure(cycle, 50))
+        if self.observer is not None:  # compile the localization hold's path now, not mid-flight
+            self.ctrl.evaluate(0.0, X0.copy(), self._hold_reference(FleetState.from_packed(X0)))
+
+    @staticmethod
+    def _hold_reference(state) -> ExternalReference:
+        """Every agent of ``state`` at rest where it is, heading kept (the localization hold)."""
+        m = state.n
+        rho = np.zeros((m, 5, 3))
+        rho[:, 0] = state.rho
+        psi = np.zeros((m, 3))
+        psi[:, 0] = np.arctan2(state.R[:, 1, 0], state.R[:, 0, 0])
+        return ExternalReference(rho, psi)
+
+    def commands(self, mav, v: int, tk: float, k: int, j: int, cmd) -> tuple:
+        """The messages commanding vehicle v (row j of ``cmd``) for the state of tk (cycle k)."""
+        f_full = self.f_full[v - 1]
+        if self.split:
+            return wire.attitude_target_messages(
+                mav, v, tk, cmd.f[j], cmd.R_d[j], cmd.omega_d[j], cmd.omega_dot_d[j], f_full
+            )
+        return (wire.command_message(mav, v, tk, k, cmd.f[j], cmd.tau[j], f_full, self.tau_full),)
 
     def _take(self, msgs, now: float) -> None:
         for msg in msgs:
             v = msg.get_srcSystem()
+            typ = msg.get_type()
+            if v == wire.LOCATE_SYSTEM and typ == "ATT_POS_MOCAP" and self.observer is not None:
+                if self.start is not None:
+                    self.observer.take_detection(read_detection(msg, len(self.names), now - self.start))
+                continue
             if v not in self.heard:
                 continue
-            typ = msg.get_type()
             self.heard[v] = now
             if typ == "LOCAL_POSITION_NED":
                 ms, rho, vel = wire.read_position(msg)
@@ -86,6 +133,9 @@ class Station:
                 ms, R, om = wire.read_attitude(msg)
                 if ms > self.att[v][0]:
                     self.att[v] = (ms, R, om)
+            elif typ == "HIGHRES_IMU" and self.observer is not None:
+                t, gyro, accel = wire.read_imu(msg)
+                self.observer.take_imu(v - 1, t, gyro, accel)
             elif typ == "HEARTBEAT":
                 self.vmode[v] = wire.STATUS_MODE.get(msg.system_status, "fly")
             elif typ == "STATUSTEXT":
@@ -119,6 +169,7 @@ class Station:
             self.lost[nm] = t
         print(f"station: t = {t:.2f} s: {', '.join(names)} lost ({why})", file=sys.stderr, flush=True)
         self.active = [v for v in self.active if v not in vs]
+        self.hold_ref = None  # a localization hold is rebuilt for the remaining agents
         if not self.active:
             return False
         try:
@@ -134,6 +185,7 @@ class Station:
             now_start, lambda: (self._take(self.end.poll(), time.monotonic()), self.announce())
         )
         self.heard = {v: max(start, h) for v, h in self.heard.items()}  # silence counts from the start
+        self.start = start
         duration = self.sc.integration.duration
         K = int(round(duration / self.T))
         n = len(self.names)
@@ -173,13 +225,20 @@ class Station:
                     idx = [v - 1 for v in self.active]
                     for v in self.active:
                         fresh[k, v - 1] = self.pos[v][0] == ms and self.att[v][0] == ms
-                    state = FleetState.from_inertial_velocity(
-                        [self.pos[v][1] for v in self.active], [self.pos[v][2] for v in self.active],
-                        [self.att[v][1] for v in self.active], [self.att[v][2] for v in self.active],
-                    )  # fmt: skip
+                    if self.observer is None:
+                        state = FleetState.from_inertial_velocity(
+                            [self.pos[v][1] for v in self.active], [self.pos[v][2] for v in self.active],
+                            [self.att[v][1] for v in self.active], [self.att[v][2] for v in self.active],
+                        )  # fmt: skip
+                    else:
+                        self.observer.advance(tk)
+                        state = self.observer.estimate(tk, idx)
+                        commanding = self._watch_localization(tk, idx, state)
+                        if not commanding:
+                            continue
                     c0 = time.perf_counter()
                     try:
-                        cmd = self.ctrl.update(tk, state)
+                        cmd = self.ctrl.update(tk, state, reference=self.hold_ref)
                     except ControllerFault as exc:
                         fault = str(exc)
                         print(
@@ -192,11 +251,8 @@ class Station:
                     compute[k] = time.perf_counter() - c0
                     for j, v in enumerate(self.active):
                         s = self.senders[v]
-                        f_full = self.f_full[v - 1]
-                        msg = wire.command_message(
-                            s.mav, v, tk, k, cmd.f[j], cmd.tau[j], f_full, self.tau_full
-                        )
-                        self.end.send(s, msg, self.to[v])
+                        for msg in self.commands(s.mav, v, tk, k, j, cmd):
+                            self.end.send(s, msg, self.to[v])
                     rec_X[k, idx] = state.packed()
                     rec_U[k, idx] = cmd.U
                 waited[k] = time.monotonic() - t_cycle
@@ -218,10 +274,37 @@ class Station:
                     counts=np.array([c[r] for r in ("accepted", *REASONS)]),
                     lost_names=np.array(list(self.lost), dtype=str), lost_t=np.array(list(self.lost.values())),
                     fault=np.array(fault or ""),
+                    loc_events_t=np.array([e[0] for e in self.loc_events]),
+                    loc_events=np.array([e[1] for e in self.loc_events], dtype=str),
+                    detections=np.array(0 if self.observer is None else self.observer.applied),
+                    imu_samples=np.array(0 if self.observer is None else self.observer.imu_count),
                     cycles=np.array(k + 1),
                 )  # fmt: skip
             self.end.close()
         return 1 if fault else 0
+
+    def _watch_localization(self, tk: float, idx, state) -> bool:
+        """Hold on the observer when localization of some agent is lost, land after the observer's
+        timeout (module docstring); False: stop commanding."""
+        age = tk - self.observer.last_seen[idx]
+        lost = age > self.net.localization_timeout
+        if lost.any() and self.hold_ref is None:
+            self.hold_ref = self._hold_reference(state)
+            who = ", ".join(self.names[i] for i in np.asarray(idx)[lost])
+            self._loc_event(tk, "hold", f"localization lost ({who}): all hold on the observer")
+        elif not lost.any() and self.hold_ref is not None:
+            self.hold_ref = None
+            self._loc_event(tk, "fly", "localization back: formation resumed")
+        if self.hold_ref is not None and age.max() > self.sc.sensing.track_timeout_s:
+            self._loc_event(
+                tk, "land", "no localization for the observer's timeout: stopped commanding, vehicles land"
+            )
+            return False
+        return True
+
+    def _loc_event(self, t: float, what: str, text: str) -> None:
+        self.loc_events.append((t, what))
+        print(f"station: t = {t:.2f} s: {text}", file=sys.stderr, flush=True)
 
     def status_line(self, t: float, late: np.ndarray) -> str:
         c = self.end.receiver.counts
@@ -229,6 +312,7 @@ class Station:
         p99 = np.percentile(late, 99) * 1e3 if late.size else 0.0
         return (
             f"t={t:6.2f}s agents {len(self.active)}/{len(self.names)}"
-            f"{' lost ' + ','.join(self.lost) if self.lost else ''} late p99 {p99:.2f} ms "
+            f"{' lost ' + ','.join(self.lost) if self.lost else ''}"
+            f"{' LOCALIZATION LOST: holding' if self.hold_ref is not None else ''} late p99 {p99:.2f} ms "
             f"accepted {c['accepted']} refused {self.end.receiver.refused()} {refused}"
         )
