@@ -31,7 +31,7 @@ __all__ = ["Ports", "die_with_parent", "measure", "save_record", "wait_start"]
 class Ports:
     """Loopback ports of a fleet from ``network.port`` = B: the station listens on B, vehicle N on
     B + N, the relays of vehicle N on B + 100 + N (uplink) and B + 200 + N (downlink), the
-    localization relay on B + 99."""
+    localization relay on B + 99, the localization source's truth port on B + 300."""
 
     base: int
 
@@ -51,6 +51,11 @@ class Ports:
     @property
     def localization_relay(self) -> int:
         return self.base + 99
+
+    @property
+    def locate(self) -> int:
+        """The localization source's truth port (simulation only, station/locate.py)."""
+        return self.base + 300
 
 
 def die_with_parent() -> None:
@@ -106,17 +111,10 @@ def check_rate(what: str, period: float, cost: float, share: float = 0.5) -> Non
         )
 
 
-def require_central(net: NetworkConfig) -> None:
-    """Only the central architecture flies in this version (docs/station.md)."""
-    if net.mode != "central":
-        raise ParameterError(f'network.mode: {net.mode!r} is not implemented yet; use "central"')
-
-
 def control_period(net: NetworkConfig, dt: float) -> tuple[float, int, int]:
     """(control period T (s), plant steps per vehicle tick, ticks per control period): the vehicle
     ticks at about imu_rate with a whole number of plant steps dt, and T is a whole number of
     ticks and of milliseconds (states are stamped in ms)."""
-    require_central(net)
     T = 1.0 / net.control_rate
     steps = max(1, int(round(1.0 / (net.imu_rate * dt))))
     tick = steps * dt
