@@ -16,6 +16,7 @@ from conftest import (
     random_agents,
     scenario,
 )
+from fleetform.analysis.mass import mass_from_estimate
 from fleetform.control.robust import RobustOptions
 from fleetform.errors import ParameterError
 from fleetform.scenarios.robust import WIND_T_ON, robust_mass_error, robust_wind
@@ -182,3 +183,24 @@ def test_wind_starts_when_the_scenario_says():
     res = run(robust_wind(duration=6.0))
     e = np.linalg.norm(res.rho_e[:, 0], axis=1)
     assert e[res.t < WIND_T_ON].max() < 1e-9 < e[-1]
+
+
+@pytest.mark.parametrize("build", [robust_mass_error, robust_wind], ids=["mass-error", "wind"])
+def test_mass_estimate_from_the_integrator(build):
+    """At the end of robust-mass-error the integrator's estimate gives the plant's 1 kg (the
+    controller believes 0.8 kg); under the horizontal 0.6 N push of robust-wind (no mass error) it
+    is biased by the square of the push ratio, m̂ = m (1 + (F/(m g))²), as derived in
+    fleetform.analysis.mass."""
+    sc = build()
+    res = run(sc)
+    assert res.ok, res.fault
+    U, _, S, code = controller_snapshot(sc, res.X[-1], float(res.t[-1]))
+    assert code == 0
+    b = res.R[-1, :, :, 2]
+    m_hat = mass_from_estimate(sc.agents[0].params.mass, S[:, L.S_DHAT : L.S_DHAT + 3], b, U[:, L.U_F])
+    if build is robust_mass_error:
+        assert sc.agents[0].params.mass == 0.8
+        np.testing.assert_allclose(m_hat, 1.0, rtol=1e-5)
+    else:
+        m, g = sc.agents[0].params.mass, sc.agents[0].params.g
+        np.testing.assert_allclose(m_hat, m * (1.0 + (0.6 / (m * g)) ** 2), rtol=1e-5)
