@@ -26,6 +26,8 @@ import dataclasses
 
 import numpy as np
 
+from ..vehicles import layout as L
+
 
 @dataclasses.dataclass(frozen=True)
 class Recovery:
@@ -92,8 +94,6 @@ def recovery(t: np.ndarray, z: np.ndarray, vz: np.ndarray, alpha: np.ndarray, rh
 def recovery_of(res, tol: float = 1e-2) -> Recovery:
     """The figures of a quadrotor run result (a ``SimResult``: t, rho, R, nu, rho_e and the
     diagnostics A with R_e); vz = e3ᵀRν."""
-    from ..vehicles import layout as L
-
     vz = np.einsum("tnj,tnj->tn", res.R[:, :, 2, :], res.nu)
     return recovery(
         res.t, res.rho[:, :, 2], vz, res.A[:, :, L.A_RE + 8], np.linalg.norm(res.rho_e, axis=-1), tol
