@@ -11,7 +11,7 @@
   random horizontal axis, random yaw, seeded), with the attitude-aware thrust f = ‖h‖ max(0, α)²;
   ``--set agents.*.robust.thrust_alignment=0`` is the thesis thrust f = ‖h‖. The study (altitude
   loss, turn, braking, convergence of all 200 with both thrusts): docs/robust.md and
-  examples/06_robust_inverted_study.py.
+  examples/07_robust_inverted_study.py.
 """
 
 from __future__ import annotations

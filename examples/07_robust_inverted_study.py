@@ -4,8 +4,8 @@ the turn (until α > 0) and the free fall during it, the braking after it, and t
 (the last time ‖ρ_e‖ > 1 cm). Writes OUT/robust-inverted-study.csv (one row per start and thrust)
 and prints the table with the bound (2 + ū/g)² on the ratio of the losses.
 
-    python examples/06_robust_inverted_study.py OUT           # the first 20 starts (seconds)
-    python examples/06_robust_inverted_study.py OUT --full    # all 200 starts, 240 s (minutes)
+    python examples/07_robust_inverted_study.py OUT           # the first 20 starts (seconds)
+    python examples/07_robust_inverted_study.py OUT --full    # all 200 starts, 240 s (minutes)
 """
 
 from __future__ import annotations
