@@ -118,3 +118,30 @@ def assert_attitude_energy_balance(res) -> None:
     assert float(np.max(np.diff(V, axis=0))) <= 1e-12
     assert float(np.max(np.abs(V - V[0] + (W - W[0])))) <= 1e-9
     assert np.all(V[0] > 1e-2)
+
+
+#: the test files that take longest (minutes on CI's 2-core machine: a cold numba compile in a
+#: subprocess, 100 filtered crossings, real processes, every shipped scenario with its figures),
+#: collected first so that the two xdist workers of the README's test command (one file at a time,
+#: ``--dist loadfile``) start them at once instead of finishing on one of them alone
+LONG_FILES = (
+    "unit/test_jit_cache.py",
+    "robust/test_safety.py",
+    "scenarios/test_shipped.py",
+    "reliability/test_interrupts.py",
+    "scenarios/test_single_agent.py",
+    "station/test_processes.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Put the files of LONG_FILES first, in that order; every other test keeps its place."""
+
+    def rank(item) -> int:
+        path = item.path.as_posix()
+        for k, name in enumerate(LONG_FILES):
+            if path.endswith("tests/" + name):
+                return k
+        return len(LONG_FILES)
+
+    items.sort(key=rank)  # stable: the order inside each file and among the rest is unchanged

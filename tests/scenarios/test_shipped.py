@@ -13,6 +13,7 @@ from fleetform.unicycle.model import UnicycleScenario
 NAMES = registry.names()
 FLEET = {f"fleet-{k}.{e}" for k in ("error-magnitudes", "paths", "tracking-coupling") for e in ("png", "pdf")}
 BASE = {"result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf"}
+MEASURED = {f"{k}.{e}" for k in ("estimation", "measured-positions") for e in ("png", "pdf")}
 #: variables the result file must hold (issue: the front door, "Interfaces later work relies on")
 QUAD_VARS = {
     "rho",
@@ -53,6 +54,8 @@ def test_shipped_scenario_runs_and_writes_everything(name, tmp_path, capsys):
         want = BASE | {"wheels.png", "wheels.pdf", "report.html"}
     else:
         want = BASE | {"report.html"} | (FLEET if len(sc.agents) > 1 else set())
+        if getattr(sc, "sensing", None) is not None:  # a measured run: estimates and measurements
+            want |= MEASURED
     assert files == want
     for f in out.iterdir():
         assert f.stat().st_size > 500, f.name

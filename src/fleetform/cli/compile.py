@@ -15,7 +15,8 @@ from .common import EXIT_OK
 
 HELP = "compile the simulation code ahead of the first run (a minute or more, once per install)"
 DESCRIPTION = (
-    "Compile the numba hot path (checks, quadrotor loop, unicycle loop) into the on-disk cache, with "
+    "Compile the numba hot path (checks, quadrotor loop, unicycle loop, controller object, measured runs, "
+    "safety filter) into the on-disk cache, with "
     "a progress line per part; later commands start without compiling. Safe to rerun: a warm cache "
     "loads in seconds."
 )
@@ -38,10 +39,25 @@ def _parts():
     def unicycle():
         api.run(api.load("thesis-3.4-unicycles", ["integration.duration=0.01"]))
 
+    def controller():
+        from ..control.controller import Controller
+
+        sc = api.load("thesis-4.3-pair-k5", ["integration.duration=0.01"])
+        Controller.from_scenario(sc).update(0.0, api.run(sc).X[0])
+
+    def measured():  # longer than the camera's worst delay (0.43 s), or the run is refused
+        api.run(api.load("appendix-a-pair-observer", ["integration.duration=0.5"]))
+
+    def safety():
+        api.run(api.load("robust-swap", ["integration.duration=0.01"]))
+
     return (
         ("quadrotor checks (reference scan)", quad_check),
         ("quadrotor loop (controller, coupling laws, RK4)", quad_run),
         ("unicycle loop", unicycle),
+        ("controller object (Controller.update)", controller),
+        ("measured runs (camera, IMU, observer)", measured),
+        ("safety filter (staged controller)", safety),
     )
 
 

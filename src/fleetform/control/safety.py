@@ -279,7 +279,7 @@ class SafetyQP:
         m = osqp.OSQP()
         m.setup(P=sp.identity(x0.size, format="csc"), q=-x0, A=A, l=np.full(ub.size, -np.inf), u=ub,
                 verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=True, max_iter=200000)  # fmt: skip
-        r = m.solve()
+        r = m.solve(raise_error=False)  # the status is read below (an infeasible QP is a diagnosis)
         status = str(r.info.status)
         if any(w in status for w in ("infeasible", "invalid", "non-convex")) or not np.all(np.isfinite(r.x)):
             # primal/dual infeasible (or inaccurate), non-convex, invalid: no usable point; a point
