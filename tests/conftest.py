@@ -134,6 +134,14 @@ LONG_FILES = (
 )
 
 
+def pytest_configure(config):
+    """Under xdist, hand out the files in collection order (LONG_FILES first) instead of xdist's
+    default of the files with the most tests first, which starts the one-test cold-compile file
+    last, so that one worker runs it alone at the end."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
 def pytest_collection_modifyitems(session, config, items):
     """Put the files of LONG_FILES first, in that order; every other test keeps its place."""
 
