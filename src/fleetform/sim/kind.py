@@ -55,6 +55,10 @@ class Quadrotor:
 
     @staticmethod
     def check(scenario) -> dict:
+        if getattr(scenario, "sensing", None) is not None:  # rates, delays, noise: before the rest
+            from .measured import check_measured
+
+            check_measured(scenario)
         return check(scenario)
 
     @staticmethod

@@ -98,9 +98,41 @@ class _Fleet:
         self._law()
 
 
+def own_loop(scenario) -> bool:
+    """A run that :func:`simulate` cannot take as rows of a batch: a measured run (``[sensing]``,
+    sim/measured.py: sensors and an observer per control period) or one with the safety filter
+    (``[safety]``, sim/filtered.py: a QP over all agents between the controller's stages). The
+    plan gives each such run a batch of its own."""
+    return getattr(scenario, "sensing", None) is not None or getattr(scenario, "safety", None) is not None
+
+
+def simulate_own(scenario, settings: SummarySettings) -> dict[str, np.ndarray]:
+    """One run of its own loop (:func:`own_loop`), simulated by ``fleetform.sim.loop.run`` with a
+    record every ``settings.every`` steps, and reduced by the same :class:`Accumulator` as a
+    batch: the same summaries (arrays (1,)) from the same samples of the same run. A fault ends
+    the run with its code and time, the samples before it kept."""
+    from ..scenarios.registry import override
+    from ..sim.loop import run
+
+    sc = override(scenario, [f"integration.record_every={settings.every}"])
+    cfg = sc.integration
+    res = run(sc)
+    acc = Accumulator(1, int(round(cfg.duration / cfg.dt)) * cfg.dt, settings.every * cfg.dt, settings)
+    n = res.X.shape[1]
+    ia, ib = np.triu_indices(n, 1)
+    pairs = (ia.astype(np.int64), ib.astype(np.int64), np.zeros(ia.size, dtype=np.int64))
+    acc.update(res.t, res.X, res.U, res.A, res.rho_e, res.rho_r, np.zeros(n, dtype=np.int64), pairs)
+    if res.fault is not None:
+        acc.fault(0, int(res.fault["code"]), float(res.fault["time"]))
+    return acc.result()
+
+
 def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, np.ndarray]:
     """Simulate the validated runs ``scenarios`` (sharing :func:`batch_key`) as one batch; returns
-    every summary of :data:`fleetform.sweep.summary.SUMMARIES`, arrays (runs,)."""
+    every summary of :data:`fleetform.sweep.summary.SUMMARIES`, arrays (runs,). A run of its own
+    loop (:func:`own_loop`) comes alone and goes to :func:`simulate_own`."""
+    if len(scenarios) == 1 and own_loop(scenarios[0]):
+        return simulate_own(scenarios[0], settings)
     fleet = _Fleet(scenarios)
     cfg = scenarios[0].integration
     nsteps = int(round(cfg.duration / cfg.dt))

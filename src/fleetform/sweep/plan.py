@@ -18,9 +18,10 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..scenarios.registry import override
+from ..sim.loop import check as check_kind
 from ..sim.model import Scenario
 from ..sim.run import check
-from .batch import batch_key
+from .batch import batch_key, own_loop
 from .spec import SweepSpec, axis_values, literal, value_of
 
 #: assignments to these keys can change the batch key (batch.batch_key)
@@ -115,15 +116,12 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
                 raise ParameterError(
                     f"sweep: axis {a.dim} index {i} (axis[{j}]) field {a.field}: {exc}"
                 ) from None
-        for what in ("sensing", "safety"):  # runs of their own loops (sim/measured.py, sim/filtered.py)
-            if getattr(sc, what, None) is not None:
-                where = describe_run(spec, dims, values, tuple(int(i[r]) for i in idx))
-                raise ParameterError(
-                    f"sweep: run {r} ({where}): {what}: runs with [{what}] are not batched by sweeps yet"
-                )
+        own = own_loop(sc)  # a measured or filtered run: a batch of its own (batch.simulate_own)
         key = tuple(s for s in runs[r] if ".initial." not in s)
         try:
-            if key not in checked:
+            if own:
+                check_kind(sc)  # with its own checks (sensing rates and delays, safety regions)
+            elif key not in checked:
                 check(sc)
                 checked[key] = None
             else:
@@ -132,7 +130,10 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
         except ParameterError as exc:
             where = describe_run(spec, dims, values, tuple(int(i[r]) for i in idx))
             raise ParameterError(f"sweep: run {r} ({where}): {exc}") from None
-        groups.setdefault(batch_key(sc) if keyed else base_key, []).append(r)
+        if own:
+            groups[b"own:%d" % r] = [r]
+        else:
+            groups.setdefault(batch_key(sc) if keyed else base_key, []).append(r)
         if progress is not None and (r % 1000 == 999 or r == nruns - 1):
             progress(r + 1, nruns)
     batches = []
