@@ -23,8 +23,8 @@ RUN = ["run", "thesis-4.3-single", "--set", "integration.duration=2", "-q"]
 _CHILD = """
 import sys
 sys.stderr.write("ready\\n"); sys.stderr.flush()
-from fleetform.cli import main
-sys.exit(main(sys.argv[1:]))
+from fleetform.cli import entry  # the console script's own entry point
+entry()
 """
 
 # SIGINT to itself while a given module is being imported

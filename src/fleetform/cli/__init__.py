@@ -134,6 +134,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def entry() -> None:
+    """The ``fleetform`` console script (and ``python -m fleetform.cli``): :func:`main`, then Ctrl-C
+    ignored while the interpreter exits. The work is done and reported by then; without this, a
+    SIGINT during the interpreter's teardown (after Python has put back the default handler) kills
+    the process silently with the signal instead of the exit code main returned."""
+    try:
+        code = main()
+    except KeyboardInterrupt:  # in the instant between main's own handler and the line below
+        print("error: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:

@@ -1,5 +1,5 @@
 """``python -m fleetform.cli``: the command line."""
 
-from . import main
+from . import entry
 
-raise SystemExit(main())
+entry()
