@@ -89,3 +89,101 @@ def test_locate_needs_a_camera(tmp_path):
         ParameterError, match=r"^locate: scenario 'thesis-4.3-pair-k1' has no \[sensing\] table"
     ):
         Locate(load("thesis-4.3-pair-k1"), tmp_path)
+
+
+def _started(scenario_file, keys, *argv):
+    """A station process of fly's (``fleetform vehicle|locate ...``) waiting for its start, once it
+    printed ``ready`` (bound, compiled, handshaking)."""
+    import subprocess
+    import sys
+
+    from fleetform.station import fly as fly_mod
+
+    p = subprocess.Popen(
+        [sys.executable, "-c", fly_mod._MAIN, *argv, str(scenario_file), "--keys", str(keys)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert p.stdout.readline().strip() == "ready", p.stderr.read()
+    return p
+
+
+def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
+    """Station, vehicles and the localization source compare the scenario's hash: a locate on
+    another scenario file than the station's, or than the vehicles', is one line and exit 2 on
+    the side that reads the other's hash; nothing is left running."""
+    import re
+
+    from test_processes import _assert_no_children, _cli
+
+    from fleetform.scenarios.files import save
+    from fleetform.station.keys import make_keys
+
+    k = tmp_path / "k"
+    make_keys(k, [1, 2])
+    sc = load(OBS, ["integration.duration=30.0"])
+    sc = dataclasses.replace(sc, network=NetworkConfig(control_rate=25.0, imu_rate=100.0, port=free_base(2)))
+    a = save(sc, tmp_path / "a.toml")
+    b = save(dataclasses.replace(sc, description="another"), tmp_path / "b.toml")
+    hexes = r"[0-9a-f]{16}"
+    # the station (a) reads the hash of a locate (b) waiting for its start
+    loc = _started(b, k, "locate")
+    try:
+        code, err = _cli("station", str(a), "--keys", str(k), "--now")
+    finally:
+        loc.kill()
+        loc.wait()
+    assert code == 2 and len(err) == 1, err
+    assert re.fullmatch(
+        rf"error: handshake: the localization source \(locate\) flies scenario {hexes}, the station {hexes}",
+        err[0],
+    ), err
+    # a locate (b) reads the hashes of vehicles (a) waiting for their start
+    veh = [_started(a, k, "vehicle", "--id", str(v)) for v in (1, 2)]
+    try:
+        code, err = _cli("locate", str(b), "--keys", str(k), "--now")
+    finally:
+        for p in veh:
+            p.kill()
+            p.wait()
+    assert code == 2 and len(err) == 1, err
+    assert re.fullmatch(
+        rf"error: handshake: vehicle ([12]) \(uav\1\) flies scenario {hexes}, the localization source {hexes}",
+        err[0],
+    ), err
+    _assert_no_children()
+
+
+def test_worst_age_of_the_newest_detection_and_timeouts_refused(tmp_path):
+    """Without loss, the newest capture the station holds of an agent is at most the camera's
+    worst delay plus one frame period old (A.3: 0.43 + 0.2 s): a simulated camera over 1000 s,
+    read every millisecond, reaches that bound (to 2 %) and never exceeds it. A
+    localization_timeout below it, or an observer timeout not beyond it, is one line at fly's
+    start, before any process or port."""
+    from fleetform.sensing.localization import Camera
+    from fleetform.station import fly as fly_mod
+    from fleetform.station.observe import worst_age
+
+    sc = load(OBS)
+    cfg = sc.sensing.localization
+    cam = Camera(cfg, 1, np.random.default_rng(3))
+    rows = [cam.observe(t, np.zeros((1, 3)), np.zeros(1)) for t in cam.capture_times(0.0, 1000.0)]
+    cap = np.concatenate([r.t_capture for r in rows])
+    arr = np.concatenate([r.t_arrival for r in rows])
+    order = np.argsort(arr)
+    newest = np.maximum.accumulate(cap[order])
+    tk = np.arange(1.0, 999.0, 0.001)
+    age = tk - newest[np.searchsorted(arr[order], tk, side="right") - 1]
+    bound = worst_age(cfg, LinkImpairment())
+    assert bound == pytest.approx(0.63)
+    assert age.max() <= bound and age.max() > 0.98 * bound, age.max()
+    late = LinkImpairment(delay=0.05)
+    assert worst_age(cfg, late) == pytest.approx(0.68)
+    for net, sensing, msg in (
+        (NetworkConfig(localization_timeout=0.6), {}, r"^network\.localization_timeout: 0\.6 s is shorter than the newest detection's worst age 0\.63 s"),
+        (NetworkConfig(localization_timeout=0.65, localization=late), {}, r"^network\.localization_timeout: 0\.65 s .* worst age 0\.68 s"),
+        (NetworkConfig(), {"track_timeout_s": 1.0}, r"^sensing\.track_timeout_s: 1 s must exceed network\.localization_timeout = 1 s"),
+    ):  # fmt: skip
+        bad = dataclasses.replace(sc, network=net, sensing=dataclasses.replace(sc.sensing, **sensing))
+        with pytest.raises(ParameterError, match=msg):
+            fly_mod.fly(bad, tmp_path / "f")
+        assert not (tmp_path / "f").exists()

@@ -16,6 +16,7 @@ DIR/flight.json holds the link and timing statistics (no key material).
 from __future__ import annotations
 
 import json
+import math
 import select
 import signal
 import subprocess
@@ -101,6 +102,10 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
     names = list(scenario.names)
     net.validate(names)
     T, _, _ = control_period(net, scenario.integration.dt)
+    if scenario.sensing is not None:
+        from .observe import check_timeouts
+
+        check_timeouts(scenario, net)
     for who, _t in kills:
         if who != "station" and who not in names:
             raise ParameterError(
@@ -149,7 +154,7 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
                 Impairment(net.localization, rng.spawn(1)[0]),
             )
         )
-    hub = RelayHub(relays)
+    hub = RelayHub(relays, t0=math.inf)  # before the start (hub.t0 below) no blackout window applies
     children: dict[str, _Child] = {}
     common = ["--keys", str(keys_dir), "--state", str(state)]
     code = 0

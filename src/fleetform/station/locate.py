@@ -13,6 +13,11 @@ keeps its last truth, as a camera still sees a vehicle that stopped reporting). 
 sent when the flight clock reaches its modelled arrival t_capture + delay, so the station sees
 the thesis's delay chain plus the real link.
 
+Handshake (as between the station and its vehicles): locate sends STATUSTEXT ``scenario <hash>``
+to the station (4 Hz while waiting for the start, 1 Hz in flight) and compares the hash each
+vehicle sends on the truth link; a mismatch on either side stops that process with one line
+(exit 2).
+
 ATT_POS_MOCAP (MAVLink 2 common; docs/station.md): ``time_usec`` = t_capture (flight time, µs);
 x, y, z = ρ (m, NED); q = (cos ψ/2, 0, 0, sin ψ/2) the heading the camera read, all NaN without
 yaw. The agent a detection was identified as is the sending component: MAV_COMP_ID_USER1 + i for
@@ -133,6 +138,14 @@ class Locate:
         self.truth = [_Truth() for _ in range(n)]
         self.hash = wire.scenario_hash(scenario)
         self.sent = 0
+        self.announced = -math.inf
+
+    def announce(self, now: float, every: float) -> None:
+        """The handshake: STATUSTEXT ``scenario <hash>`` to the station, at most once per ``every`` s."""
+        if now - self.announced >= every:
+            s = self.senders[wire.LOCATE_COMPONENT]
+            self.end.send(s, wire.hash_text(s.mav, self.hash), self.to)
+            self.announced = now
 
     def _take(self, msgs, now: float) -> None:
         for msg in msgs:
@@ -142,7 +155,14 @@ class Locate:
             tr = self.truth[v - 1]
             tr.heard = now
             typ = msg.get_type()
-            if typ == "LOCAL_POSITION_NED":
+            if typ == "STATUSTEXT":
+                h = wire.text_hash(msg)
+                if h is not None and h != self.hash:
+                    raise ParameterError(
+                        f"handshake: vehicle {v} ({self.sc.names[v - 1]}) flies scenario {h}, "
+                        f"the localization source {self.hash}"
+                    )
+            elif typ == "LOCAL_POSITION_NED":
                 ms, rho, _ = wire.read_position(msg)
                 tr.position(ms, rho)
             elif typ == "ATTITUDE_QUATERNION":
@@ -151,7 +171,13 @@ class Locate:
 
     def fly(self, now_start: bool, record_path) -> int:
         duration = self.sc.integration.duration
-        start = wait_start(now_start, lambda: self._take(self.end.poll(), time.monotonic()))
+
+        def idle():  # while waiting for the start: the handshake with the vehicles and the station
+            now = time.monotonic()
+            self._take(self.end.poll(), now)
+            self.announce(now, 0.25)
+
+        start = wait_start(now_start, idle)
         queue = ArrivalQueue()
         t_done = 0.0
         rec: list[Detections] = []
@@ -162,6 +188,7 @@ class Locate:
                 if t > duration + 1.0:
                     break
                 self._take(self.end.poll(0.002), now)
+                self.announce(now, 1.0)
                 live = [
                     tr
                     for tr in self.truth

@@ -70,7 +70,9 @@ class NetworkConfig:
     hold_after / land_after: the vehicle watchdog (no valid command for that long → level at hover
     thrust / descend at ``descent_rate`` m/s and stop the motors on the ground); lost_after: the
     station marks a silent vehicle lost; localization_timeout: the station holds on the observer
-    this long without localization, then lands everyone. signing_window: clock skew allowed on a
+    once the newest detection of some agent is this old (from its capture), and lands everyone
+    after ``sensing.track_timeout_s``; at least the camera's worst age without loss
+    (:func:`fleetform.station.observe.check_timeouts`, checked at the start). signing_window: clock skew allowed on a
     stream's first signed frame. command_wait: how long past t_k a simulated vehicle waits for the
     command of t_k, and the station for the reports of t_k (s; 0 = strict real time; a
     software-in-the-loop aid on loaded machines). thrust_full_scale (× m g) and torque_full_scale (N m): the

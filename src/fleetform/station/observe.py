@@ -20,10 +20,42 @@ import dataclasses
 import numpy as np
 
 from ..control.controller import FleetState
+from ..errors import ParameterError
 from ..sensing.localization import Detections
 from ..vehicles import layout as L
 
-__all__ = ["StationObserver"]
+__all__ = ["StationObserver", "check_timeouts", "worst_age"]
+
+
+def worst_age(camera, link) -> float:
+    """The oldest the newest capture of an agent can be at the station with nothing lost (s):
+    the camera's worst delay (frame age + image search + hops, A.3: 0.43 s), plus one frame
+    period (the next frame can arrive that late too: 0.2 s at 5 Hz), plus what the localization
+    link adds at worst (``delay`` + 4 ``jitter`` + ``reorder_delay`` when it reorders). The A.3
+    camera on an ideal link: 0.63 s. ``camera``: a LocalizationConfig; ``link``: a LinkImpairment."""
+    extra = link.delay + 4.0 * link.jitter + (link.reorder_delay if link.reorder > 0 else 0.0)
+    return camera.worst_delay_s + 1.0 / camera.rate_hz + extra
+
+
+def check_timeouts(scenario, net) -> None:
+    """Refuse localization timeouts the camera trips without any loss (one line naming the field):
+    ``network.localization_timeout`` (the station's hold) must be at least :func:`worst_age`, and
+    ``sensing.track_timeout_s`` (its landing) longer than the hold's timeout. Each frame lost in
+    a row adds one frame period to the age (docs/station.md)."""
+    cam = scenario.sensing.localization
+    age = worst_age(cam, net.localization)
+    if net.localization_timeout < age:
+        raise ParameterError(
+            f"network.localization_timeout: {net.localization_timeout:g} s is shorter than the newest "
+            f"detection's worst age {age:.3g} s (camera worst delay {cam.worst_delay_s:.3g} s + frame "
+            f"period {1.0 / cam.rate_hz:.3g} s + localization link {age - cam.worst_delay_s - 1.0 / cam.rate_hz:.3g} s): "
+            "the station would hold without any loss"
+        )
+    if scenario.sensing.track_timeout_s <= net.localization_timeout:
+        raise ParameterError(
+            f"sensing.track_timeout_s: {scenario.sensing.track_timeout_s:g} s must exceed "
+            f"network.localization_timeout = {net.localization_timeout:g} s (the station holds, then lands)"
+        )
 
 
 class StationObserver:

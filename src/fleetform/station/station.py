@@ -77,9 +77,11 @@ class Station:
         X0 = pack(scenario)[0]
         self.observer = None
         self.start = None
+        self.locate_heard = scenario.sensing is None  # with [sensing] the handshake waits for it
         if scenario.sensing is not None:
-            from .observe import StationObserver
+            from .observe import StationObserver, check_timeouts
 
+            check_timeouts(scenario, self.net)
             _, steps, _ = control_period(self.net, scenario.integration.dt)
             self.observer = StationObserver(scenario, steps * scenario.integration.dt, X0)
         self.loc_events: list[tuple[float, str]] = []
@@ -118,9 +120,15 @@ class Station:
         for msg in msgs:
             v = msg.get_srcSystem()
             typ = msg.get_type()
-            if v == wire.LOCATE_SYSTEM and typ == "ATT_POS_MOCAP" and self.observer is not None:
-                if self.start is not None:
+            if v == wire.LOCATE_SYSTEM:
+                if typ == "ATT_POS_MOCAP" and self.observer is not None and self.start is not None:
                     self.observer.take_detection(read_detection(msg, len(self.names), now - self.start))
+                elif typ == "STATUSTEXT" and (h := wire.text_hash(msg)) is not None:
+                    if h != self.hash:
+                        raise ParameterError(
+                            f"handshake: the localization source (locate) flies scenario {h}, the station {self.hash}"
+                        )
+                    self.locate_heard = True
                 continue
             if v not in self.heard:
                 continue
@@ -146,16 +154,16 @@ class Station:
                     )
 
     def handshake(self) -> None:
-        """Wait until every vehicle has been heard with the same scenario hash."""
+        """Wait until every vehicle, and with ``[sensing]`` the localization source, has been heard
+        (a mismatched scenario hash stops the station in :meth:`_take`)."""
         deadline = time.monotonic() + self.handshake_s
         while time.monotonic() < deadline:
             self._take(self.end.poll(0.1), time.monotonic())
-            if all(h is not None for h in self.heard.values()):
+            if all(h is not None for h in self.heard.values()) and self.locate_heard:
                 return
         missing = [self.names[v - 1] for v, h in self.heard.items() if h is None]
-        raise ParameterError(
-            f"handshake: no vehicle message from {', '.join(missing)} within {self.handshake_s:g} s"
-        )
+        missing += [] if self.locate_heard else ["the localization source (locate)"]
+        raise ParameterError(f"handshake: no message from {', '.join(missing)} within {self.handshake_s:g} s")
 
     def announce(self) -> None:
         for v in self.active:

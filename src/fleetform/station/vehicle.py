@@ -166,6 +166,8 @@ class Vehicle:
     def announce(self) -> None:
         self.send(wire.heartbeat(self.sender.mav, True, self.mode))
         self.send(wire.hash_text(self.sender.mav, self.hash))
+        if self.imu is not None:  # the localization source compares it too (station/locate.py)
+            self.end.send(self.sender, wire.hash_text(self.sender.mav, self.hash), self.to_locate)
 
     def report(self, t: float) -> None:
         s = FleetState.from_packed(self.X)
