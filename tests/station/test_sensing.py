@@ -81,6 +81,32 @@ def test_camera_observer_and_localization_lost(tmp_path):
     assert np.allclose(res.X[-1, :, L.RHO + 2], net.ground)
 
 
+def test_split_mode_converges_through_30_percent_loss_on_every_link(tmp_path):
+    """Issue 10: appendix-a-pair-observer in split mode, 30 % of the datagrams lost on every
+    vehicle's uplink and downlink and on the localization link, on top of the camera's A.3 delays,
+    strict real time at 25 Hz: the formation converges from 1.5 m and its tracking error stays
+    below 10 cm over the last 3 s of a 13 s flight (measured: 8.5 cm over 9–12 s of a 12 s flight; over 30 s: max 8.2 cm after 8 s,
+    docs/station.md "Lossy flights"). The localization timeouts are raised for the lossy link
+    (3 s / 4 s: fifteen frames of one agent lost in a row), so the station never holds."""
+    duration = 13.0
+    sc = load(OBS, [f"integration.duration={duration}", "sensing.track_timeout_s=4.0"])
+    lossy = LinkImpairment(loss=0.3)
+    net = NetworkConfig(mode="split", control_rate=25.0, imu_rate=100.0, port=free_base(2), ground=1.0,
+                        descent_rate=1.0, uplink=lossy, downlink=lossy, localization=lossy,
+                        localization_timeout=3.0)  # fmt: skip
+    res, stats = flown(tmp_path, dataclasses.replace(sc, network=net))
+    e = np.linalg.norm(res.rho_e, axis=-1).max(axis=1)  # the worse agent's tracking error (m)
+    last = res.t >= duration - 3.0
+    print(f"tracking error {e[0]:.3g} m → max {e[last].max():.3g} m over the last 3 s")
+    assert e[0] > 1.0 and e[last].max() < 0.10, e[last].max()
+    st = stats["station"]
+    assert st["localization_events"] == [] and st["lost"] == {}, st
+    relay = stats["relays"]["localization"]
+    assert 0.2 < relay["lost"] / relay["received"] < 0.4, relay  # the loss did happen
+    for nm in sc.names:
+        assert stats["vehicles"][nm]["events"] == [], stats["vehicles"][nm]
+
+
 def test_locate_needs_a_camera(tmp_path):
     """A scenario without [sensing] has no camera to simulate: one line, before binding a port."""
     from fleetform.station.locate import Locate
@@ -91,20 +117,27 @@ def test_locate_needs_a_camera(tmp_path):
         Locate(load("thesis-4.3-pair-k1"), tmp_path)
 
 
-def _started(scenario_file, keys, *argv):
-    """A station process of fly's (``fleetform vehicle|locate ...``) waiting for its start, once it
-    printed ``ready`` (bound, compiled, handshaking)."""
+def _started(scenario_file, keys, *argvs):
+    """Processes of fly's (``fleetform vehicle|locate ...``, one per argv) started side by side
+    and waiting for their start, once each printed ``ready`` (bound, compiled, handshaking)."""
     import subprocess
     import sys
 
     from fleetform.station import fly as fly_mod
 
-    p = subprocess.Popen(
-        [sys.executable, "-c", fly_mod._MAIN, *argv, str(scenario_file), "--keys", str(keys)],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    assert p.stdout.readline().strip() == "ready", p.stderr.read()
-    return p
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", fly_mod._MAIN, *argv, str(scenario_file), "--keys", str(keys)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        for argv in argvs
+    ]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready", p.stderr.read()
+    return procs
 
 
 def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
@@ -126,7 +159,7 @@ def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
     b = save(dataclasses.replace(sc, description="another"), tmp_path / "b.toml")
     hexes = r"[0-9a-f]{16}"
     # the station (a) reads the hash of a locate (b) waiting for its start
-    loc = _started(b, k, "locate")
+    (loc,) = _started(b, k, ["locate"])
     try:
         code, err = _cli("station", str(a), "--keys", str(k), "--now")
     finally:
@@ -138,7 +171,7 @@ def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
         err[0],
     ), err
     # a locate (b) reads the hashes of vehicles (a) waiting for their start
-    veh = [_started(a, k, "vehicle", "--id", str(v)) for v in (1, 2)]
+    veh = _started(a, k, *(["vehicle", "--id", str(v)] for v in (1, 2)))
     try:
         code, err = _cli("locate", str(b), "--keys", str(k), "--now")
     finally:
