@@ -84,16 +84,20 @@ def test_camera_observer_and_localization_lost(tmp_path):
 def test_split_mode_converges_through_30_percent_loss_on_every_link(tmp_path):
     """Issue 10: appendix-a-pair-observer in split mode, 30 % of the datagrams lost on every
     vehicle's uplink and downlink and on the localization link, on top of the camera's A.3 delays,
-    strict real time at 25 Hz: the formation converges from 1.5 m and its tracking error stays
-    below 10 cm over the last 3 s of a 13 s flight (measured: 8.5 cm over 9–12 s of a 12 s flight; over 30 s: max 8.2 cm after 8 s,
-    docs/station.md "Lossy flights"). The localization timeouts are raised for the lossy link
-    (3 s / 4 s: fifteen frames of one agent lost in a row), so the station never holds."""
+    25 Hz: the formation converges from 1.5 m and its tracking error stays below 10 cm over the
+    last 3 s of a 13 s flight (measured 7.0 cm on 2 busy xdist workers; strict real time over
+    30 s: max 8.2 cm after 8 s, docs/station.md "Lossy flights"). ``command_wait`` 0.2 s keeps
+    the shared machine's load out of the loop (strict real time on 2 loaded workers, IMU samples
+    came after their tick, the observer lost both agents and the flight went 48 m off; with the
+    gate-aware watch the station now holds and lands then). The localization timeouts are
+    raised for the lossy link (3 s / 4 s: twelve frames of one agent lost in a row), so the
+    station never holds."""
     duration = 13.0
     sc = load(OBS, [f"integration.duration={duration}", "sensing.track_timeout_s=4.0"])
     lossy = LinkImpairment(loss=0.3)
     net = NetworkConfig(mode="split", control_rate=25.0, imu_rate=100.0, port=free_base(2), ground=1.0,
                         descent_rate=1.0, uplink=lossy, downlink=lossy, localization=lossy,
-                        localization_timeout=3.0)  # fmt: skip
+                        localization_timeout=3.0, command_wait=0.2)  # fmt: skip
     res, stats = flown(tmp_path, dataclasses.replace(sc, network=net))
     e = np.linalg.norm(res.rho_e, axis=-1).max(axis=1)  # the worse agent's tracking error (m)
     last = res.t >= duration - 3.0
@@ -220,3 +224,27 @@ def test_worst_age_of_the_newest_detection_and_timeouts_refused(tmp_path):
         with pytest.raises(ParameterError, match=msg):
             fly_mod.fly(bad, tmp_path / "f")
         assert not (tmp_path / "f").exists()
+
+
+def test_localization_watch_counts_only_detections_the_observer_applied():
+    """A detection outside the observer's χ² gate (5 m off its estimate) does not count as
+    localization for the station's watch; one at the estimate does."""
+    from fleetform.sensing.localization import Detections
+    from fleetform.sim.run import pack
+    from fleetform.station.observe import StationObserver
+
+    sc = load(OBS)
+    X0 = pack(sc)[0]
+    obs = StationObserver(sc, 0.01, X0)
+    obs.advance(0.5)
+    rho = obs.estimate(0.5, [0, 1]).rho
+
+    def frame(tc, pos):
+        return Detections(np.full(2, tc), np.full(2, 0.5), pos, np.zeros(2), np.arange(2), np.arange(2))
+
+    obs.take_detection(frame(0.2, rho + 5.0))
+    obs.advance(0.52)
+    assert np.all(obs.last_seen == 0.0) and obs.applied == 0 and obs.obs.rejected == 2
+    obs.take_detection(frame(0.3, rho))
+    obs.advance(0.54)
+    assert np.allclose(obs.last_seen, 0.3) and obs.applied == 2

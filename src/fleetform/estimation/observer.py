@@ -216,6 +216,7 @@ class Observer:
             d: (math.inf if c.gate_prob >= 1.0 else float(chi2.ppf(c.gate_prob, d))) for d in (3, 4)
         }
         self.applied = self.rejected = self.stale = 0
+        self.last_applied = np.full(n, -np.inf)  # per agent: the newest capture time applied (s)
 
     # -- properties -----------------------------------------------------------------------------------
     @property
@@ -342,6 +343,7 @@ class Observer:
             self._x[idx], self._P[idx] = x, P
         self.applied += int(ok.sum())
         self.rejected += int((~ok).sum())
+        self.last_applied[idx[ok]] = np.maximum(self.last_applied[idx[ok]], tc)
 
     def correct(self, detections: Detections) -> int:
         """Apply the detections (rows with 0 ≤ id < n; others ignored), frame by frame in capture order,

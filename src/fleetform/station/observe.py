@@ -9,8 +9,9 @@ instant t_k the observer is propagated through every tick up to t_k, all agents 
 agent whose sample of a tick was lost (or not yet received) holds its previous one (zero-order
 hold of the IMU, as the filter does between samples). Detections are identified and corrected
 (delay compensated from their capture time, the observer's buffer) after that propagation.
-``last_seen`` (n,) is the latest capture time applied per agent: the station's localization-lost
-watch.
+``last_seen`` (n,) is the latest capture time the observer applied per agent (inside its χ² gate):
+the station's localization-lost watch, so an estimate that lost its agent, whose detections all
+fall outside the gate, makes the station hold and land instead of flying on.
 """
 
 from __future__ import annotations
@@ -107,11 +108,10 @@ class StationObserver:
         if self.pending:
             det = self.identify(Detections.concatenate(self.pending), t)
             self.pending = []
-            self.obs.correct(det)
-            ok = (det.id >= 0) & (det.id < self.n)
-            for i in np.unique(det.id[ok]):
-                self.last_seen[i] = max(self.last_seen[i], det.t_capture[ok & (det.id == i)].max())
-            self.applied += int(ok.sum())
+            self.applied += self.obs.correct(det)
+            # a detection outside the observer's gate does not count: an estimate that lost its
+            # agent (every detection rejected) makes the station hold, then land
+            self.last_seen = np.maximum(self.last_seen, self.obs.last_applied)
 
     def estimate(self, t: float, rows) -> FleetState:
         rho, nu, R, om = self.obs.estimate(t)
