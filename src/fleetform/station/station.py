@@ -221,7 +221,8 @@ class Station:
                 late[k] = t_cycle - (start + tk)
                 gone = [
                     v for v in self.active
-                    if (self.heard[v] is not None and t_cycle - self.heard[v] > self.net.lost_after)
+                    # silence counts from the start: a message taken while waiting for it is older
+                    if (self.heard[v] is not None and t_cycle - max(self.heard[v], start) > self.net.lost_after)
                     or self.vmode[v] != "fly"
                 ]  # fmt: skip
                 if gone and commanding:
