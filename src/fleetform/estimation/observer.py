@@ -53,7 +53,8 @@ applies rows with ``0 ≤ id < n`` (IDs from an identification rule), returns th
 within the buffer or ahead of the last sample (extrapolated with the held sample; ω̂ is the bias-corrected
 gyro); ``covariance() -> (n, 15, 15)`` of δx at the last sample; ``error_state(rho, v, R, b_g=None,
 b_a=None) -> (n, 15)`` δx of a true state; attributes ``t`` (time of the last sample), ``velocity`` (n, 3)
-inertial, ``b_g``, ``b_a``, counters ``applied``, ``rejected``, ``stale``.
+inertial, ``b_g``, ``b_a``, counters ``applied``, ``rejected``, ``stale``; ``last_applied`` (n,) the newest capture time
+applied per agent (s, −inf before the first).
 ``nees(dx (..., d), P (..., d, d)) -> (...)`` the normalised estimation error squared.
 """
 
