@@ -53,7 +53,8 @@ applies rows with ``0 ≤ id < n`` (IDs from an identification rule), returns th
 within the buffer or ahead of the last sample (extrapolated with the held sample; ω̂ is the bias-corrected
 gyro); ``covariance() -> (n, 15, 15)`` of δx at the last sample; ``error_state(rho, v, R, b_g=None,
 b_a=None) -> (n, 15)`` δx of a true state; attributes ``t`` (time of the last sample), ``velocity`` (n, 3)
-inertial, ``b_g``, ``b_a``, counters ``applied``, ``rejected``, ``stale``.
+inertial, ``b_g``, ``b_a``, counters ``applied``, ``rejected``, ``stale``; ``last_applied`` (n,) the newest capture time
+applied per agent (s, −inf before the first).
 ``nees(dx (..., d), P (..., d, d)) -> (...)`` the normalised estimation error squared.
 """
 
@@ -216,6 +217,7 @@ class Observer:
             d: (math.inf if c.gate_prob >= 1.0 else float(chi2.ppf(c.gate_prob, d))) for d in (3, 4)
         }
         self.applied = self.rejected = self.stale = 0
+        self.last_applied = np.full(n, -np.inf)  # per agent: the newest capture time applied (s)
 
     # -- properties -----------------------------------------------------------------------------------
     @property
@@ -342,6 +344,7 @@ class Observer:
             self._x[idx], self._P[idx] = x, P
         self.applied += int(ok.sum())
         self.rejected += int((~ok).sum())
+        self.last_applied[idx[ok]] = np.maximum(self.last_applied[idx[ok]], tc)
 
     def correct(self, detections: Detections) -> int:
         """Apply the detections (rows with 0 ≤ id < n; others ignored), frame by frame in capture order,

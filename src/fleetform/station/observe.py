@@ -9,8 +9,9 @@ instant t_k the observer is propagated through every tick up to t_k, all agents 
 agent whose sample of a tick was lost (or not yet received) holds its previous one (zero-order
 hold of the IMU, as the filter does between samples). Detections are identified and corrected
 (delay compensated from their capture time, the observer's buffer) after that propagation.
-``last_seen`` (n,) is the latest capture time applied per agent: the station's localization-lost
-watch.
+``last_seen`` (n,) is the latest capture time the observer applied per agent (inside its χ² gate):
+the station's localization-lost watch, so an estimate that lost its agent, whose detections all
+fall outside the gate, makes the station hold and land instead of flying on.
 """
 
 from __future__ import annotations
@@ -20,10 +21,42 @@ import dataclasses
 import numpy as np
 
 from ..control.controller import FleetState
+from ..errors import ParameterError
 from ..sensing.localization import Detections
 from ..vehicles import layout as L
 
-__all__ = ["StationObserver"]
+__all__ = ["StationObserver", "check_timeouts", "worst_age"]
+
+
+def worst_age(camera, link) -> float:
+    """The oldest the newest capture of an agent can be at the station with nothing lost (s):
+    the camera's worst delay (frame age + image search + hops, A.3: 0.43 s), plus one frame
+    period (the next frame can arrive that late too: 0.2 s at 5 Hz), plus what the localization
+    link adds at worst (``delay`` + 4 ``jitter`` + ``reorder_delay`` when it reorders). The A.3
+    camera on an ideal link: 0.63 s. ``camera``: a LocalizationConfig; ``link``: a LinkImpairment."""
+    extra = link.delay + 4.0 * link.jitter + (link.reorder_delay if link.reorder > 0 else 0.0)
+    return camera.worst_delay_s + 1.0 / camera.rate_hz + extra
+
+
+def check_timeouts(scenario, net) -> None:
+    """Refuse localization timeouts the camera trips without any loss (one line naming the field):
+    ``network.localization_timeout`` (the station's hold) must be at least :func:`worst_age`, and
+    ``sensing.track_timeout_s`` (its landing) longer than the hold's timeout. Each frame lost in
+    a row adds one frame period to the age (docs/station.md)."""
+    cam = scenario.sensing.localization
+    age = worst_age(cam, net.localization)
+    if net.localization_timeout < age:
+        raise ParameterError(
+            f"network.localization_timeout: {net.localization_timeout:g} s is shorter than the newest "
+            f"detection's worst age {age:.3g} s (camera worst delay {cam.worst_delay_s:.3g} s + frame "
+            f"period {1.0 / cam.rate_hz:.3g} s + localization link {age - cam.worst_delay_s - 1.0 / cam.rate_hz:.3g} s): "
+            "the station would hold without any loss"
+        )
+    if scenario.sensing.track_timeout_s <= net.localization_timeout:
+        raise ParameterError(
+            f"sensing.track_timeout_s: {scenario.sensing.track_timeout_s:g} s must exceed "
+            f"network.localization_timeout = {net.localization_timeout:g} s (the station holds, then lands)"
+        )
 
 
 class StationObserver:
@@ -75,11 +108,10 @@ class StationObserver:
         if self.pending:
             det = self.identify(Detections.concatenate(self.pending), t)
             self.pending = []
-            self.obs.correct(det)
-            ok = (det.id >= 0) & (det.id < self.n)
-            for i in np.unique(det.id[ok]):
-                self.last_seen[i] = max(self.last_seen[i], det.t_capture[ok & (det.id == i)].max())
-            self.applied += int(ok.sum())
+            self.applied += self.obs.correct(det)
+            # a detection outside the observer's gate does not count: an estimate that lost its
+            # agent (every detection rejected) makes the station hold, then land
+            self.last_seen = np.maximum(self.last_seen, self.obs.last_applied)
 
     def estimate(self, t: float, rows) -> FleetState:
         rho, nu, R, om = self.obs.estimate(t)
