@@ -16,8 +16,18 @@ from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, run_and_write, s
 HELP = "run every shipped scenario and write a report"
 DESCRIPTION = (
     "Run every shipped scenario into DIR/<name>/ and write DIR/report.md with each "
-    "scenario's description, final errors, fault and figures. Exit 1 if any run faulted."
+    "scenario's description, final errors, fault and figures. The demo records every "
+    "scenario at most every RECORD_DT s (--record-dt; 0 keeps each scenario's own record_every, "
+    "as 'fleetform run' does) and a large fleet coarser (at most about AGENT_SAMPLES agent-samples "
+    "per study). Exit 1 if any run faulted."
 )
+
+#: the demo's record interval (s): a result for people, not a study's raw data (see docs/design.md)
+RECORD_DT = 0.05
+#: a study records at most about this many samples × agents (a 200-agent, 120 s run: every 0.6 s)
+AGENT_SAMPLES = 40_000
+#: but a short run keeps at least this many samples (a 6 s run: every 15 ms)
+MIN_SAMPLES = 400
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,7 +35,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", default="demo-output", help="output directory (default: %(default)s)"
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument(
+        "--record-dt", metavar="S", type=float, default=RECORD_DT,
+        help="record at most every S seconds, a large fleet coarser (default: %(default)s; "
+        "0: each scenario's own record_every)",
+    )  # fmt: skip
     set_argument(p)
+
+
+def demo_record_every(sc, record_dt: float) -> int:
+    """The record_every of ``sc`` in the demo: its own, raised to the steps of ``record_dt`` (or of
+    duration / :data:`MIN_SAMPLES` where that is shorter) and to those that keep samples × agents
+    near :data:`AGENT_SAMPLES`; never lowered; ``record_dt`` ≤ 0 keeps its own."""
+    integ = sc.integration
+    own = int(integ.record_every)
+    if not record_dt > 0.0:
+        return own
+    n = len(getattr(sc, "agents", ())) or 1
+    duration = float(integ.duration)
+    interval = max(min(float(record_dt), duration / MIN_SAMPLES), duration * n / AGENT_SAMPLES)
+    return max(own, int(round(interval / float(integ.dt))))
+
+
+def _demo_interval(sc, record_dt: float):
+    """``sc`` recorded at :func:`demo_record_every` if that passes the checks, else ``sc``."""
+    import dataclasses
+
+    k = demo_record_every(sc, record_dt)
+    if k == sc.integration.record_every:
+        return sc
+    coarse = dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=k))
+    return coarse if _valid(coarse) else sc
 
 
 def _valid(sc) -> bool:
@@ -38,8 +78,9 @@ def _valid(sc) -> bool:
     return True
 
 
-def prepare(names: list[str], assignments: Sequence[str]) -> dict[str, dict]:
-    """Build, override and check every scenario before anything runs.
+def prepare(names: list[str], assignments: Sequence[str], record_dt: float = 0.0) -> dict[str, dict]:
+    """Build, override and check every scenario before anything runs; each is recorded at the
+    demo's interval (:func:`demo_record_every`) unless ``assignments`` set ``integration.record_every``.
 
     A bad ``--set`` (unknown key, or a value that makes a valid scenario invalid) raises
     ParameterError: bad input, exit 2, nothing written. A shipped scenario that is broken by
@@ -62,21 +103,28 @@ def prepare(names: list[str], assignments: Sequence[str]) -> dict[str, dict]:
                 raise ParameterError(f"scenario '{name}' with --set: {one_line(exc)}") from None
             plan[name] = {"error": f"invalid scenario: {one_line(exc)}"}
             continue
+        if not any(str(a).split("=")[0].strip() == "integration.record_every" for a in assignments):
+            sc = _demo_interval(sc, record_dt)
         plan[name] = {"scenario": sc}
     return plan
 
 
 def handler(args: argparse.Namespace) -> int:
+    import math
+
     from .._atomic import write_text
+    from ..errors import ParameterError
     from ..scenarios import registry
     from ..viz.demo import write_demo_html
     from ..viz.demo_report import demo_markdown
     from ..viz.summary import errors_text, fault_text
 
+    if not (math.isfinite(args.record_dt) and args.record_dt >= 0.0):
+        raise ParameterError(f"--record-dt: must be a finite number of seconds ≥ 0, got {args.record_dt!r}")
     out = Path(args.out)
     names = registry.names()
     descs = {name: registry.describe(name) for name in names}
-    entries = prepare(names, args.set)
+    entries = prepare(names, args.set, args.record_dt)
     failed = False
     for k, name in enumerate(names, 1):
         entry = entries[name]

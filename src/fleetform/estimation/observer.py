@@ -63,7 +63,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
 
 from ..errors import ParameterError
 from ..geometry.rotations import exp_so3, log_so3
@@ -212,6 +211,8 @@ class Observer:
         self._buf = _Buffer(max(4, math.ceil(c.buffer_s * imu.rate_hz) + 2), n)
         self._buf.push(self.t, self._x, self._P)
         self._Rm = np.diag(np.square(c.position_std))
+        from scipy.stats import chi2  # on use: scipy.stats takes seconds to import (issue 11)
+
         self._gate = {
             d: (math.inf if c.gate_prob >= 1.0 else float(chi2.ppf(c.gate_prob, d))) for d in (3, 4)
         }

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..control.robust import RobustOptions
 from ..control.safety import SafetyFilter
@@ -93,6 +92,8 @@ def inverted_attitudes(n: int, seed: int) -> np.ndarray:
     tilt = np.deg2rad(rng.uniform(150.0, 175.0, n))
     ax = rng.uniform(-math.pi, math.pi, n)
     axes = np.stack([np.cos(ax), np.sin(ax), np.zeros(n)], axis=1)
+    from scipy.spatial.transform import Rotation  # on use: scipy.spatial costs ≈ 0.8 s to import
+
     return (Rotation.from_euler("z", psi[:, None]) * Rotation.from_rotvec(axes * tilt[:, None])).as_matrix()
 
 

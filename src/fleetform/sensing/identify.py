@@ -49,7 +49,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
 
 from ..errors import ParameterError
 from ._checks import nonnegative, positive, probability
@@ -141,6 +140,8 @@ class TrackerConfig:
     @property
     def gate(self) -> float:
         """χ²₃ quantile of gate_prob: the largest squared Mahalanobis distance kept."""
+        from scipy.stats import chi2  # on use: scipy.stats takes seconds to import (issue 11)
+
         return float(chi2.ppf(self.gate_prob, 3))
 
 

@@ -174,7 +174,8 @@ def write_html_report(result, path, title: str | None = None, max_frames: int = 
     :class:`~fleetform.unicycle.result.UnicycleResult` (robots in the plane) to ``path``
     (one self-contained HTML file, atomically; parent directories are created). At most
     ``max_frames`` evenly spread samples are animated (first and last included); the error plots
-    use up to ``max(2000, max_frames)``. Returns the path."""
+    use up to ``max(2000, max_frames)``; above 20 agents both are lowered to keep the page a few MB
+    (:func:`fleetform.viz.report_data.budget`). Returns the path."""
     path = Path(path)
     write_text(path, _build_html(_run_from_result(result), title, max_frames))
     return path

@@ -27,6 +27,24 @@ READOUT = {
 }  # fmt: skip
 #: at most this many points per error curve (the cursor values use the frames themselves)
 MAX_PLOT_POINTS = 2000
+#: a large fleet's page: at most this many agent-frames (frames × agents) animated and agent-points
+#: (points × agents) per error curve, so that the embedded data stays a few MB (a 200-agent run at the
+#: defaults would embed ≈ 600 × 200 frames of 20 numbers, ≈ 20 MB); at least MIN_FRAMES frames and
+#: MIN_PLOT_POINTS points are kept. Fleets up to 20 agents are not affected.
+AGENT_FRAMES = 12_000
+AGENT_POINTS = 40_000
+MIN_FRAMES = 60
+MIN_PLOT_POINTS = 200
+
+
+def budget(n: int, max_frames: int) -> tuple[int, int]:
+    """(animated frames, points per error curve) of a page of ``n`` agents that asks for
+    ``max_frames`` frames: ``max_frames`` and :data:`MAX_PLOT_POINTS`, lowered for a large fleet
+    (:data:`AGENT_FRAMES`, :data:`AGENT_POINTS`), never above what was asked."""
+    n = max(int(n), 1)
+    frames = min(max_frames, max(MIN_FRAMES, AGENT_FRAMES // n))
+    points = min(MAX_PLOT_POINTS, max(MIN_PLOT_POINTS, AGENT_POINTS // n))
+    return frames, max(points, frames)
 
 
 # --- numbers as compact JSON -----------------------------------------------------------------------
@@ -284,8 +302,9 @@ def _panels(vehicle: str) -> list[dict]:
 
 def _unicycle_payload(run: _Run, title: str, max_frames: int) -> dict:
     T = run.t.shape[0]
-    idx = _frame_indices(T, max_frames)
-    pidx = _frame_indices(T, max(MAX_PLOT_POINTS, max_frames))
+    frames, points = budget(len(run.names), max_frames)
+    idx = _frame_indices(T, frames)
+    pidx = _frame_indices(T, points)
     x = run.extra
     c, s = np.cos(x["phi_f"][idx]), np.sin(x["phi_f"][idx])
     z, o = np.zeros_like(c), np.ones_like(c)
@@ -327,9 +346,10 @@ def _payload(run: _Run, title: str, max_frames: int) -> dict:
         return _unicycle_payload(run, title, max_frames)
     T = run.t.shape[0]
     n = len(run.names)
-    idx = _frame_indices(T, max_frames)
+    frames, points = budget(n, max_frames)
+    idx = _frame_indices(T, frames)
     K = idx.size
-    pidx = _frame_indices(T, max(MAX_PLOT_POINTS, max_frames))
+    pidx = _frame_indices(T, points)
     tk = run.t[idx]
     formation = _formation_frames(run.scenario, tk) if run.scenario is not None else None
     return {
