@@ -21,6 +21,7 @@ from fleetform.sim.dataset import (
     to_dataset,
 )
 from fleetform.sim.model import InitialState
+from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
 from fleetform.vehicles.params import ParameterError
 
@@ -328,3 +329,62 @@ def test_demo_ok_and_bad_set(monkeypatch, tmp_path, capsys):
     assert cli.main(["demo", "--out", str(tmp_path / "e"), "--set", "integration.dt=-1"]) == 2
     assert "integration.dt" in _one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "e").exists()
+
+
+def test_demo_records_at_its_interval_unless_told(short_registry, tmp_path, capsys, monkeypatch):
+    """The demo records every 0.05 s (record_every 50 at dt = 1 ms) instead of the scenario's 10;
+    --record-dt 0 and an explicit --set integration.record_every keep what they say; the files
+    still reload bit for bit (what is stored is stored whole)."""
+    from fleetform.cli import demo
+
+    monkeypatch.setattr(demo, "MIN_SAMPLES", 10)  # the 1 s runs: 0.05 s gives 20 samples
+    demo_record_every = demo.demo_record_every
+    sc = short_registry[NAME][0]()
+    assert sc.integration.record_every == 10 and demo_record_every(sc, 0.05) == 50
+    out = tmp_path / "d"
+    assert cli.main(["demo", "--out", str(out), "--quiet"]) == 1  # "faulty" faults
+    ds = load_netcdf(out / NAME / "result.nc")
+    assert ds.attrs["record_every"] == 50 and ds.sizes["time"] == 21  # 1 s every 0.05 s
+    back = SimResult.from_netcdf(out / NAME / "result.nc")
+    again = run(dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=50)))
+    for key in ("t", "X", "U", "A", "S", "P"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(again, key), err_msg=key)
+    page = (out / "report.html").read_text(encoding="utf-8")
+    for name in short_registry:  # the top-level page links every study's own page
+        assert f'href="{name}/report.html"' in page, name
+    assert cli.main(["demo", "--out", str(tmp_path / "own"), "--quiet", "--record-dt", "0"]) == 1
+    assert load_netcdf(tmp_path / "own" / NAME / "result.nc").attrs["record_every"] == 10
+    argv = ["demo", "--out", str(tmp_path / "set"), "--quiet", "--set", "integration.record_every=20"]
+    assert cli.main(argv) == 1
+    assert load_netcdf(tmp_path / "set" / NAME / "result.nc").attrs["record_every"] == 20
+    capsys.readouterr()
+    assert cli.main(["demo", "--out", str(tmp_path / "bad"), "--record-dt", "-1"]) == 2
+    assert "--record-dt" in _one_error_line(capsys.readouterr().err) and not (tmp_path / "bad").exists()
+
+
+def test_demo_interval_never_lowers_and_bounds_a_large_fleet():
+    from fleetform.cli.demo import AGENT_SAMPLES, MIN_SAMPLES, demo_record_every
+
+    for name in registry.names():
+        sc = registry.get(name)
+        k, integ = demo_record_every(sc, 0.05), sc.integration
+        samples = integ.duration / (k * integ.dt)
+        assert k >= integ.record_every, name
+        assert samples * len(sc.agents) <= 1.05 * AGENT_SAMPLES or k == integ.record_every, name
+        short = samples < 0.95 * MIN_SAMPLES  # only where the fleet's budget asks for it
+        assert not short or k == integ.record_every or samples * len(sc.agents) >= 0.95 * AGENT_SAMPLES, name
+        assert demo_record_every(sc, 0.0) == integ.record_every
+
+
+def test_report_budget_leaves_small_fleets_alone_and_bounds_large_ones():
+    from fleetform.viz.report_data import AGENT_FRAMES, AGENT_POINTS, MAX_PLOT_POINTS, MIN_FRAMES, budget
+
+    for n in (1, 2, 5, 20):
+        assert budget(n, 600) == (600, MAX_PLOT_POINTS) and budget(n, 50) == (50, MAX_PLOT_POINTS)
+    assert budget(5, 5000) == (5000, 5000)  # what is asked, for a small fleet
+    for n in (21, 200, 10_000):
+        frames, points = budget(n, 600)
+        assert frames <= 600 and points <= MAX_PLOT_POINTS
+        assert frames * n <= AGENT_FRAMES or frames == MIN_FRAMES
+        assert points * n <= AGENT_POINTS or points == max(frames, 200)
+    assert budget(200, 600) == (60, 200)

@@ -30,18 +30,22 @@ MAX_PLOT_POINTS = 2000
 #: a large fleet's page: at most this many agent-frames (frames × agents) animated and agent-points
 #: (points × agents) per error curve, so that the embedded data stays a few MB (a 200-agent run at the
 #: defaults would embed ≈ 600 × 200 frames of 20 numbers, ≈ 20 MB); at least MIN_FRAMES frames and
-#: MIN_PLOT_POINTS points are kept. Fleets up to 20 agents are not affected.
+#: MIN_PLOT_POINTS points are kept. Fleets up to SMALL_FLEET agents are not affected.
 AGENT_FRAMES = 12_000
 AGENT_POINTS = 40_000
 MIN_FRAMES = 60
 MIN_PLOT_POINTS = 200
+SMALL_FLEET = 20
 
 
 def budget(n: int, max_frames: int) -> tuple[int, int]:
     """(animated frames, points per error curve) of a page of ``n`` agents that asks for
-    ``max_frames`` frames: ``max_frames`` and :data:`MAX_PLOT_POINTS`, lowered for a large fleet
-    (:data:`AGENT_FRAMES`, :data:`AGENT_POINTS`), never above what was asked."""
+    ``max_frames`` frames: ``max_frames`` and ``max(MAX_PLOT_POINTS, max_frames)`` up to
+    :data:`SMALL_FLEET` agents, else lowered to :data:`AGENT_FRAMES` / :data:`AGENT_POINTS` per
+    agent (never below :data:`MIN_FRAMES` / :data:`MIN_PLOT_POINTS`, never above what was asked)."""
     n = max(int(n), 1)
+    if n <= SMALL_FLEET:
+        return max_frames, max(MAX_PLOT_POINTS, max_frames)
     frames = min(max_frames, max(MIN_FRAMES, AGENT_FRAMES // n))
     points = min(MAX_PLOT_POINTS, max(MIN_PLOT_POINTS, AGENT_POINTS // n))
     return frames, max(points, frames)
