@@ -14,13 +14,6 @@ from pathlib import Path
 from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, run_and_write, set_argument
 
 HELP = "run every shipped scenario and write a report"
-DESCRIPTION = (
-    "Run every shipped scenario into DIR/<name>/ and write DIR/report.md with each "
-    "scenario's description, final errors, fault and figures. The demo records every "
-    "scenario at most every RECORD_DT s (--record-dt; 0 keeps each scenario's own record_every, "
-    "as 'fleetform run' does) and a large fleet coarser (at most about AGENT_SAMPLES agent-samples "
-    "per study). Exit 1 if any run faulted."
-)
 
 #: the demo's record interval (s): a result for people, not a study's raw data (see docs/design.md)
 RECORD_DT = 0.05
@@ -28,6 +21,15 @@ RECORD_DT = 0.05
 AGENT_SAMPLES = 40_000
 #: but a short run keeps at least this many samples (a 6 s run: every 15 ms)
 MIN_SAMPLES = 400
+
+DESCRIPTION = (
+    "Run every shipped scenario into DIR/<name>/ and write DIR/report.md with each "
+    "scenario's description, final errors, fault and figures. The demo records at most every "
+    f"{RECORD_DT} s (--record-dt; 0 keeps each scenario's own record_every, as 'fleetform run' does; "
+    f"a run shorter than {MIN_SAMPLES} such samples finer, a fleet coarser, to about "
+    f"{AGENT_SAMPLES} samples × agents; measured runs keep their control rate). "
+    "Exit 1 if any run faulted."
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -61,6 +63,8 @@ def _demo_interval(sc, record_dt: float):
     """``sc`` recorded at :func:`demo_record_every` if that passes the checks, else ``sc``."""
     import dataclasses
 
+    if getattr(sc, "sensing", None) is not None:  # a measured run records at its control rate anyway
+        return sc
     k = demo_record_every(sc, record_dt)
     if k == sc.integration.record_every:
         return sc
