@@ -388,3 +388,20 @@ def test_report_budget_leaves_small_fleets_alone_and_bounds_large_ones():
         assert frames * n <= AGENT_FRAMES or frames == MIN_FRAMES
         assert points * n <= AGENT_POINTS or points == max(frames, 200)
     assert budget(200, 600) == (60, 200)
+
+
+def test_check_does_not_import_what_it_does_not_use():
+    """Issue 11: `fleetform check` of a plain scenario loads neither scipy.stats (the measured runs'
+    χ² gates) nor scipy.spatial (robust-inverted's attitudes), nor matplotlib or xarray: each costs
+    a second or more of a first minute (docs/design.md)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom fleetform.cli import main\nrc = main(['check', 'thesis-4.3-single'])\n"
+        "heavy = [m for m in ('scipy.stats', 'scipy.spatial', 'matplotlib', 'xarray') if m in sys.modules]\n"
+        "print('HEAVY', heavy)\nsys.exit(rc)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "HEAVY []" in out.stdout, out.stdout
