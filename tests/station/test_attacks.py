@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 from mavlink_attack import raw_mav
+from ports import free_base
 
 from fleetform.api import load
 from fleetform.scenarios.files import save
@@ -94,7 +95,7 @@ def _start(*argv):
 
 
 def test_attacks_on_a_vehicle_and_replay_after_its_restart(tmp_path):
-    port = 14800
+    port = free_base(2)
     path, _ = _scenario(tmp_path, port, 5.0)
     keys, state = tmp_path / "keys", tmp_path / "state"
     make_keys(keys, [1, 2])
@@ -137,7 +138,7 @@ def test_attacks_on_a_vehicle_and_replay_after_its_restart(tmp_path):
 
 
 def test_attacks_on_the_station(tmp_path):
-    port = 14820
+    port = free_base(2)
     path, sc = _scenario(tmp_path, port, 4.0)
     keys = tmp_path / "keys"
     make_keys(keys, [1, 2])

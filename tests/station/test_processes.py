@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 import pytest
+from ports import free_base
 
 from fleetform.api import load
 from fleetform.scenarios.files import save
@@ -54,7 +55,7 @@ def _events(stats, name):
 
 
 def test_ideal_links_reproduce_run(tmp_path):
-    sc = _scenario(3.0, 14700, command_wait=0.2)
+    sc = _scenario(3.0, free_base(2), command_wait=0.2)
     code, res, stats = _flight(tmp_path, sc)
     assert code == 0
     off = run(dataclasses.replace(sc, network=None))
@@ -73,7 +74,7 @@ def test_ideal_links_reproduce_run(tmp_path):
 def test_command_blackout_one_vehicle_holds_then_lands(tmp_path):
     t_b = 1.0
     sc = _scenario(
-        6.0, 14710,
+        6.0, free_base(2),
         agents=(("uav2", LinkImpairment(), LinkImpairment(blackouts=((t_b, 100.0),))),),
     )  # fmt: skip
     code, res, stats = _flight(tmp_path, sc)
@@ -94,7 +95,7 @@ def test_command_blackout_one_vehicle_holds_then_lands(tmp_path):
 
 
 def test_station_sigkill_all_vehicles_land(tmp_path):
-    sc = _scenario(6.0, 14720)
+    sc = _scenario(6.0, free_base(2))
     code, res, stats = _flight(tmp_path, sc, kills=[("station", 1.0)])
     for nm in sc.names:
         modes = [m for _, m in _events(stats, nm)]
@@ -104,7 +105,7 @@ def test_station_sigkill_all_vehicles_land(tmp_path):
 
 def test_vehicle_sigkill_marked_lost_others_continue(tmp_path):
     t_k = 1.0
-    sc = _scenario(3.0, 14730)
+    sc = _scenario(3.0, free_base(2))
     code, res, stats = _flight(tmp_path, sc, kills=[("uav2", t_k)])
     lost = stats["station"]["lost"]
     assert set(lost) == {"uav2"} and t_k < lost["uav2"] <= t_k + sc.network.lost_after + 0.1
@@ -145,16 +146,17 @@ def test_key_file_missing_or_world_readable(tmp_path):
 
 
 def test_port_in_use_fly_stops_cleanly(tmp_path):
-    sc = _scenario(1.0, 14740)
+    port = free_base(2)
+    sc = _scenario(1.0, port)
     blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    blocker.bind(("127.0.0.1", 14740))  # the station's port
+    blocker.bind(("127.0.0.1", port))  # the station's port
     try:
         code = fly_mod.fly(sc, tmp_path / "f")
     finally:
         blocker.close()
     assert code == 2
     log = (tmp_path / "f" / "logs" / "station.log").read_text()
-    assert "error: network: UDP port 14740 on 127.0.0.1 is in use" in log
+    assert f"error: network: UDP port {port} on 127.0.0.1 is in use" in log
     _assert_no_children()
 
 
@@ -163,8 +165,9 @@ def test_mismatched_scenario_refused_at_handshake(tmp_path):
 
     k = tmp_path / "k"
     make_keys(k, [1, 2])
-    a = save(_scenario(2.0, 14750), tmp_path / "a.toml")
-    b = save(dataclasses.replace(_scenario(2.0, 14750), description="another"), tmp_path / "b.toml")
+    port = free_base(2)
+    a = save(_scenario(2.0, port), tmp_path / "a.toml")
+    b = save(dataclasses.replace(_scenario(2.0, port), description="another"), tmp_path / "b.toml")
     veh = [
         subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "vehicle", "--id", str(v), str(a), "--keys", str(k)],
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -197,7 +200,7 @@ def test_rate_the_machine_cannot_hold(tmp_path):
     sc = fleet(100).scenario
     sc = dataclasses.replace(
         sc, integration=dataclasses.replace(sc.integration, duration=1.0),
-        network=NetworkConfig(control_rate=1000.0, imu_rate=1000.0, port=14760),
+        network=NetworkConfig(control_rate=1000.0, imu_rate=1000.0, port=free_base(2)),
     )  # fmt: skip
     path = save(sc, tmp_path / "fast.toml")
     code, err = _cli("station", str(path), "--keys", str(tmp_path / "k"), "--now")

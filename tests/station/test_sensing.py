@@ -8,7 +8,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_split import flown, free_base
+from ports import free_base
+from test_split import flown
 
 from fleetform.api import load
 from fleetform.errors import ParameterError

@@ -7,46 +7,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import socket
 
 import numpy as np
+from ports import free_base
 
 from fleetform.api import load
 from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
 from fleetform.station import fly as fly_mod
 from fleetform.station.network import LinkImpairment, NetworkConfig
-from fleetform.station.runtime import Ports
 from fleetform.vehicles import layout as L
 
 PAIR = "thesis-4.3-pair-k1"
-
-
-def free_base(n: int, tries: int = 50) -> int:
-    """A port base B (network.port) whose station, vehicle and relay ports are all free: B from a
-    port the kernel hands out (bind port 0), every port of the block checked by binding it."""
-    for _ in range(tries):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1] // 10 * 10
-        if not 1024 <= base <= 60000 - 300:
-            continue
-        p = Ports(base)
-        want = [p.station, p.localization_relay]
-        want += [f(v) for v in range(1, n + 1) for f in (p.vehicle, p.uplink_relay, p.downlink_relay)]
-        socks = []
-        try:
-            for port in want:
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free block of ports on 127.0.0.1")
 
 
 def flown(tmp_path, sc):
