@@ -12,6 +12,7 @@ import dataclasses
 import json
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -224,3 +225,37 @@ def _alive(pid: int) -> bool:
         return False
     with open(f"/proc/{pid}/stat") as fh:
         return fh.read().split()[2] != "Z"
+
+
+def test_ctrl_c_on_fly_lands_everyone_then_writes_the_result(tmp_path):
+    """Ctrl-C as a terminal sends it, to fly's whole process group: fly alone handles it (its
+    children ignore SIGINT), stops the station, waits while every vehicle lands on its watchdog,
+    writes result.nc and flight.json, says so in one line and exits 130; nothing is left running."""
+    sc = _scenario(30.0, free_base(2))
+    path = save(sc, tmp_path / "pair.toml")
+    out = tmp_path / "flight"
+    p = subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "fly", str(path), "--out", str(out)],
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+        line = p.stderr.readline()  # "flying …" once every process has started
+        assert line.startswith("flying "), line
+        time.sleep(2.0)
+        os.killpg(p.pid, signal.SIGINT)
+        err = p.stderr.read()
+        assert p.wait(120) == 130, err
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    lines = err.strip().splitlines()
+    assert lines == [
+        f"error: interrupted; the vehicles landed; wrote {out}/result.nc and {out}/flight.json"
+    ], err
+    stats = json.loads((out / "flight.json").read_text())
+    res = SimResult.from_netcdf(out / "result.nc")
+    for nm in sc.names:
+        modes = [m for _, m in _events(stats, nm)]
+        assert modes[-3:] == ["hold", "land", "landed"], (nm, modes)
+        assert res.X[-1, sc.names.index(nm), L.RHO + 2] == pytest.approx(sc.network.ground)
+    time.sleep(0.5)
+    with pytest.raises(ProcessLookupError):  # no process of fly's group is left
+        os.killpg(p.pid, 0)

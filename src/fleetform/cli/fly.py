@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 HELP = "fly a scenario with the station and its vehicles as processes"
 DESCRIPTION = "Start the station and every vehicle on loopback (relays for impaired links), fly the scenario, stop them, and write DIR/result.nc (the format of run) and DIR/flight.json (docs/station.md)."
@@ -36,7 +37,10 @@ def handler(args: argparse.Namespace) -> int:
             kills.append((who, float(t)))
         except ValueError:
             raise ParameterError(f"fly --kill: expected WHO@SECONDS, got {k!r}") from None
-    code = fly(sc, args.out, keys=args.keys, kills=kills)
+    code = fly(sc, args.out, keys=args.keys, kills=kills, announce=True)
     if code in (0, 1):
         print(f"wrote {args.out}/result.nc and {args.out}/flight.json")
+    elif code == 130:
+        print(f"error: interrupted; the vehicles landed; wrote {args.out}/result.nc and {args.out}/flight.json",
+              file=sys.stderr)  # fmt: skip
     return code

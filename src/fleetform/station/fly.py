@@ -40,6 +40,15 @@ __all__ = ["fly"]
 _MAIN = "import sys; from fleetform.cli import main; sys.exit(main())"
 
 
+def _child_preexec() -> None:
+    """In each child before it starts: die with ``fly``, and ignore Ctrl-C. A terminal's Ctrl-C
+    goes to the whole process group; ``fly`` alone handles it (it stops the station, so that the
+    vehicles land on their watchdogs, then writes the result), and a vehicle that died of the
+    same SIGINT would stop mid-air instead of landing."""
+    die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class _Child:
     def __init__(self, name: str, argv: list[str], log: Path):
         self.name = name
@@ -47,7 +56,7 @@ class _Child:
         self.logf = open(log, "wb")
         self.proc = subprocess.Popen(
             [sys.executable, "-c", _MAIN, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            stderr=self.logf, preexec_fn=die_with_parent,
+            stderr=self.logf, preexec_fn=_child_preexec,
         )  # fmt: skip
 
     def last_error(self) -> str:
@@ -95,9 +104,11 @@ class _ChildFailed(Exception):
         self.child, self.code = child, code
 
 
-def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, status: bool = False) -> int:
+def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, status: bool = False,
+        announce: bool = False) -> int:  # fmt: skip
     """Fly ``scenario`` (validated) with its processes; writes DIR/result.nc and DIR/flight.json.
-    Returns the exit code (0 ok, 1 a failure during the flight, 2 bad input at the start)."""
+    Returns the exit code (0 ok, 1 a failure during the flight, 2 bad input at the start, 130
+    Ctrl-C: everyone landed, the result written). ``announce``: one line on stderr at the start."""
     net = scenario.network or NetworkConfig()
     names = list(scenario.names)
     net.validate(names)
@@ -179,6 +190,9 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         hub.t0 = t0
         for c in children.values():
             c.start(t0)
+        if announce:
+            print(f"flying {scenario.name or 'the scenario'}: {len(names)} vehicles, {net.mode} mode, "
+                  f"{scenario.integration.duration:g} s (Ctrl-C lands everyone)", file=sys.stderr, flush=True)  # fmt: skip
         pending = sorted(kills, key=lambda x: x[1])
         deadline = t0 + scenario.integration.duration + 30.0
         while time.monotonic() < deadline and any(c.proc.poll() is None for c in children.values()):
@@ -196,8 +210,7 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         code = 130
         if "station" in children:
             children["station"].stop()
-        depth = max(0.0, net.ground - min(scenario.agents[i].initial.rho[2] for i in range(len(names))))
-        time.sleep(net.land_after + depth / net.descent_rate + 1.0)
+        _wait_landed(out, vids, [children.get(nm) for nm in names], net.land_after + LANDING_TIMEOUT)
     except _ChildFailed as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.code
@@ -207,6 +220,35 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         hub.close()
     _write_result(scenario, out, T, hub.stats(), kills)
     return code
+
+
+#: after Ctrl-C, how long (s) beyond net.land_after fly waits for every vehicle to be on the ground
+LANDING_TIMEOUT = 120.0
+
+
+def _wait_landed(out: Path, vids, procs, timeout: float) -> None:
+    """Wait until every vehicle's record (flushed by the vehicle every second) ends in ``landed``,
+    or its process has ended, or ``timeout`` (s) has passed."""
+    import zipfile
+
+    from .vehicle import MODES
+
+    deadline = time.monotonic() + timeout
+    landed = MODES.index("landed")
+    while time.monotonic() < deadline:
+        done = 0
+        for v, c in zip(vids, procs, strict=True):
+            if c is None or c.proc.poll() is not None:
+                done += 1
+                continue
+            try:
+                mode = np.load(out / "records" / f"vehicle-{v}.npz")["mode"]
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # not flushed yet
+                continue
+            done += bool(mode.size and mode[-1] == landed)
+        if done == len(vids):
+            return
+        time.sleep(0.25)
 
 
 def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> None:
