@@ -156,12 +156,9 @@ class Locate:
             tr.heard = now
             typ = msg.get_type()
             if typ == "STATUSTEXT":
-                h = wire.text_hash(msg)
-                if h is not None and h != self.hash:
-                    raise ParameterError(
-                        f"handshake: vehicle {v} ({self.sc.names[v - 1]}) flies scenario {h}, "
-                        f"the localization source {self.hash}"
-                    )
+                wire.check_hash(msg, self.hash, lambda h, v=v: (
+                    f"handshake: vehicle {v} ({self.sc.names[v - 1]}) flies scenario {h}, "
+                    f"the localization source {self.hash}"))  # fmt: skip
             elif typ == "LOCAL_POSITION_NED":
                 ms, rho, _ = wire.read_position(msg)
                 tr.position(ms, rho)

@@ -123,11 +123,8 @@ class Station:
             if v == wire.LOCATE_SYSTEM:
                 if typ == "ATT_POS_MOCAP" and self.observer is not None and self.start is not None:
                     self.observer.take_detection(read_detection(msg, len(self.names), now - self.start))
-                elif typ == "STATUSTEXT" and (h := wire.text_hash(msg)) is not None:
-                    if h != self.hash:
-                        raise ParameterError(
-                            f"handshake: the localization source (locate) flies scenario {h}, the station {self.hash}"
-                        )
+                elif typ == "STATUSTEXT" and wire.check_hash(msg, self.hash, lambda h: (
+                        f"handshake: the localization source (locate) flies scenario {h}, the station {self.hash}")):  # fmt: skip
                     self.locate_heard = True
                 continue
             if v not in self.heard:
@@ -147,11 +144,8 @@ class Station:
             elif typ == "HEARTBEAT":
                 self.vmode[v] = wire.STATUS_MODE.get(msg.system_status, "fly")
             elif typ == "STATUSTEXT":
-                h = wire.text_hash(msg)
-                if h is not None and h != self.hash:
-                    raise ParameterError(
-                        f"handshake: vehicle {v} ({self.names[v - 1]}) flies scenario {h}, the station {self.hash}"
-                    )
+                wire.check_hash(msg, self.hash, lambda h, v=v: (
+                    f"handshake: vehicle {v} ({self.names[v - 1]}) flies scenario {h}, the station {self.hash}"))  # fmt: skip
 
     def handshake(self) -> None:
         """Wait until every vehicle, and with ``[sensing]`` the localization source, has been heard

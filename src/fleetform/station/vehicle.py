@@ -181,11 +181,8 @@ class Vehicle:
         for msg in msgs:
             typ = msg.get_type()
             if typ == "STATUSTEXT":
-                h = wire.text_hash(msg)
-                if h is not None and h != self.hash:
-                    raise ParameterError(
-                        f"handshake: vehicle {self.vid} ({self.name}) flies scenario {self.hash}, the station {h}"
-                    )
+                wire.check_hash(msg, self.hash, lambda h: (
+                    f"handshake: vehicle {self.vid} ({self.name}) flies scenario {self.hash}, the station {h}"))  # fmt: skip
             elif typ == "SET_ACTUATOR_CONTROL_TARGET" and not self.split and self.mode in ("fly", "hold"):
                 tk, f, tau, k = wire.read_command(msg, self.f_full, self.tau_full)
                 if not self._accept(k, tk, t):

@@ -85,6 +85,17 @@ def text_hash(msg) -> str | None:
     return text.split()[1] if text.startswith("scenario ") and len(text.split()) == 2 else None
 
 
+def check_hash(msg, own: str, mismatch) -> bool:
+    """The handshake's comparison: True if the STATUSTEXT ``msg`` carries a scenario hash, which must
+    be ``own``; a different one raises ParameterError(``mismatch(theirs)``), one line naming both."""
+    h = text_hash(msg)
+    if h is not None and h != own:
+        from ..errors import ParameterError
+
+        raise ParameterError(mismatch(h))
+    return h is not None
+
+
 def state_messages(mav, t: float, rho, v, R, omega) -> tuple:
     """LOCAL_POSITION_NED and ATTITUDE_QUATERNION of one vehicle at flight time t (s)."""
     ms = int(round(t * 1000))
