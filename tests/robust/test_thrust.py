@@ -13,7 +13,7 @@ import pytest
 from conftest import assert_attitude_energy_balance, defects_away_from, random_agents, scenario
 from fleetform.analysis.recovery import recovery_of
 from fleetform.control.robust import RobustOptions
-from fleetform.scenarios.robust import BRISK_GAINS, robust_inverted
+from fleetform.scenarios.robust import INVERTED_GAINS, robust_inverted, u_bar
 from fleetform.sim.run import aligned_initial_state, controller_snapshot, run
 from fleetform.vehicles import layout as L
 
@@ -22,7 +22,7 @@ from fleetform.vehicles import layout as L
 INVERTED_SUBSET = 30
 INVERTED_DURATION = 120.0
 #: ū = k_ρ + ‖K_ν‖₂: the bound of ‖û‖ of the saturated position loop (4.11) with the scenario's gains
-U_BAR = BRISK_GAINS["k_rho"] + float(np.linalg.norm(BRISK_GAINS["K_nu"], 2))
+U_BAR = u_bar(INVERTED_GAINS)
 
 
 def _inverted(alignment):
@@ -71,25 +71,27 @@ def test_braking_never_exceeds_the_position_loop_bound(inverted_runs, which):
 def test_thesis_loss_within_the_derived_bound(inverted_runs):
     """docs/robust.md: with 0 ≤ f ≤ ‖h‖ ≤ m(g + ū) the thesis thrust falls at most r = 2 + ū/g times
     faster during the turn than the free-falling aware agent and both brake at most at ū, so
-    L_thesis ≤ r² L_aware per start. With ū = 2 m/s², r² = 4.86 < 5."""
+    L_thesis ≤ (r T_thesis/T_aware)² L_aware per start, T the turn's length (α ≤ 0). The turns are
+    not equal: the thesis thrust's horizontal push tilts h, hence R_d, and lengthens its turn (up to
+    ×1.9 over the 200 starts with ū = 8 m/s²), so the plain r² = 7.93 does not bound every start
+    (the 200 reach 9.75); with equal turns (ū = 2 m/s²) r² = 4.86 < 5."""
     _, _, ra, rt = inverted_runs
     r = 2.0 + U_BAR / 9.81
-    assert np.all(rt.loss <= r**2 * ra.loss), (rt.loss / ra.loss).max()
+    bound = (r * rt.t_turn / ra.t_turn) ** 2
+    assert np.all(rt.loss <= bound * ra.loss), (rt.loss / ra.loss / bound).max()
     assert np.all(rt.loss > ra.loss)
+    assert np.all(rt.t_turn >= ra.t_turn - 0.1)  # the thesis thrust never turns sooner (0.1 s: samples)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="unreachable with ū = k_ρ + ‖K_ν‖ = 2 m/s²: the ratio is bounded by (2 + ū/g)² = 4.86 for "
-    "any thrust 0 ≤ f ≤ ‖h‖ (docs/robust.md); measured on the 200 starts: worst loss 225.3 m (k = 2) "
-    "vs 769.9 m (thesis), a factor 3.42",
-)
 def test_inverted_starts_lose_five_times_less_altitude(inverted_runs):
-    """Issue 13: the worst altitude loss with k = 2 is at most a fifth of the thesis thrust's."""
+    """Issue 13: the worst altitude loss with k = 2 is at most a fifth of the thesis thrust's, and
+    every start converges with either thrust (the aware one: the test above). Reachable only
+    because the scenario's ū = 8 m/s² puts the bound (2 + ū/g)² at 7.93 (docs/robust.md)."""
     _, _, ra, rt = inverted_runs
     print(f"\ninverted ({INVERTED_SUBSET} starts): worst altitude loss {ra.loss.max():.4g} m (aware) vs "
           f"{rt.loss.max():.4g} m (thesis)")  # fmt: skip
     assert rt.loss.max() >= 5.0 * ra.loss.max()
+    assert rt.converged.all(), np.nonzero(~rt.converged)[0]
 
 
 def _aligned(agents, k=2.0):

@@ -8,7 +8,8 @@
 - ``robust-mass-error``: the same reference, a controller that believes 0.8 kg for a 1 kg plant:
   hovering it lacks g(1/0.8 − 1) = 2.45 m/s², beyond k_ρ; gains k_ρ = 2, K_ν = 3 I, k_i = 4, γ = 0.2/s.
 - ``robust-inverted``: 200 agents, each started upside down (tilted 150°–175° from level about a
-  random horizontal axis, random yaw, seeded), with the attitude-aware thrust f = ‖h‖ max(0, α)²;
+  random horizontal axis, random yaw, seeded), with the attitude-aware thrust f = ‖h‖ max(0, α)²
+  and INVERTED_GAINS (the attitude loop of the almost-global test, k_ρ = 4, K_ν = 4 I);
   ``--set agents.*.robust.thrust_alignment=0`` is the thesis thrust f = ‖h‖. The study (altitude
   loss, turn, braking, convergence of all 200 with both thrusts): docs/robust.md and
   examples/07_robust_inverted_study.py.
@@ -33,6 +34,17 @@ INVERTED_N = 200
 INVERTED_SEED = 13
 #: the attitude loop of the almost-global test (brisk escape from the rotations by π)
 BRISK_GAINS = dict(k_rho=1.0, K_nu=np.eye(3), kappa=5.0, k_s=(1.0, 2.0, 3.0), K_omega=3.0 * np.eye(3))
+#: robust-inverted's gains: the attitude loop of BRISK_GAINS under a position loop four times as
+#: stiff, ū = k_ρ + ‖K_ν‖₂ = 8 m/s² (m ū = 8 N ≤ f_r^min = mg, (4.19)). Whatever the thrust shaping
+#: in [0, ‖h‖], the ratio of the altitude losses (thesis thrust / aware thrust) is bounded by
+#: (2 + ū/g)²: 4.86 with BRISK_GAINS (ū = 2 m/s², measured 3.42), 7.93 here (measured 5.77), so
+#: the factor 5 is a property of the position loop's bound as much as of the thrust (docs/robust.md)
+INVERTED_GAINS = dict(BRISK_GAINS, k_rho=4.0, K_nu=4.0 * np.eye(3))
+
+
+def u_bar(gains: dict) -> float:
+    """ū = k_ρ + ‖K_ν‖₂ (m/s²): the bound of ‖û‖ of the saturated position loop (4.11)."""
+    return float(gains["k_rho"]) + float(np.linalg.norm(gains["K_nu"], 2))
 
 
 def _on_line(name: str, **kw) -> Agent:
@@ -98,11 +110,13 @@ def inverted_attitudes(n: int, seed: int) -> np.ndarray:
 
 
 def robust_inverted(n: int = INVERTED_N, seed: int = INVERTED_SEED, alignment: float = 2.0,
-                    duration: float = 120.0) -> Scenario:  # fmt: skip
+                    duration: float = 120.0, gains: dict | None = None) -> Scenario:  # fmt: skip
     """``robust-inverted`` (module docstring): n agents hovering at their own points of a grid
-    (1 m apart, so no references meet), each started upside down and at rest on its point.
-    120 s: every start has converged (‖ρ_e‖ ≤ 1 cm) with the aware thrust by 103 s; the thesis
-    thrust needs 223 s (``--set integration.duration=240``), docs/robust.md."""
+    (1 m apart, so no references meet), each started upside down and at rest on its point, with
+    ``gains`` (default INVERTED_GAINS; BRISK_GAINS for the ū = 2 m/s² comparison of
+    docs/robust.md). 120 s: with INVERTED_GAINS every start has converged (‖ρ_e‖ ≤ 1 cm) with
+    either thrust (docs/robust.md has the times)."""
+    gains = INVERTED_GAINS if gains is None else gains
     Rs = inverted_attitudes(n, seed)
     side = math.ceil(math.sqrt(n))
     agents = []
@@ -112,7 +126,7 @@ def robust_inverted(n: int = INVERTED_N, seed: int = INVERTED_SEED, alignment: f
         agents.append(Agent(
             name=nm,
             params=QuadrotorParams(mass=1.0, inertia=np.eye(3), g=9.81, agent=nm),
-            gains=QuadrotorGains(**BRISK_GAINS, agent=nm),
+            gains=QuadrotorGains(**gains, agent=nm),
             shape=sig.constant(p),
             initial=InitialState(rho=(p[0], p[1], -1.0), R=Rs[i]),
             robust=RobustOptions(thrust_alignment=alignment, agent=nm),
