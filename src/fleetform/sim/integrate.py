@@ -58,7 +58,6 @@ def frame_at(form, ws, t):
 PART_SWEEP1 = 1  # sweep 1 of a coupled law
 PART_SWEEP2 = 2  # sweep 2 of a coupled law
 PART_FINAL = 3  # the final sweep (attitude loop)
-PART_UNCOUPLED = 4  # law (4.11), sweeps 1, 2 and the final sweep in turn (law none)
 
 
 @njit
@@ -72,17 +71,12 @@ def agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A):
 
 @njit
 def agent_after_reference(part, i, X, P, Rf_jet, wf_jet, S, U, A):
-    """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code."""
-    if part == PART_UNCOUPLED:
-        law_uncoupled(i, P, S, 0)
-        sweep1(i, X, P, Rf_jet, wf_jet, S)
-        law_uncoupled(i, P, S, 1)
-        sweep2(i, X, P, Rf_jet, wf_jet, S)
-        law_uncoupled(i, P, S, 2)
-    elif part == PART_SWEEP1:
+    """One agent's share of the controller after sweep 0 (``part``: PART_*); returns its fault code.
+    Each sweep appears once, so each literal ``part`` compiles one sweep (compile time)."""
+    if part == PART_SWEEP1:
         sweep1(i, X, P, Rf_jet, wf_jet, S)
         return 0
-    elif part == PART_SWEEP2:
+    if part == PART_SWEEP2:
         sweep2(i, X, P, Rf_jet, wf_jet, S)
         return 0
     return final_sweep(i, X, P, Rf_jet, S, U, A)
@@ -118,9 +112,23 @@ def after_reference_fleet(part, X, P, Rf_jet, wf_jet, S, U, A):
 
 
 @njit
+def uncoupled_law_fleet(P, S, order):
+    """The single-agent law (4.11) of order ``order`` for every agent (law ``none``)."""
+    for i in range(S.shape[0]):
+        law_uncoupled(i, P, S, order)
+
+
+@njit
 def controller_uncoupled(X, P, Rf_jet, wf_jet, S, U, A):
-    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0."""
-    return after_reference_fleet(PART_UNCOUPLED, X, P, Rf_jet, wf_jet, S, U, A)
+    """All agents with the single-agent law (4.11) (no coupling: law ``none``), after sweep 0: the
+    sweeps of :func:`controller_coupled` with the law of each agent alone; per agent the same
+    arithmetic in the same order as law, sweep 1, law, sweep 2, law, final sweep in turn."""
+    uncoupled_law_fleet(P, S, 0)
+    after_reference_fleet(PART_SWEEP1, X, P, Rf_jet, wf_jet, S, U, A)
+    uncoupled_law_fleet(P, S, 1)
+    after_reference_fleet(PART_SWEEP2, X, P, Rf_jet, wf_jet, S, U, A)
+    uncoupled_law_fleet(P, S, 2)
+    return after_reference_fleet(PART_FINAL, X, P, Rf_jet, wf_jet, S, U, A)
 
 
 @njit
