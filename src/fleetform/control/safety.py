@@ -105,9 +105,25 @@ class FilterInfeasible(RuntimeError):
         self.time = t
 
 
+#: fleets above this size find the pairs within the horizon with a k-d tree (O(n log n)) instead
+#: of every one of the n(n − 1)/2 pairs; both keep the same pairs in the same order
+KDTREE_MIN = 32
+
+
 def _pairs(rho, horizon):
+    """(i, j), i < j in the order of ``np.triu_indices``: the pairs of rows of ``rho`` (n, 3)
+    closer than ``horizon``. Above KDTREE_MIN agents, a k-d tree proposes the pairs within a
+    slightly larger radius and the same test as the dense path decides, so the kept pairs are the
+    same bit for bit."""
     n = rho.shape[0]
-    i, j = np.triu_indices(n, 1)
+    if n > KDTREE_MIN:
+        from scipy.spatial import cKDTree
+
+        cand = cKDTree(rho).query_pairs(horizon * (1.0 + 1e-9), output_type="ndarray")
+        cand = cand[np.lexsort((cand[:, 1], cand[:, 0]))] if cand.size else np.zeros((0, 2), dtype=np.intp)
+        i, j = cand[:, 0].astype(np.intp), cand[:, 1].astype(np.intp)
+    else:
+        i, j = np.triu_indices(n, 1)
     keep = np.linalg.norm(rho[i] - rho[j], axis=1) < horizon
     return i[keep], j[keep]
 
@@ -160,13 +176,17 @@ class SafetyQP:
                         + 2 * c.k0 * (qd(d[1], d[1]) + qd(d[0], d[2])))  # fmt: skip
         return a, beta
 
-    def _G(self, a):
-        """Dense rows (m, 3n) of the pair constraints from the per-pair vectors a (m, 3)."""
+    def _G(self, a, pairs=None):
+        """Dense rows (m, 3n) of the pair constraints from the per-pair vectors a (m, 3) of the
+        kept pairs; only the rows of ``pairs`` (indices into the kept pairs) when given."""
+        pi, pj = self.pi, self.pj
+        if pairs is not None:
+            a, pi, pj = a[pairs], pi[pairs], pj[pairs]
         m = a.shape[0]
         G = np.zeros((m, self.n, 3))
         rows = np.arange(m)
-        G[rows, self.pi] = a
-        G[rows, self.pj] = -a
+        G[rows, pi] = a
+        G[rows, pj] = -a
         return G.reshape(m, 3 * self.n)
 
     # --- order 0: the QP ------------------------------------------------------------------------
@@ -301,7 +321,7 @@ class SafetyQP:
             return u_jet[order]
         a, beta = self._pair_rows(Rf, rho, rho_r, order)
         ap = self.act_pairs
-        G = [np.vstack([self._G(ak)[ap], self.cuts[self.act_cuts] * (k == 0)]) for k, ak in enumerate(a)]
+        G = [np.vstack([self._G(ak, ap), self.cuts[self.act_cuts] * (k == 0)]) for k, ak in enumerate(a)]
         w = [np.concatenate([bk[ap], self.ubar[self._cut_agent()] * (k == 0)]) for k, bk in enumerate(beta)]
         x = [uk.ravel() for uk in u_jet]
         lam = self.lam
