@@ -16,9 +16,9 @@ def free_base(n: int, tries: int = 50) -> int:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
             base = s.getsockname()[1] // 10 * 10
-        if not 1024 <= base <= 60000 - 300:
+        p = Ports(base, n)
+        if not (1024 <= base <= 60000 and p.locate <= 65535):
             continue
-        p = Ports(base)
         want = [p.station, p.localization_relay, p.locate]
         want += [f(v) for v in range(1, n + 1) for f in (p.vehicle, p.uplink_relay, p.downlink_relay)]
         socks = []

@@ -132,7 +132,7 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
     state = out / "state"
     state.mkdir(exist_ok=True)
     scen = save(scenario, out / "scenario.toml")
-    ports = Ports(net.port)
+    ports = Ports(net.port, len(names))
     rng = np.random.default_rng(net.seed)
     relays, up_port, down_port = [], {}, {}
     for v, nm in zip(vids, names, strict=True):

@@ -19,6 +19,12 @@ __all__ = ["MODES", "LinkImpairment", "NetworkConfig"]
 MODES = ("central", "split")
 
 
+def port_stride(n: int) -> int:
+    """The spacing S of a fleet's port blocks: 100 up to 98 vehicles, else the next multiple of
+    100 that leaves room for vehicles 1..n and the localization relay (S − 1) in each block."""
+    return 100 * max(1, math.ceil((n + 2) / 100))
+
+
 def _need(ok: bool, name: str, problem: str, value) -> None:
     if not ok:
         raise ParameterError(f"network.{name}: {problem}, got {value!r}")
@@ -128,6 +134,14 @@ class NetworkConfig:
         )
         _need(self.signing_window >= 0, "signing_window", "must be ≥ 0", self.signing_window)
         _need(1024 <= self.port <= 60000, "port", "must be in [1024, 60000]", self.port)
+        if names is not None:
+            last = self.port + 3 * port_stride(len(names))
+            _need(
+                last <= 65535,
+                "port",
+                f"the {len(names)} vehicles' ports run from it to {last}, past 65535",
+                self.port,
+            )
         for k in ("uplink", "downlink", "localization"):
             getattr(self, k).validate(k)
         for name, up, down in self.agents:

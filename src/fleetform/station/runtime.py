@@ -22,18 +22,24 @@ import numpy as np
 
 from .._atomic import write_bytes
 from ..errors import ParameterError
-from .network import NetworkConfig
+from .network import NetworkConfig, port_stride
 
-__all__ = ["Ports", "die_with_parent", "measure", "save_record", "wait_start"]
+__all__ = ["Ports", "die_with_parent", "measure", "port_stride", "save_record", "wait_start"]
 
 
 @dataclass(frozen=True)
 class Ports:
-    """Loopback ports of a fleet from ``network.port`` = B: the station listens on B, vehicle N on
-    B + N, the relays of vehicle N on B + 100 + N (uplink) and B + 200 + N (downlink), the
-    localization relay on B + 99, the localization source's truth port on B + 300."""
+    """Loopback ports of a fleet of ``n`` vehicles from ``network.port`` = B, in blocks of
+    S = :func:`port_stride` (100 up to 98 vehicles): the station listens on B, vehicle N on B + N,
+    the relays of vehicle N on B + S + N (uplink) and B + 2S + N (downlink), the localization
+    relay on B + S − 1, the localization source's truth port on B + 3S. The last port is B + 3S."""
 
     base: int
+    n: int = 0
+
+    @property
+    def stride(self) -> int:
+        return port_stride(self.n)
 
     @property
     def station(self) -> int:
@@ -43,19 +49,19 @@ class Ports:
         return self.base + n
 
     def uplink_relay(self, n: int) -> int:
-        return self.base + 100 + n
+        return self.base + self.stride + n
 
     def downlink_relay(self, n: int) -> int:
-        return self.base + 200 + n
+        return self.base + 2 * self.stride + n
 
     @property
     def localization_relay(self) -> int:
-        return self.base + 99
+        return self.base + self.stride - 1
 
     @property
     def locate(self) -> int:
         """The localization source's truth port (simulation only, station/locate.py)."""
-        return self.base + 300
+        return self.base + 3 * self.stride
 
 
 def die_with_parent() -> None:

@@ -49,7 +49,7 @@ class Station:
         self.net.validate(scenario.names)
         self.names = list(scenario.names)
         n = len(self.names)
-        ports = Ports(self.net.port)
+        ports = Ports(self.net.port, n)
         self.T, _, _ = control_period(self.net, scenario.integration.dt)
         keys = {v: LinkKey(read_key(keys_dir, f"vehicle-{v}"), v) for v in range(1, n + 1)}
         loc = LinkKey(read_key(keys_dir, "locate"), LOCATE_LINK_ID)

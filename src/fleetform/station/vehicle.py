@@ -90,7 +90,7 @@ class Vehicle:
         self.i = vehicle_index(scenario, vid)
         self.vid = vid
         self.name = scenario.agents[self.i].name
-        ports = Ports(self.net.port)
+        ports = Ports(self.net.port, len(scenario.names))
         X0, P, _, _, dist = pack(scenario)
         self.X = X0[self.i : self.i + 1].copy()
         self.P = P[self.i : self.i + 1].copy()
