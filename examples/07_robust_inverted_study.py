@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from fleetform.analysis.recovery import Recovery, recovery_of
-from fleetform.scenarios.robust import BRISK_GAINS, INVERTED_GAINS, INVERTED_N, robust_inverted, u_bar
+from fleetform.scenarios.robust import BRISK_GAINS, INVERTED_GAINS, INVERTED_N, robust_inverted
 from fleetform.sim.run import run
+from fleetform.vehicles.params import QuadrotorGains
 
 THRUSTS = {"aware k=2": 2.0, "thesis": 0.0}
 CHUNK = 50  # agents per run: the starts are independent, this bounds the memory of the records
@@ -54,7 +55,7 @@ def main(argv: list[str]) -> int:
         for i in range(n):
             lines.append(f"{name},{i}," + ",".join(f"{float(getattr(rec, f)[i]):.6g}" for f in fields))
     (out / "robust-inverted-study.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    ub = u_bar(gains)
+    ub = QuadrotorGains(**gains).thrust_bound()  # ū = k_ρ + ‖K_ν‖₂
     print(f"robust-inverted: {n} starts, {duration:g} s, k_ρ = {gains['k_rho']:g}, ū = {ub:g} m/s²")
     print(f"{'':24s}" + "".join(f"{name:>14s}" for name in recs))
     rows = [

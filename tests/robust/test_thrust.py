@@ -13,16 +13,17 @@ import pytest
 from conftest import assert_attitude_energy_balance, defects_away_from, random_agents, scenario
 from fleetform.analysis.recovery import recovery_of
 from fleetform.control.robust import RobustOptions
-from fleetform.scenarios.robust import INVERTED_GAINS, robust_inverted, u_bar
+from fleetform.scenarios.robust import INVERTED_GAINS, robust_inverted
 from fleetform.sim.run import aligned_initial_state, controller_snapshot, run
 from fleetform.vehicles import layout as L
+from fleetform.vehicles.params import QuadrotorGains
 
 #: the first 30 of the 200 starts of robust-inverted (agent 7, the worst of the 200 with both
 #: thrusts, rotated 179.96° from its desired attitude, is among them), 120 s
 INVERTED_SUBSET = 30
 INVERTED_DURATION = 120.0
 #: ū = k_ρ + ‖K_ν‖₂: the bound of ‖û‖ of the saturated position loop (4.11) with the scenario's gains
-U_BAR = u_bar(INVERTED_GAINS)
+U_BAR = QuadrotorGains(**INVERTED_GAINS).thrust_bound()
 
 
 def _inverted(alignment):

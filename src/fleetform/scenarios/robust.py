@@ -42,11 +42,6 @@ BRISK_GAINS = dict(k_rho=1.0, K_nu=np.eye(3), kappa=5.0, k_s=(1.0, 2.0, 3.0), K_
 INVERTED_GAINS = dict(BRISK_GAINS, k_rho=4.0, K_nu=4.0 * np.eye(3))
 
 
-def u_bar(gains: dict) -> float:
-    """ū = k_ρ + ‖K_ν‖₂ (m/s²): the bound of ‖û‖ of the saturated position loop (4.11)."""
-    return float(gains["k_rho"]) + float(np.linalg.norm(gains["K_nu"], 2))
-
-
 def _on_line(name: str, **kw) -> Agent:
     return thesis_agent(name, sig.constant((0.0, 0.0, 0.0)),
                         InitialState(rho=(0.0, 0.0, -1.0), nu=(LINE5_SPEED, 0.0, 0.0)), **kw)  # fmt: skip
