@@ -21,6 +21,7 @@ import time
 import numpy as np
 import pytest
 from ports import free_base
+from procs import killed_after, started
 
 from fleetform.api import load
 from fleetform.scenarios.files import save
@@ -169,17 +170,8 @@ def test_mismatched_scenario_refused_at_handshake(tmp_path):
     port = free_base(2)
     a = save(_scenario(2.0, port), tmp_path / "a.toml")
     b = save(dataclasses.replace(_scenario(2.0, port), description="another"), tmp_path / "b.toml")
-    veh = [
-        subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "vehicle", "--id", str(v), str(a), "--keys", str(k)],
-                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        for v in (1, 2)
-    ]  # fmt: skip
-    try:
+    with killed_after(started(a, k, *(["vehicle", "--id", str(v)] for v in (1, 2)))):
         code, err = _cli("station", str(b), "--keys", str(k), "--now")
-    finally:
-        for p in veh:
-            p.kill()
-            p.wait()
     # whichever vehicle's handshake the station reads first is named (the two start concurrently)
     assert (
         code == 2

@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 from ports import free_base
+from procs import killed_after, started
 from test_split import flown
 
 from fleetform.api import load
@@ -122,29 +123,6 @@ def test_locate_needs_a_camera(tmp_path):
         Locate(load("thesis-4.3-pair-k1"), tmp_path)
 
 
-def _started(scenario_file, keys, *argvs):
-    """Processes of fly's (``fleetform vehicle|locate ...``, one per argv) started side by side
-    and waiting for their start, once each printed ``ready`` (bound, compiled, handshaking)."""
-    import subprocess
-    import sys
-
-    from fleetform.station import fly as fly_mod
-
-    procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", fly_mod._MAIN, *argv, str(scenario_file), "--keys", str(keys)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )  # fmt: skip
-        for argv in argvs
-    ]
-    for p in procs:
-        assert p.stdout.readline().strip() == "ready", p.stderr.read()
-    return procs
-
-
 def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
     """Station, vehicles and the localization source compare the scenario's hash: a locate on
     another scenario file than the station's, or than the vehicles', is one line and exit 2 on
@@ -164,25 +142,16 @@ def test_locate_takes_part_in_the_scenario_handshake(tmp_path):
     b = save(dataclasses.replace(sc, description="another"), tmp_path / "b.toml")
     hexes = r"[0-9a-f]{16}"
     # the station (a) reads the hash of a locate (b) waiting for its start
-    (loc,) = _started(b, k, ["locate"])
-    try:
+    with killed_after(started(b, k, ["locate"])):
         code, err = _cli("station", str(a), "--keys", str(k), "--now")
-    finally:
-        loc.kill()
-        loc.wait()
     assert code == 2 and len(err) == 1, err
     assert re.fullmatch(
         rf"error: handshake: the localization source \(locate\) flies scenario {hexes}, the station {hexes}",
         err[0],
     ), err
     # a locate (b) reads the hashes of vehicles (a) waiting for their start
-    veh = _started(a, k, *(["vehicle", "--id", str(v)] for v in (1, 2)))
-    try:
+    with killed_after(started(a, k, *(["vehicle", "--id", str(v)] for v in (1, 2)))):
         code, err = _cli("locate", str(b), "--keys", str(k), "--now")
-    finally:
-        for p in veh:
-            p.kill()
-            p.wait()
     assert code == 2 and len(err) == 1, err
     assert re.fullmatch(
         rf"error: handshake: vehicle ([12]) \(uav\1\) flies scenario {hexes}, the localization source {hexes}",
