@@ -119,9 +119,9 @@ def _pairs(rho, horizon):
     if n > KDTREE_MIN:
         from scipy.spatial import cKDTree
 
-        cand = cKDTree(rho).query_pairs(horizon * (1.0 + 1e-9), output_type="ndarray")
-        cand = cand[np.lexsort((cand[:, 1], cand[:, 0]))] if cand.size else np.zeros((0, 2), dtype=np.intp)
-        i, j = cand[:, 0].astype(np.intp), cand[:, 1].astype(np.intp)
+        cand = cKDTree(rho).query_pairs(horizon * (1.0 + 1e-9), output_type="ndarray")  # (k, 2), i < j
+        cand = cand[np.lexsort((cand[:, 1], cand[:, 0]))]
+        i, j = cand[:, 0], cand[:, 1]
     else:
         i, j = np.triu_indices(n, 1)
     keep = np.linalg.norm(rho[i] - rho[j], axis=1) < horizon

@@ -6,10 +6,11 @@ signed ATT_POS_MOCAP stamped with its capture time.
 Truth (software in the loop only): each vehicle sends its true state on a separate
 simulation-only link to this process (LOCAL_POSITION_NED and ATTITUDE_QUATERNION every tick, to
 UDP ``network.port + 3S``, S = 100 up to 98 vehicles (:class:`~fleetform.station.runtime.Ports`),
-signed with the vehicle's own key): a real set-up has a camera instead. Frames are captured on the flight clock as the camera's model draws them; a capture at
-t_c is taken once every live vehicle's truth is known past t_c (linear interpolation of ρ and
-of the heading ψ between the two ticks around t_c; a vehicle silent for ``network.lost_after``
-keeps its last truth, as a camera still sees a vehicle that stopped reporting). A detection is
+signed with the vehicle's own key): a real set-up has a camera instead. Frames are captured on
+the flight clock as the camera's model draws them; a capture at t_c is taken once every live
+vehicle's truth is known past t_c (linear interpolation of ρ and of the heading ψ between the two
+ticks around t_c; a vehicle silent for ``network.lost_after`` keeps its last truth, as a camera
+still sees a vehicle that stopped reporting). A detection is
 sent when the flight clock reaches its modelled arrival t_capture + delay, so the station sees
 the thesis's delay chain plus the real link.
 
