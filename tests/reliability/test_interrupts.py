@@ -164,3 +164,43 @@ def test_a_second_run_into_a_held_folder_is_refused(tmp_path, capsys):
         holder.communicate("\n", timeout=60)
     with _atomic.locked_folder(out):  # released when the holder ends
         pass
+
+
+# SIGINT inside a ctypes callback, as llvmlite's object-cache callback receives it while numba
+# compiles: ctypes cannot raise it (it prints "Exception ignored on calling ctypes callback") and
+# the interrupt would be lost. The callback is run at the start of the simulation or of a figure.
+_CHILD_IN_CALLBACK = """
+import ctypes, os, signal, sys
+import fleetform.sim.loop as loop
+import fleetform.sim.base as base
+
+@ctypes.CFUNCTYPE(None)
+def callback():
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10**6): pass  # the handler runs here, inside the callback
+
+def interrupted_in_a_callback(f):
+    def g(*a, **k):
+        callback()
+        return f(*a, **k)
+    return g
+
+where = sys.argv[1]
+if where == "run":
+    loop.run = interrupted_in_a_callback(loop.run)
+else:
+    base.Result.plot = interrupted_in_a_callback(base.Result.plot)
+from fleetform.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_ctrl_c_that_a_ctypes_callback_swallows_still_stops_the_run(tmp_path):
+    for where, expect in [("run", "nothing"), ("plot", "partial")]:
+        out = tmp_path / where
+        p = subprocess.Popen(
+            [sys.executable, "-c", _CHILD_IN_CALLBACK, where, *RUN, "--out", str(out)],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert _check_interrupted(p, out) == expect  # one line on stderr, none of it "ignored"

@@ -127,8 +127,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Ctrl-C (SIGINT) at any point prints one ``error: interrupted…`` line (saying what was written,
     see :func:`fleetform.cli.common.output_folder`) and returns 130."""
+    from .._interrupt import checkpoint, watching
+
     try:
-        return _main(argv)
+        with watching():
+            code = _main(argv)
+            checkpoint()  # a Ctrl-C that a library swallowed on its way (see fleetform._interrupt)
+            return code
     except KeyboardInterrupt as exc:
         print(f"error: {one_line(exc) if str(exc) else 'interrupted'}", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._interrupt import checkpoint
+
 __all__ = [
     "EXIT_FAILURE",
     "EXIT_INTERRUPTED",
@@ -127,6 +129,7 @@ class Progress:
         self.bar = None
 
     def __call__(self, done: int, total: int) -> None:
+        checkpoint()  # between chunks: a Ctrl-C swallowed while compiling stops the run here
         if self.quiet:
             return
         if self.bar is None:
@@ -167,6 +170,7 @@ def output_folder(out: Path):
         before = _snapshot(out)
         try:
             yield out
+            checkpoint()  # a Ctrl-C swallowed during the run is reported here, with what was written
         except BaseException as exc:
             after = _snapshot(out)
             if created and not after:  # nothing written: leave no empty folder behind
