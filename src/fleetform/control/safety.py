@@ -36,7 +36,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import ParameterError
 
@@ -293,6 +292,7 @@ class SafetyQP:
 
     def _qp(self, x0, G, w, cuts, cw, t):
         import osqp
+        import scipy.sparse as sp  # on use: scenarios import this module, `check` needs no scipy
 
         A = sp.csc_matrix(np.vstack([G, cuts]))
         ub = np.concatenate([w, cw])

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import ParameterError
 
 if TYPE_CHECKING:
     import networkx as nx
+    import scipy.sparse as sp
 
 #: coupling laws: "none" (independent agents), "thesis" ((4.62), (4.66), (4.70)–(4.73) corrected),
 #: "consensus" (the saturated edge-potential law of docs/thesis-errata.md, Findings)
@@ -160,6 +160,8 @@ def validate(coupling: Coupling, names: Sequence[str]) -> None:
 
 def laplacians(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Weighted Laplacians (L_ρ, L_ν), sparse (n, n), agents in the order of ``names``."""
+    import scipy.sparse as sp  # scipy.sparse on use, as below: `check` of an uncoupled fleet needs none
+
     index = {nm: i for i, nm in enumerate(names)}
     n = len(names)
     gains = _validated_gains(coupling, names)
@@ -177,6 +179,8 @@ def laplacians(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix,
 
 def k_tilde(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """K̃_ρ = I − L_ρ and K̃_ν = I − L_ν (sparse CSR, sorted indices, explicit diagonal)."""
+    import scipy.sparse as sp
+
     n = len(names)
     eye = sp.identity(n, format="csr")
     out = []
@@ -191,8 +195,6 @@ def k_tilde(coupling: Coupling, names: Sequence[str]) -> tuple[sp.csr_matrix, sp
 def components(coupling: Coupling, names: Sequence[str]) -> list[list[str]]:
     """Connected components (edges with k̃_ρ = k̃_ν = 0 do not connect), in agent order
     (scipy.sparse.csgraph, O(n + edges))."""
-    from scipy.sparse.csgraph import connected_components
-
     index = {nm: i for i, nm in enumerate(names)}
     n = len(names)
     rows, cols = [], []
@@ -200,6 +202,11 @@ def components(coupling: Coupling, names: Sequence[str]) -> list[list[str]]:
         if kr > 0.0 or kn > 0.0:
             rows.append(index[e.a])
             cols.append(index[e.b])
+    if not rows:  # every agent alone
+        return [[nm] for nm in names]
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
     A = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     _, labels = connected_components(A, directed=False)
     comps: dict[int, list[str]] = {}
@@ -224,6 +231,7 @@ def extreme_eigenvalues(K: sp.spmatrix) -> np.ndarray:
     """The eigenvalues of the symmetric K̃ of smallest and of largest magnitude, ascending, by
     sparse Lanczos (ARPACK): the largest directly, the smallest by shift-invert about 0 with a
     sparse LU of K̃ — O(nnz) memory and about O(nnz) time per iteration. A singular K̃ gives 0."""
+    import scipy.sparse as sp
     from scipy.sparse.linalg import ArpackNoConvergence, eigsh
 
     K = sp.csc_matrix(K, dtype=float)
@@ -253,6 +261,7 @@ def abs_inverse_times(K: sp.spmatrix, w: np.ndarray) -> np.ndarray:
     n = K.shape[0]
     if n <= DENSE_MAX:
         return np.abs(np.linalg.inv(K.toarray())) @ w
+    import scipy.sparse as sp
     from scipy.sparse.linalg import splu
 
     try:

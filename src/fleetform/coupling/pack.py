@@ -21,22 +21,29 @@ The law tuple (all members always present, so the compiled loop has one signatur
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 
 from .graph import Coupling, k_tilde, laplacians
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 LAW_CODES = {"none": 0, "thesis": 1, "consensus": 2}
 
 
 def _csr(M: sp.spmatrix):
+    import scipy.sparse as sp  # imported on use: `check` of an uncoupled fleet needs none of it
+
     M = sp.csr_matrix(M)
     M.sort_indices()
     return (M.indptr.astype(np.int64), M.indices.astype(np.int64), M.data.astype(np.float64))
 
 
 def _split(M: sp.spmatrix, lower: bool):
+    import scipy.sparse as sp
+
     M = sp.csr_matrix(M)
     d = M.diagonal().astype(np.float64)
     off = sp.tril(M, k=-1) if lower else sp.triu(M, k=1)
@@ -45,6 +52,7 @@ def _split(M: sp.spmatrix, lower: bool):
 
 def factor(K: sp.spmatrix):
     """SuperLU factors of K as the tuple (L strict CSR, L diag, U strict CSR, U diag, perm_r, perm_c)."""
+    import scipy.sparse as sp
     from scipy.sparse.linalg import splu  # imported on use (slow to import)
 
     lu = splu(sp.csc_matrix(K), permc_spec="COLAMD")
@@ -65,6 +73,11 @@ def pack_law(coupling: Coupling, names: Sequence[str], printed_mass_matrix: bool
     n = len(names)
     code = LAW_CODES[coupling.law]
     par = np.array([code, 1.0 if printed_mass_matrix else 0.0, 0.0, 0.0])
+    if code == LAW_CODES["none"]:  # no edges: empty CSR arrays, identity factor, without scipy
+        empty = (np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
+        return (par, *empty, *(a.copy() for a in empty), *_identity_factor(n), np.zeros((n, 3)))
+    import scipy.sparse as sp
+
     if code == LAW_CODES["consensus"]:
         Lr, Ln = laplacians(coupling, names)
         # adjacency weights k̃_ij = −[L]_ij off the diagonal
@@ -74,7 +87,4 @@ def pack_law(coupling: Coupling, names: Sequence[str], printed_mass_matrix: bool
     elif code == LAW_CODES["thesis"]:
         Kr, Kn = k_tilde(coupling, names)
         fac = factor(Kn)
-    else:
-        Kr = Kn = sp.csr_matrix((n, n))
-        fac = _identity_factor(n)
     return (par, *_csr(Kr), *_csr(Kn), *fac, np.zeros((n, 3)))

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ParameterError
 from . import layout as L
@@ -202,6 +201,8 @@ def attitude_margin(J_axis: float, stiffness: float, damping: float, tau_m: floa
             A = np.array([[0.0, 1.0], [0.0, 0.0]])
             B = np.array([[0.0], [1.0 / J_axis]])
         m = A.shape[0]
+        import scipy.linalg  # on use (slow to import)
+
         E = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, m + 1))]]) * T)
         Phi, Gam = E[:m, :m], E[:m, m:]
         K = np.zeros((1, m))
