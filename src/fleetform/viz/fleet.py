@@ -37,6 +37,7 @@ from matplotlib.lines import Line2D
 
 from ..analysis.metrics import agent_coupling_errors, generalized_coordinates, shape_error_rms
 from ..coupling.graph import Coupling, edge_pairs
+from .decimate import envelope, path
 from .plots import (
     LEGEND_MAX_AGENTS,
     agent_colors,
@@ -102,7 +103,7 @@ def _agent_lines(ax, t, y, names, colors, key) -> None:
     same: list[str] = []
     for i, nm in enumerate(names):
         twin = None if many else _identical_to(y, i)
-        ax.plot(t, y[:, i], color=colors[i], lw=0.7 if many else 1.3, label=None if many else nm,
+        ax.plot(*envelope(t, y[:, i]), color=colors[i], lw=0.7 if many else 1.3, label=None if many else nm,
                 ls=(0, (5, 4)) if twin is not None else "-", gid=f"{key}:{nm}")  # fmt: skip
         if twin is not None:
             same.append(f"{nm} = {names[twin]}")
@@ -251,14 +252,14 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     handles = []
     centre = formation_centre(result, t)
     if centre is not None:
-        (h,) = ax.plot(*enu(centre), color="0.45", ls=":", lw=1.4, gid="rho_f")
+        (h,) = ax.plot(*enu(path(centre)), color="0.45", ls=":", lw=1.4, gid="rho_f")
         h.set_label(r"formation $\rho_f$")
         handles.append(h)
     for i, nm in enumerate(names):
         c = colors[i]
         dark = tuple(0.55 * x for x in c[:3])
-        ax.plot(*enu(rho[:, i]), color=c, ls="-", lw=lw + 0.6, alpha=0.75, gid=f"rho:{nm}")
-        ax.plot(*enu(rho_r[:, i]), color=dark, ls="--", lw=lw, gid=f"rho_r:{nm}")
+        ax.plot(*enu(path(rho[:, i])), color=c, ls="-", lw=lw + 0.6, alpha=0.75, gid=f"rho:{nm}")
+        ax.plot(*enu(path(rho_r[:, i])), color=dark, ls="--", lw=lw, gid=f"rho_r:{nm}")
         if len(t):
             ax.scatter(*enu(rho[0, i]), color=c, marker="o", s=22)
             ax.scatter(*enu(rho_r[0, i]), color=dark, marker="s", s=14)
@@ -334,7 +335,7 @@ def tracking_vs_coupling_figure(result) -> Figure:
     if not coupled:
         _note(axes[1], f"{NO_COUPLING} ({_why_uncoupled(result)}): " + r"$\rho_{i,\epsilon} = 0$")
     shape = shape_error_rms(np.asarray(result.rho, dtype=float), np.asarray(result.rho_r, dtype=float))
-    axes[2].plot(t, shape, color="k", lw=1.3, gid="shape_rms",
+    axes[2].plot(*envelope(t, shape), color="k", lw=1.3, gid="shape_rms",
                  label=r"RMS$_i$ $\|d_i - \mathrm{mean}_{j \neq i}\, d_j\|$, $d = \rho - \rho_r$")  # fmt: skip
     axes[2].set_ylabel("shape error RMS (m)")
     axes[2].set_title("formation shape error (mean relative position to the others, actual − desired)",

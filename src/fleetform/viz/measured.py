@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .decimate import envelope
 from .plots import agent_colors, agent_names, figure_title, positive_for_log, save_figure
 
 __all__ = ["is_measured", "measured_figures", "plot_estimation", "plot_measured_positions"]
@@ -52,8 +53,8 @@ def plot_estimation(result, path_stem) -> list[Path]:
     n = len(names)
     ax = fig.add_subplot()
     for i in range(n):
-        ax.plot(t, err[:, i], color=colors[i], lw=1.2, label=rf"{names[i]} $\|\hat\rho - \rho\|$")
-        ax.plot(t, track[:, i], color=colors[i], lw=0.8, ls=":", label=rf"{names[i]} $\|\rho_e\|$")
+        ax.plot(*envelope(t, err[:, i]), color=colors[i], lw=1.2, label=rf"{names[i]} $\|\hat\rho - \rho\|$")
+        ax.plot(*envelope(t, track[:, i]), color=colors[i], lw=0.8, ls=":", label=rf"{names[i]} $\|\rho_e\|$")
     if np.isfinite(err).any() or np.isfinite(track).any():
         ax.set_yscale("log")
     # rug: the capture time of every fix applied to agent i, in a band of its own at the bottom of the axes
@@ -88,14 +89,13 @@ def plot_measured_positions(result, path_stem) -> list[Path]:
         for i in range(n):
             lab = i < 10 and k == 0
             ax.plot(
-                t,
-                rho[:, i, k],
+                *envelope(t, rho[:, i, k]),
                 color=colors[i],
                 lw=1.4,
                 alpha=0.7,
                 label=rf"{names[i]} $\rho$" if lab else None,
             )
-            ax.plot(t, rho_hat[:, i, k], color=colors[i], lw=1.0, ls="--",
+            ax.plot(*envelope(t, rho_hat[:, i, k]), color=colors[i], lw=1.0, ls="--",
                     label=rf"{names[i]} $\hat\rho$" if lab else None)  # fmt: skip
             if t_cap is None or pos is None or ids is None:
                 continue

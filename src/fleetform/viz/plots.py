@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .._atomic import atomic_path
+from .decimate import envelope, path
 
 __all__ = ["FORMATS", "plot_errors", "plot_paths"]
 
@@ -60,7 +61,10 @@ PNG_DPI = 100
 
 
 def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
-    """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths."""
+    """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths.
+
+    The layout (constrained, in figure-relative units and points) is computed once, for the first
+    format, and kept for the others: it does not depend on the format, and it is half of a save."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
@@ -68,6 +72,7 @@ def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
         target = Path(f"{stem}.{fmt}")
         with atomic_path(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi)
+        fig.set_layout_engine("none")  # the positions that the first save computed stay
         out.append(target)
     return out
 
@@ -101,7 +106,12 @@ def plot_errors(result, path_stem) -> list[Path]:
     for ax, (key, ylabel, what) in zip(axes, panels, strict=True):
         y = positive_for_log(norms[key])
         for i in range(n):
-            ax.plot(t, y[:, i], color=colors[i], lw=0.7 if many else 1.3, label=None if many else names[i])
+            ax.plot(
+                *envelope(t, y[:, i]),
+                color=colors[i],
+                lw=0.7 if many else 1.3,
+                label=None if many else names[i],
+            )
         if np.isfinite(y).any():
             ax.set_yscale("log")
         ax.set_ylabel(ylabel)
@@ -153,7 +163,7 @@ def plot_paths(result, path_stem) -> list[Path]:
     ax = fig.add_subplot(projection="3d")
     centre = formation_centre(result, t)
     if centre is not None:
-        ax.plot(*enu(centre), color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
+        ax.plot(*enu(path(centre)), color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
     lw = 0.7 if many else 1.3
     for i in range(n):
         c = colors[i]
@@ -163,8 +173,8 @@ def plot_paths(result, path_stem) -> list[Path]:
         )
         veh_label = r"vehicles $\rho_i$" if many and first else (None if many else rf"{names[i]} $\rho$")
         dark = tuple(0.55 * x for x in c[:3])  # the reference in a darker shade, drawn over the vehicle
-        ax.plot(*enu(rho[:, i]), color=c, ls="-", lw=lw + 0.8, alpha=0.6, label=veh_label)
-        ax.plot(*enu(rho_r[:, i]), color=dark, ls="--", lw=lw, label=ref_label)
+        ax.plot(*enu(path(rho[:, i])), color=c, ls="-", lw=lw + 0.8, alpha=0.6, label=veh_label)
+        ax.plot(*enu(path(rho_r[:, i])), color=dark, ls="--", lw=lw, label=ref_label)
         if len(t):
             ax.scatter(*enu(rho[0, i]), color=c, marker="o", s=18)
             ax.scatter(*enu(rho[-1, i]), color=c, marker="x", s=24)

@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .decimate import envelope, path
 from .plots import agent_colors, figure_title, positive_for_log, save_figure
 
 __all__ = ["plot_unicycle"]
@@ -46,7 +47,7 @@ def _errors(result, stem) -> list[Path]:
     for ax, (key, ylabel, what) in zip(axes, panels, strict=False):
         y = positive_for_log(norms[key])
         for i, nm in enumerate(names):
-            ax.plot(t, y[:, i], color=colors[i], lw=1.3, label=nm)
+            ax.plot(*envelope(t, y[:, i]), color=colors[i], lw=1.3, label=nm)
         if np.isfinite(y).any():
             ax.set_yscale("log")
         ax.set_ylabel(ylabel)
@@ -55,7 +56,7 @@ def _errors(result, stem) -> list[Path]:
         _fault_line(ax, result)
     ax = axes[5]
     for i, nm in enumerate(names):
-        ax.plot(t, result.V_heading[:, i], color=colors[i], lw=1.3, label=nm)
+        ax.plot(*envelope(t, result.V_heading[:, i]), color=colors[i], lw=1.3, label=nm)
     ax.set_ylabel("V (J)")
     ax.set_title("heading Lyapunov function (2.58)", fontsize=10)
     ax.grid(True, alpha=0.3)
@@ -76,12 +77,12 @@ def _paths(result, stem) -> list[Path]:
     fig = Figure(figsize=(8, 7), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    ax.plot(rho_f[:, 0], rho_f[:, 1], color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
+    ax.plot(*path(rho_f[:, :2]).T, color="0.5", ls=":", lw=1.2, label=r"formation $\rho_f$")
     for i, nm in enumerate(names):
         c = colors[i]
         dark = tuple(0.55 * x for x in c[:3])
-        ax.plot(rho[:, i, 0], rho[:, i, 1], color=c, lw=2.0, alpha=0.6, label=rf"{nm} $\rho$")
-        ax.plot(rho_r[:, i, 0], rho_r[:, i, 1], color=dark, ls="--", lw=1.0, label=rf"{nm} $\rho_r$")
+        ax.plot(*path(rho[:, i, :2]).T, color=c, lw=2.0, alpha=0.6, label=rf"{nm} $\rho$")
+        ax.plot(*path(rho_r[:, i, :2]).T, color=dark, ls="--", lw=1.0, label=rf"{nm} $\rho_r$")
         if len(rho):
             ax.scatter(rho[0, i, 0], rho[0, i, 1], color=c, marker="o", s=24)
             ax.scatter(rho[-1, i, 0], rho[-1, i, 1], color=c, marker="x", s=30)
@@ -103,8 +104,8 @@ def _wheels(result, stem) -> list[Path]:
     axes = fig.subplots(1, 2, sharey=True)
     for ax, side in zip(axes, ("L", "R"), strict=True):
         for i, nm in enumerate(names):
-            ax.plot(t, getattr(result, f"F_{side}_cmd")[:, i], color=colors[i], lw=0.7, alpha=0.7)
-            ax.plot(t, getattr(result, f"F_{side}")[:, i], color=colors[i], lw=1.5, label=nm)
+            ax.plot(*envelope(t, getattr(result, f"F_{side}_cmd")[:, i]), color=colors[i], lw=0.7, alpha=0.7)
+            ax.plot(*envelope(t, getattr(result, f"F_{side}")[:, i]), color=colors[i], lw=1.5, label=nm)
             lim = result.scenario.agents[i].params.wheel_force_max
             ax.axhline(lim, color=colors[i], ls=":", lw=1.0)
             ax.axhline(-lim, color=colors[i], ls=":", lw=1.0)
