@@ -168,7 +168,8 @@ def test_a_second_run_into_a_held_folder_is_refused(tmp_path, capsys):
 
 # SIGINT inside a ctypes callback, as llvmlite's object-cache callback receives it while numba
 # compiles: ctypes cannot raise it (it prints "Exception ignored on calling ctypes callback") and
-# the interrupt would be lost. The callback is run at the start of the simulation or of a figure.
+# the interrupt would be lost. The callback is run at the start of the simulation or of the report
+# (written by the run's own process after result.nc, while a second process draws the figures).
 _CHILD_IN_CALLBACK = """
 import ctypes, os, signal, sys
 import fleetform.sim.loop as loop
@@ -189,14 +190,14 @@ where = sys.argv[1]
 if where == "run":
     loop.run = interrupted_in_a_callback(loop.run)
 else:
-    base.Result.plot = interrupted_in_a_callback(base.Result.plot)
+    base.Result.report = interrupted_in_a_callback(base.Result.report)
 from fleetform.cli import main
 sys.exit(main(sys.argv[2:]))
 """
 
 
 def test_ctrl_c_that_a_ctypes_callback_swallows_still_stops_the_run(tmp_path):
-    for where, expect in [("run", "nothing"), ("plot", "partial")]:
+    for where, expect in [("run", "nothing"), ("report", "partial")]:
         out = tmp_path / where
         p = subprocess.Popen(
             [sys.executable, "-c", _CHILD_IN_CALLBACK, where, *RUN, "--out", str(out)],

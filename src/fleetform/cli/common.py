@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._beside import Beside
 from .._interrupt import checkpoint
 
 __all__ = [
@@ -198,7 +199,12 @@ def run_and_write(sc, out: Path, quiet: bool = False):
             result = run(sc, progress=bar)
         finally:
             bar.close()
-        files = [result.to_netcdf(out / "result.nc"), *result.plot(out), result.report(out / "report.html")]
+        figures = Beside(result.plot, out)  # drawn in a second process while this one writes the rest
+        try:
+            data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
+            files = [data, *figures.join(), report]
+        finally:
+            figures.stop()  # interrupted or failed: the figure process is stopped before the folder is read
         return result, files
 
 

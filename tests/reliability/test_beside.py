@@ -1,0 +1,58 @@
+"""The forked figure process (fleetform._beside): its value and its errors come back, and a
+process stopped half-way leaves no temporary file and no process behind."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from fleetform import _atomic
+from fleetform._beside import Beside
+
+
+def _paths(folder):
+    out = []
+    for k in range(3):
+        target = folder / f"f{k}.txt"
+        with _atomic.atomic_path(target) as tmp:
+            tmp.write_text(str(os.getpid()), encoding="utf-8")
+        out.append(target)
+    return out
+
+
+def _fails():
+    raise ValueError("agent 'uav2': no such figure")
+
+
+def _slow_write(folder):
+    with _atomic.atomic_path(folder / "slow.txt") as tmp:
+        tmp.write_text("half", encoding="utf-8")
+        (folder / "started").write_text("", encoding="utf-8")
+        time.sleep(60)
+
+
+def test_the_value_comes_back_from_another_process(tmp_path):
+    files = Beside(_paths, tmp_path).join()
+    assert [f.name for f in files] == ["f0.txt", "f1.txt", "f2.txt"]
+    assert {f.read_text(encoding="utf-8") for f in files} != {str(os.getpid())}  # written by the child
+
+
+def test_an_error_in_the_child_is_raised_in_the_parent():
+    with pytest.raises(ValueError, match="agent 'uav2': no such figure"):
+        Beside(_fails).join()
+
+
+def test_stop_ends_a_running_child_and_its_temporary_is_removed(tmp_path):
+    b = Beside(_slow_write, tmp_path)
+    deadline = time.monotonic() + 30
+    while not (tmp_path / "started").exists():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    t0 = time.monotonic()
+    b.stop()
+    assert time.monotonic() - t0 < 10  # stopped, not waited out
+    assert b._proc.exitcode is not None
+    assert not (tmp_path / "slow.txt").exists()
+    assert [p.name for p in tmp_path.iterdir() if _atomic.TEMPORARY.match(p.name)] == []
