@@ -275,7 +275,7 @@ def _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec):
     return nrec
 
 
-@njit
+@njit(nogil=True)  # agent blocks of an uncoupled fleet run in threads side by side (sim/blocks.py)
 def simulate(
     law_code, X, P, form, shapes, law, dist, t0, dt, nsteps, hold, continuous, record_every,
     S_cols, Xrec, Urec, Arec, Srec, trec, first=0, last=-1, nrec=0,

@@ -29,6 +29,7 @@ from ..geometry.so3 import minimal_tilt
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
+from .blocks import agent_threads, simulate_in_blocks
 from .filtered import simulate_filtered
 from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
 from .limits import MAX_COORDINATE, check_agent_count, check_integration_size
@@ -342,14 +343,22 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
         chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
         progress(0, nsteps)
     announce_if_cold(simulate)
-    first, k = 0, 0
-    while True:
-        last = min(nsteps, first + chunk)
-        steps, code, agent, t_fault, k = simulate(
-            LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps,
-            cfg.hold, cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
-            first, last, k,
+    args = (LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
+            cfg.control == "continuous", cfg.record_every, REC_S_COLS)  # fmt: skip
+    threads = agent_threads(n, scenario.law == "none")
+    done = None
+    if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
+        printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in scenario.agents)
+        done = simulate_in_blocks(
+            threads, simulate, lambda lo, hi: pack_law(scenario.coupling, scenario.names[lo:hi], printed),
+            args, (X, Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress,
         )  # fmt: skip
+    first, k = 0, 0
+    if done is not None:
+        steps, code, agent, t_fault, k = done
+    while done is None:  # one call over the fleet, in chunks (after a fault in a block: again, here)
+        last = min(nsteps, first + chunk)
+        steps, code, agent, t_fault, k = simulate(*args, Xrec, Urec, Arec, Srec, trec, first, last, k)
         if progress is not None:
             progress(steps, nsteps)
         if code != 0 or last == nsteps:
