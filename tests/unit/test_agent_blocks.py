@@ -16,7 +16,10 @@ from fleetform.sim.run import run
 
 def _recorded(sc, steps=400, every=7):
     return dataclasses.replace(
-        sc, integration=dataclasses.replace(sc.integration, duration=steps * sc.integration.dt, record_every=every)
+        sc,
+        integration=dataclasses.replace(
+            sc.integration, duration=steps * sc.integration.dt, record_every=every
+        ),
     )
 
 
