@@ -54,6 +54,8 @@ def test_uncoupled_batch_is_bitwise_the_runs_alone_and_a_fault_stops_only_its_ru
             assert flat(ds, "fault_code")[r] == res.fault["code"] == L.FAULT_DIVERGED
             assert flat(ds, "fault_time")[r] == res.fault["time"]
             assert np.isnan(flat(ds, "time_to_eps")[r]) and not flat(ds, "converged")[r]
+            if res.t[-1] < 0.3 - 0.1:  # stopped before the window: no sample to take the RMS of
+                assert np.isnan(flat(ds, "rms_tracking_error")[r])
             continue
         assert flat(ds, "fault_code")[r] == 0 and np.isnan(flat(ds, "fault_time")[r])
         # bitwise: the batch's arithmetic per agent is that of the run alone
@@ -62,6 +64,11 @@ def test_uncoupled_batch_is_bitwise_the_runs_alone_and_a_fault_stops_only_its_ru
         assert flat(ds, "final_attitude_error")[r] == res.att_err[-1, 0]
         assert flat(ds, "peak_attitude_error")[r] == res.att_err[:, 0].max()
         assert flat(ds, "min_thrust")[r] == res.f.min()
+        w = res.t >= 0.3 - 0.1 - 1e-12  # the samples of the last window
+        assert flat(ds, "rms_tracking_error")[r] == pytest.approx(np.sqrt(np.mean(e[w] ** 2)), rel=1e-12)
+        assert flat(ds, "rms_attitude_error")[r] == pytest.approx(
+            np.sqrt(np.mean(res.att_err[w, 0] ** 2)), rel=1e-12
+        )
         above = np.flatnonzero(e > 2.0)
         t_eps = 0.0 if above.size == 0 else res.t[above[-1] + 1] if above[-1] + 1 < res.t.size else np.nan
         assert flat(ds, "time_to_eps")[r] == pytest.approx(t_eps, abs=1e-12, nan_ok=True)
@@ -93,6 +100,8 @@ def test_coupled_pairs_batch_as_components():
         assert flat(ds, "min_separation")[r] == pytest.approx(sep.min(), rel=1e-9)
         assert flat(ds, "peak_shape_error")[r] == pytest.approx(shape.max(), rel=1e-9)
         assert flat(ds, "final_shape_error")[r] == pytest.approx(shape[-1], rel=1e-9)
+        w = res.t >= 0.4 - 1.0  # the default window of 1 s covers the whole 0.4 s run
+        assert flat(ds, "rms_shape_error")[r] == pytest.approx(np.sqrt(np.mean(shape[w] ** 2)), rel=1e-9)
     # k̃ = 0: both laws are the uncoupled law, bitwise the same motion
     k0 = ds.sel(k=0.0)
     assert k0["final_shape_error"].values[0] == k0["final_shape_error"].values[1]

@@ -18,6 +18,9 @@ The summaries (:data:`SUMMARIES`, chosen with ``keep``):
                    the horizon T (NaN if it is above ε at T or the run faulted)
 ``peak_*_error``   the largest sample of ``tracking``, ``attitude`` or ``shape``
 ``final_*_error``  its last sample (at T, or the last one before a fault)
+``rms_*_error``    the root mean square of its samples in the last ``window`` seconds (t ≥ T − window;
+                   NaN if a fault came before the window): one sample of an oscillating error says
+                   little, the RMS over the window does (docs/sweeps.md, ``sensing-map``)
 ``min_thrust``     (N) the smallest sampled f of its agents
 ``min_separation`` (m) the smallest sampled distance between two of its agents (inf for one agent)
 ``fault_code``     0, or the fault code of :mod:`fleetform.vehicles.layout` that stopped the run
@@ -40,12 +43,14 @@ MEASURES = ("tracking", "attitude", "shape")
 SUMMARIES = (
     "converged", "time_to_eps",
     "peak_tracking_error", "final_tracking_error", "peak_attitude_error", "final_attitude_error",
-    "peak_shape_error", "final_shape_error", "min_thrust", "min_separation", "fault_code", "fault_time",
+    "peak_shape_error", "final_shape_error", "rms_tracking_error", "rms_attitude_error", "rms_shape_error",
+    "min_thrust", "min_separation", "fault_code", "fault_time",
 )  # fmt: skip
 UNITS = {
     "converged": "1", "time_to_eps": "s", "peak_tracking_error": "m", "final_tracking_error": "m",
     "peak_attitude_error": "rad", "final_attitude_error": "rad", "peak_shape_error": "m",
-    "final_shape_error": "m", "min_thrust": "N", "min_separation": "m", "fault_code": "1", "fault_time": "s",
+    "final_shape_error": "m", "rms_tracking_error": "m", "rms_attitude_error": "rad", "rms_shape_error": "m",
+    "min_thrust": "N", "min_separation": "m", "fault_code": "1", "fault_time": "s",
 }  # fmt: skip
 _KEYS = {"keep", "epsilon", "window", "every", "worst", "worst_by", "trajectories"}
 
@@ -127,12 +132,15 @@ class Accumulator:
     settings: SummarySettings
     peak: dict = field(default_factory=dict)
     final: dict = field(default_factory=dict)
+    square: dict = field(default_factory=dict)  # measure → Σ v² over the samples of the last window
 
     def __post_init__(self):
         n = self.nruns
         for m in MEASURES:
             self.peak[m] = np.full(n, np.nan)
             self.final[m] = np.full(n, np.nan)
+            self.square[m] = np.zeros(n)
+        self.in_window = np.zeros(n, dtype=np.int64)  # samples in the last window, per run
         self.min_thrust = np.full(n, np.inf)
         self.min_separation = np.full(n, np.inf)
         self.last_above = np.full(n, -np.inf)
@@ -159,9 +167,12 @@ class Accumulator:
         m = np.repeat(count, count)[None, :, None]
         sv = np.where(m > 1, d - (np.repeat(tot, count, axis=1) - d) / np.maximum(m - 1, 1), 0.0)
         values["shape"] = np.sqrt(np.add.reduceat(np.sum(sv * sv, axis=-1), starts, axis=1) / count)
+        w = t >= self.duration - self.settings.window - 1e-9 * max(self.duration, 1.0)
         for k, v in values.items():
             self.peak[k][ids] = np.fmax(self.peak[k][ids], v.max(axis=0))
             self.final[k][ids] = v[-1]
+            self.square[k][ids] += np.sum(v[w] ** 2, axis=0)
+        self.in_window[ids] += int(w.sum())
         self.min_thrust[ids] = np.fmin(
             self.min_thrust[ids], np.minimum.reduceat(U[:, :, L.U_F], starts, axis=1).min(axis=0)
         )
@@ -194,6 +205,8 @@ class Accumulator:
         for m in MEASURES:
             out[f"peak_{m}_error"] = self.peak[m]
             out[f"final_{m}_error"] = self.final[m]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[f"rms_{m}_error"] = np.sqrt(self.square[m] / self.in_window)  # NaN: no sample
         out["min_thrust"] = self.min_thrust
         out["min_separation"] = self.min_separation
         out["fault_code"] = self.fault_code
