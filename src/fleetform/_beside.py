@@ -1,21 +1,26 @@
 """One piece of work in a forked process beside this one: a run's figures while the run's own
 process writes result.nc and the report, so the two use both cores.
 
-Fork (not spawn): the child starts at once with the result in memory, nothing is pickled on the
-way in, and only the return value (a list of paths) comes back through a pipe. It is safe here
-because nothing in the child uses a threading layer the parent started (the simulation runs no
-numba parallel regions) and the child only draws and writes files.
+The process is forked before the work exists (``Beside("module:function")``), at the start of a
+run, and spends the simulation's time on that function, imported in the child only
+(:func:`fleetform.viz.warm.warm_up`: matplotlib imported, fonts loaded, the mathtext parser built).
+``start(fn, *args)`` then sends the work through a pipe (pickled: a SimResult of one agent recorded
+at 1 kHz is about 75 kB per simulated second), and only the return value (a list of paths) comes
+back. Forking at the start, before the run has
+started any thread, keeps the child free of other threads' locks.
 
 Ctrl-C and errors: the child ignores SIGINT (a terminal sends it to the whole process group; the
 parent handles it) and turns any exception into a message, never a traceback of its own.
 :meth:`Beside.stop` (called on the way out in every case) sends a child that still runs one
 SIGTERM, which it raises as KeyboardInterrupt, and waits for it: its atomic writes remove their
-temporaries before the caller looks at what was written. Where fork does not exist the work runs in this process when
-:meth:`Beside.join` is called.
+temporaries before the caller looks at what was written. Where fork does not exist the work runs
+in this process when :meth:`Beside.join` is called.
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import multiprocessing
 import os
 import signal
@@ -28,23 +33,35 @@ STOP_WAIT = 30.0
 
 
 class Beside:
-    """``Beside(fn, *args)`` starts ``fn(*args)`` in a forked child; :meth:`join` returns its value
-    or raises its exception (Ctrl-C in the child as KeyboardInterrupt)."""
+    """``b = Beside("module:function")`` forks a child that imports and runs that function (the
+    warm-up, imported in the child only) and waits; ``b.start(fn, *args)``
+    hands it ``fn(*args)``; ``b.join()`` returns its value or raises its exception (Ctrl-C in the
+    child as KeyboardInterrupt); ``b.stop()`` ends the child whatever state it is in."""
 
-    def __init__(self, fn: Callable, *args) -> None:
-        self._fn, self._args = fn, args
+    def __init__(self, warm: str | None = None) -> None:
+        self._work = None
         self._proc = None
         if "fork" not in multiprocessing.get_all_start_methods():
             return
         ctx = multiprocessing.get_context("fork")
-        self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(send, fn, args), daemon=True)
+        self._recv, answer = ctx.Pipe(duplex=False)
+        ask, self._send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_child, args=(ask, answer, warm), daemon=True)
         self._proc.start()
-        send.close()
+        answer.close()
+        ask.close()
+
+    def start(self, fn: Callable, *args) -> None:
+        if self._proc is None:
+            self._work = (fn, args)
+            return
+        self._send.send((fn, args))
+        self._send.close()
 
     def join(self):
         if self._proc is None:
-            return self._fn(*self._args)
+            fn, args = self._work
+            return fn(*args)
         try:
             kind, value = self._recv.recv()
         except EOFError:  # the child died without a word (killed outright)
@@ -62,6 +79,8 @@ class Beside:
         p = self._proc
         if p is None or p.exitcode is not None:
             return
+        with contextlib.suppress(OSError):
+            self._send.close()  # a child still waiting for work sees EOF and ends
         if p.is_alive():
             os.kill(p.pid, signal.SIGTERM)
             p.join(STOP_WAIT)
@@ -75,11 +94,21 @@ def _stop_requested(signum, frame):
     raise KeyboardInterrupt
 
 
-def _child(send, fn, args) -> None:
+def _child(ask, answer, warm) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_requested)
     try:
         try:
+            if warm is not None:
+                try:
+                    module, _, name = warm.partition(":")
+                    getattr(importlib.import_module(module), name)()
+                except Exception:  # noqa: BLE001 - only a head start; the work itself reports errors
+                    pass
+            try:
+                fn, args = ask.recv()
+            except EOFError:  # no work: the run ended before it had any
+                return
             message = ("ok", fn(*args))
         except KeyboardInterrupt:
             message = ("interrupted", None)
@@ -87,10 +116,10 @@ def _child(send, fn, args) -> None:
             message = ("error", exc)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the answer is not cut short either
         try:
-            send.send(message)
+            answer.send(message)
         except Exception:  # an exception that does not pickle: its text
-            send.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}")))
+            answer.send(("error", RuntimeError(f"{type(message[1]).__name__}: {message[1]}")))
     except KeyboardInterrupt:  # a stop request in the instant before the answer: the parent sees EOF
         pass
     finally:
-        send.close()
+        answer.close()

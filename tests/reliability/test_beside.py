@@ -33,19 +33,25 @@ def _slow_write(folder):
         time.sleep(60)
 
 
+def _started(fn, *args, warm=None):
+    b = Beside(warm)
+    b.start(fn, *args)
+    return b
+
+
 def test_the_value_comes_back_from_another_process(tmp_path):
-    files = Beside(_paths, tmp_path).join()
+    files = _started(_paths, tmp_path, warm="fleetform.viz.warm:warm_up").join()
     assert [f.name for f in files] == ["f0.txt", "f1.txt", "f2.txt"]
     assert {f.read_text(encoding="utf-8") for f in files} != {str(os.getpid())}  # written by the child
 
 
 def test_an_error_in_the_child_is_raised_in_the_parent():
     with pytest.raises(ValueError, match="agent 'uav2': no such figure"):
-        Beside(_fails).join()
+        _started(_fails).join()
 
 
 def test_stop_ends_a_running_child_and_its_temporary_is_removed(tmp_path):
-    b = Beside(_slow_write, tmp_path)
+    b = _started(_slow_write, tmp_path)
     deadline = time.monotonic() + 30
     while not (tmp_path / "started").exists():
         assert time.monotonic() < deadline
@@ -56,3 +62,10 @@ def test_stop_ends_a_running_child_and_its_temporary_is_removed(tmp_path):
     assert b._proc.exitcode is not None
     assert not (tmp_path / "slow.txt").exists()
     assert [p.name for p in tmp_path.iterdir() if _atomic.TEMPORARY.match(p.name)] == []
+
+
+def test_a_child_that_never_gets_work_ends_when_stopped():
+    b = Beside("fleetform.viz.warm:warm_up")  # the run failed or was interrupted before its result
+    t0 = time.monotonic()
+    b.stop()
+    assert time.monotonic() - t0 < 10 and b._proc.exitcode is not None

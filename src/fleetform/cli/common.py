@@ -194,13 +194,15 @@ def run_and_write(sc, out: Path, quiet: bool = False):
     from ..sim.loop import run
 
     with output_folder(out):
-        bar = Progress(sc.name, quiet)
+        # a second process, warming matplotlib up while this one simulates (imported there, not here)
+        figures = Beside("fleetform.viz.warm:warm_up")
         try:
-            result = run(sc, progress=bar)
-        finally:
-            bar.close()
-        figures = Beside(result.plot, out)  # drawn in a second process while this one writes the rest
-        try:
+            bar = Progress(sc.name, quiet)
+            try:
+                result = run(sc, progress=bar)
+            finally:
+                bar.close()
+            figures.start(result.plot, out)  # drawn there while this process writes the rest
             data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
             files = [data, *figures.join(), report]
         finally:
