@@ -23,7 +23,9 @@ import contextlib
 import importlib
 import multiprocessing
 import os
+import pickle
 import signal
+import threading
 from collections.abc import Callable
 
 __all__ = ["Beside"]
@@ -41,6 +43,7 @@ class Beside:
     def __init__(self, warm: str | None = None) -> None:
         self._work = None
         self._proc = None
+        self._sender = None
         if "fork" not in multiprocessing.get_all_start_methods():
             return
         ctx = multiprocessing.get_context("fork")
@@ -52,11 +55,20 @@ class Beside:
         ask.close()
 
     def start(self, fn: Callable, *args) -> None:
+        """Hand over the work; returns at once (a thread writes it into the pipe, which blocks
+        until the child, perhaps still warming up, reads it)."""
         if self._proc is None:
             self._work = (fn, args)
             return
-        self._send.send((fn, args))
-        self._send.close()
+        payload = pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)  # errors raised here
+
+        def send():
+            with contextlib.suppress(OSError):  # the child was stopped
+                self._send.send_bytes(payload)
+                self._send.close()
+
+        self._sender = threading.Thread(target=send, name="fleetform-figures-send", daemon=True)
+        self._sender.start()
 
     def join(self):
         if self._proc is None:
@@ -64,6 +76,7 @@ class Beside:
             return fn(*args)
         try:
             kind, value = self._recv.recv()
+            self._sender.join()
         except EOFError:  # the child died without a word (killed outright)
             self._proc.join()
             raise RuntimeError(f"the figure process ended with exit code {self._proc.exitcode}") from None
@@ -79,14 +92,17 @@ class Beside:
         p = self._proc
         if p is None or p.exitcode is not None:
             return
-        with contextlib.suppress(OSError):
-            self._send.close()  # a child still waiting for work sees EOF and ends
+        if self._sender is None:
+            with contextlib.suppress(OSError):
+                self._send.close()  # a child still waiting for work sees EOF and ends
         if p.is_alive():
             os.kill(p.pid, signal.SIGTERM)
             p.join(STOP_WAIT)
             if p.is_alive():
                 p.kill()
         p.join()
+        if self._sender is not None:
+            self._sender.join(STOP_WAIT)  # the pipe broke with the child: it ends at once
 
 
 def _stop_requested(signum, frame):
@@ -106,7 +122,7 @@ def _child(ask, answer, warm) -> None:
                 except Exception:  # noqa: BLE001 - only a head start; the work itself reports errors
                     pass
             try:
-                fn, args = ask.recv()
+                fn, args = pickle.loads(ask.recv_bytes())
             except EOFError:  # no work: the run ended before it had any
                 return
             message = ("ok", fn(*args))
