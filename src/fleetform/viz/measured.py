@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .decimate import envelope
-from .plots import agent_colors, agent_names, figure_title, positive_for_log, save_figure
+from .plots import agent_colors, agent_names, figure_title, log_y, positive_for_log, save_figure
 
 __all__ = ["is_measured", "measured_figures", "plot_estimation", "plot_measured_positions"]
 
@@ -56,7 +56,7 @@ def plot_estimation(result, path_stem) -> list[Path]:
         ax.plot(*envelope(t, err[:, i]), color=colors[i], lw=1.2, label=rf"{names[i]} $\|\hat\rho - \rho\|$")
         ax.plot(*envelope(t, track[:, i]), color=colors[i], lw=0.8, ls=":", label=rf"{names[i]} $\|\rho_e\|$")
     if np.isfinite(err).any() or np.isfinite(track).any():
-        ax.set_yscale("log")
+        log_y(ax)
     # rug: the capture time of every fix applied to agent i, in a band of its own at the bottom of the axes
     for i in range(n):
         mine = t_cap[ids == i] if t_cap is not None and ids is not None else np.empty(0)

@@ -77,6 +77,15 @@ def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
     return out
 
 
+def log_y(ax) -> None:
+    """A log y axis with minor ticks (and grid lines) at 2 and 5 of each decade only: the same
+    reading aid as all eight, at a fraction of matplotlib's tick and text layout time."""
+    from matplotlib.ticker import LogLocator
+
+    ax.set_yscale("log")
+    ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+
+
 def positive_for_log(y: np.ndarray) -> np.ndarray:
     """y with values that a log axis cannot show (≤ 0, non-finite) replaced by NaN (gaps)."""
     y = np.array(y, dtype=float)
@@ -113,7 +122,7 @@ def plot_errors(result, path_stem) -> list[Path]:
                 label=None if many else names[i],
             )
         if np.isfinite(y).any():
-            ax.set_yscale("log")
+            log_y(ax)
         ax.set_ylabel(ylabel)
         ax.set_title(what, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)

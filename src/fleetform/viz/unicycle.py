@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .decimate import envelope, path
-from .plots import agent_colors, figure_title, positive_for_log, save_figure
+from .plots import agent_colors, figure_title, log_y, positive_for_log, save_figure
 
 __all__ = ["plot_unicycle"]
 
@@ -49,7 +49,7 @@ def _errors(result, stem) -> list[Path]:
         for i, nm in enumerate(names):
             ax.plot(*envelope(t, y[:, i]), color=colors[i], lw=1.3, label=nm)
         if np.isfinite(y).any():
-            ax.set_yscale("log")
+            log_y(ax)
         ax.set_ylabel(ylabel)
         ax.set_title(what, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
