@@ -6,8 +6,8 @@ run, and spends the simulation's time on that function, imported in the child on
 (:func:`fleetform.viz.warm.warm_up`: matplotlib imported, fonts loaded, the mathtext parser built).
 ``start(fn, *args)`` then sends the work through a pipe (pickled: a SimResult of one agent recorded
 at 1 kHz is about 75 kB per simulated second), and only the return value (a list of paths) comes
-back. Forking at the start, before the run has
-started any thread, keeps the child free of other threads' locks.
+back. Forking at the start, before the run has started any thread, keeps the child free of other
+threads' locks.
 
 Ctrl-C and errors: the child ignores SIGINT (a terminal sends it to the whole process group; the
 parent handles it) and turns any exception into a message, never a traceback of its own.
@@ -36,8 +36,7 @@ STOP_WAIT = 30.0
 
 class Beside:
     """``b = Beside("module:function")`` forks a child that imports and runs that function (the
-    warm-up, imported in the child only) and waits; ``b.start(fn, *args)``
-    hands it ``fn(*args)``; ``b.join()`` returns its value or raises its exception (Ctrl-C in the
+    warm-up, imported in the child only) and waits; ``b.start(fn, *args)`` hands it ``fn(*args)``; ``b.join()`` returns its value or raises its exception (Ctrl-C in the
     child as KeyboardInterrupt); ``b.stop()`` ends the child whatever state it is in."""
 
     def __init__(self, warm: str | None = None) -> None:

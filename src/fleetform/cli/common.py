@@ -14,7 +14,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._beside import Beside
 from .._interrupt import checkpoint
 
 __all__ = [
@@ -191,6 +190,7 @@ def run_and_write(sc, out: Path, quiet: bool = False):
 
     The folder is held for the whole run (:func:`output_folder`). A faulted run is written as well
     (the partial result up to the fault). Unless ``quiet``, a progress bar is shown on a terminal."""
+    from .._beside import Beside  # on use: multiprocessing is not every command's start-up
     from ..sim.loop import run
 
     with output_folder(out):

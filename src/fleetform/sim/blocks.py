@@ -32,26 +32,25 @@ def agent_threads(n: int, uncoupled: bool) -> int:
     if not uncoupled:
         return 1
     env = os.environ.get("FLEETFORM_THREADS", "").strip()
-    cpus = (
-        int(env)
-        if env
-        else len(os.sched_getaffinity(0))
-        if hasattr(os, "sched_getaffinity")
-        else os.cpu_count()
-    )
-    return max(1, min(int(cpus or 1), n // BLOCK_MIN))
+    if env:
+        cpus = int(env)
+    elif hasattr(os, "sched_getaffinity"):  # the CPUs this process may run on
+        cpus = len(os.sched_getaffinity(0))
+    else:
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, n // BLOCK_MIN))
 
 
 def simulate_in_blocks(threads, simulate, law_for, args, records, nsteps, chunk, progress):
-    """Run ``simulate`` over ``threads`` agent blocks; fill ``records`` = (X, Xrec, Urec, Arec,
-    Srec, trec) of the whole fleet and return (steps, code, agent, t, nrec) as simulate does, or
-    None after a fault in any block (X and the records are then left as they were: blocks work on
-    copies).
+    """Run ``simulate`` over ``threads`` agent blocks; fill the state X (in ``args``) and
+    ``records`` = (Xrec, Urec, Arec, Srec, trec) of the whole fleet and return (steps, code, agent,
+    t, nrec) as simulate does, or None after a fault in any block (X and the records are then left
+    as they were: blocks work on copies).
 
     args: simulate's arguments (law_code, X, P, form, shapes, law, dist, t0, dt, nsteps, hold,
     continuous, record_every, S_cols); ``law_for(lo, hi)`` gives the law tuple of agents lo … hi−1."""
     law_code, X, P, form, shapes, _, dist, t0, dt, _, hold, continuous, record_every, S_cols = args
-    _, Xrec, Urec, Arec, Srec, trec = records
+    Xrec, Urec, Arec, Srec, trec = records
     n = X.shape[0]
     edges = np.linspace(0, n, threads + 1).round().astype(int)
     blocks = []

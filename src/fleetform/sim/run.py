@@ -113,10 +113,11 @@ def pack(scenario: Scenario):
     return X0, P, form, shapes, dist
 
 
-def law_tuple(scenario: Scenario) -> tuple:
-    """The coupling arrays of the compiled loop (K̃ factored once, :mod:`fleetform.coupling.pack`)."""
+def law_tuple(scenario: Scenario, lo: int = 0, hi: int | None = None) -> tuple:
+    """The coupling arrays of the compiled loop (K̃ factored once, :mod:`fleetform.coupling.pack`),
+    of agents lo … hi − 1 (default: all; a block of an uncoupled fleet, sim/blocks.py)."""
     printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in scenario.agents)
-    return pack_law(scenario.coupling, scenario.names, printed)
+    return pack_law(scenario.coupling, scenario.names[lo:hi], printed)
 
 
 def check(scenario: Scenario) -> dict:
@@ -348,11 +349,8 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     threads = agent_threads(n, scenario.law == "none")
     done = None
     if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
-        printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in scenario.agents)
-        done = simulate_in_blocks(
-            threads, simulate, lambda lo, hi: pack_law(scenario.coupling, scenario.names[lo:hi], printed),
-            args, (X, Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress,
-        )  # fmt: skip
+        done = simulate_in_blocks(threads, simulate, lambda lo, hi: law_tuple(scenario, lo, hi), args,
+                                  (Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress)  # fmt: skip
     first, k = 0, 0
     if done is not None:
         steps, code, agent, t_fault, k = done

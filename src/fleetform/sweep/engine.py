@@ -7,8 +7,6 @@ Where the batches run:
 - ``workers=N`` (default: the cores of this machine, at most the number of batches): a
   ``dask.distributed.LocalCluster`` of N worker processes with one thread each, bound to the
   loopback interface, without dashboard, closed when the sweep ends (also on an error or Ctrl-C);
-  each worker integrates an uncoupled batch's agents on its share of the cores
-  (``FLEETFORM_THREADS`` = cores // N, :mod:`fleetform.sim.blocks`);
 - ``scheduler="tcp://HOST:PORT"``: an existing cluster (unreachable: an error within
   :data:`CONNECT_TIMEOUT` seconds), or ``client=``: an existing ``distributed.Client``.
 
@@ -55,10 +53,8 @@ def _client(workers: int | None, scheduler: str | None, client, nbatches: int):
             yield c
         return
     n = max(1, min(workers or os.cpu_count() or 1, nbatches))
-    # each worker's share of the cores for a batch's agent blocks (sim/blocks.py), not every core each
-    share = {"FLEETFORM_THREADS": str(max(1, (os.cpu_count() or 1) // n))}
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR, env=share) as cluster, \
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
             Client(cluster, set_as_default=False) as c:  # fmt: skip
         yield c
 
