@@ -59,13 +59,14 @@ def factor(K: sp.spmatrix):
     return (*_split(lu.L, True), *_split(lu.U, False), lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
 
 
+def _empty_csr(n: int):
+    """(indptr, indices, data) of an n × n matrix without entries."""
+    return (np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
+
+
 def _identity_factor(n: int):
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    idx = np.zeros(0, dtype=np.int64)
-    val = np.zeros(0)
-    one = np.ones(n)
     perm = np.arange(n, dtype=np.int64)
-    return (ptr, idx, val, one, ptr.copy(), idx.copy(), val.copy(), one.copy(), perm, perm.copy())
+    return (*_empty_csr(n), np.ones(n), *_empty_csr(n), np.ones(n), perm, perm.copy())
 
 
 def pack_law(coupling: Coupling, names: Sequence[str], printed_mass_matrix: bool = False) -> tuple:
@@ -74,8 +75,7 @@ def pack_law(coupling: Coupling, names: Sequence[str], printed_mass_matrix: bool
     code = LAW_CODES[coupling.law]
     par = np.array([code, 1.0 if printed_mass_matrix else 0.0, 0.0, 0.0])
     if code == LAW_CODES["none"]:  # no edges: empty CSR arrays, identity factor, without scipy
-        empty = (np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
-        return (par, *empty, *(a.copy() for a in empty), *_identity_factor(n), np.zeros((n, 3)))
+        return (par, *_empty_csr(n), *_empty_csr(n), *_identity_factor(n), np.zeros((n, 3)))
     import scipy.sparse as sp
 
     if code == LAW_CODES["consensus"]:
