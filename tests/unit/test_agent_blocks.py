@@ -4,11 +4,13 @@ the same bits as one call over the whole fleet: records, final state, fault."""
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 
 from fleetform.bench import bench_scenario
+from fleetform.errors import ParameterError
 from fleetform.sim import blocks
 from fleetform.sim.model import Disturbance
 from fleetform.sim.run import run
@@ -65,3 +67,14 @@ def test_coupled_and_small_fleets_stay_on_one_thread(monkeypatch):
     assert blocks.agent_threads(blocks.BLOCK_MIN * 2 - 1, uncoupled=True) == 1
     assert blocks.agent_threads(blocks.BLOCK_MIN * 3, uncoupled=True) == 3
     assert blocks.agent_threads(10**5, uncoupled=True) == 8
+
+
+@pytest.mark.parametrize("bad", ["0", "-2", "two", "1.5"])
+def test_a_bad_thread_count_is_refused_naming_the_variable_and_value(monkeypatch, bad):
+    monkeypatch.setenv("FLEETFORM_THREADS", bad)
+    for uncoupled in (True, False):
+        with pytest.raises(
+            ParameterError,
+            match=rf"^FLEETFORM_THREADS: must be a whole number of threads ≥ 1, got '{re.escape(bad)}'$",
+        ):
+            blocks.agent_threads(1000, uncoupled)

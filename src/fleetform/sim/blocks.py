@@ -21,6 +21,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..errors import ParameterError
+
 __all__ = ["BLOCK_MIN", "agent_threads", "simulate_in_blocks"]
 
 #: agents per block at least: below this a thread's start and the lockstep cost more than they save
@@ -28,10 +30,13 @@ BLOCK_MIN = 64
 
 
 def agent_threads(n: int, uncoupled: bool) -> int:
-    """Threads for a run of n agents: 1 when coupled, else min(CPUs, n // BLOCK_MIN), at least 1."""
+    """Threads for a run of n agents: 1 when coupled, else min(CPUs, n // BLOCK_MIN), at least 1.
+    A ``FLEETFORM_THREADS`` that is not a positive integer is refused (ParameterError), coupled or not."""
+    env = os.environ.get("FLEETFORM_THREADS", "").strip()
+    if env and not (env.isdigit() and int(env) > 0):
+        raise ParameterError(f"FLEETFORM_THREADS: must be a whole number of threads ≥ 1, got {env!r}")
     if not uncoupled:
         return 1
-    env = os.environ.get("FLEETFORM_THREADS", "").strip()
     if env:
         cpus = int(env)
     elif hasattr(os, "sched_getaffinity"):  # the CPUs this process may run on
