@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from .._atomic import atomic_path
 from .decimate import envelope, path
 
-__all__ = ["FORMATS", "plot_errors", "plot_paths"]
+__all__ = ["FORMATS", "fixed_layout", "plot_errors", "plot_paths"]
 
 FORMATS = ("png", "pdf")
 #: above this many agents, lines are thin and unlabelled (one legend entry per kind)
@@ -45,9 +45,15 @@ def agent_colors(n: int):
     return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
 
 
-def figure_title(result, what: str) -> str:
+def figure_title(result, what: str, width_in: float | None = None) -> str:
+    """The title "<scenario>: <what>" and a fault line; wrapped to ``width_in`` inches of 12 pt text if given
+    (a long scenario name would otherwise run off the figure)."""
     name = getattr(result.scenario, "name", "custom")
     title = f"{name}: {what}"
+    if width_in is not None:
+        import textwrap
+
+        title = textwrap.fill(title, width=int(width_in * 9.5), break_on_hyphens=False)
     if result.fault is not None:
         f = result.fault
         who = f" (agent '{f['agent']}')" if f.get("agent") else ""
@@ -63,8 +69,9 @@ PNG_DPI = 100
 def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
     """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths.
 
-    The layout (constrained, in figure-relative units and points) is computed once, for the first
-    format, and kept for the others: it does not depend on the format, and it is half of a save."""
+    A constrained layout is computed once, for the first format, and kept for the others: it does
+    not depend on the format, and it is half of a save. A figure with a fixed layout
+    (:func:`fixed_layout`) costs neither."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
@@ -75,6 +82,80 @@ def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
         fig.set_layout_engine("none")  # the positions that the first save computed stay
         out.append(target)
     return out
+
+
+#: height of one line of a figure's suptitle (12 pt text and its leading), inches
+SUPTITLE_LINE_IN = 0.24
+
+
+def fixed_layout(
+    fig: Figure,
+    *,
+    left: float,
+    right: float,
+    bottom: float,
+    top: float,
+    col_gap: float = 0.0,
+    row_gap: float = 0.0,
+    measure_y: bool = False,
+    fit: bool = False,
+) -> None:
+    """Place the subplot grid of ``fig`` with margins and gaps given in inches (``top`` measured
+    to the top of the upper axes, so it holds the suptitle and any axes titles).
+
+    With ``measure_y`` the left margin and the column gap are widened, where needed, to the
+    measured width of the y axes (tick labels and label; a log axis spanning less than a decade
+    labels its minor ticks, "2×10⁻¹", twice as wide as "10⁻¹"). With ``fit`` a margin is widened
+    by what the axes' texts (a 3D axes' tick labels, for example) would leave the figure by. Only
+    those texts are laid out, and matplotlib keeps their layout for the draw.
+
+    This replaces the constrained layout for the fixed figures of every run (:func:`plot_errors`,
+    :func:`plot_paths`): the constrained solver lays out every text of the figure twice per save,
+    which was 40 % of drawing them (docs/design.md). ``tests/viz/test_layout.py`` renders them
+    and checks that no text leaves the figure or crosses another axes."""
+    width, height = fig.get_size_inches()
+    grid = fig.axes[0].get_subplotspec().get_gridspec() if fig.axes else None
+    nrows, ncols = grid.get_geometry() if grid is not None else (1, 1)
+
+    def place(left: float, col_gap: float) -> None:  # reads right, bottom and top when called
+        ax_w = (width - left - right - (ncols - 1) * col_gap) / ncols
+        ax_h = (height - bottom - top - (nrows - 1) * row_gap) / nrows
+        fig.subplots_adjust(left=left / width, right=1.0 - right / width, bottom=bottom / height,
+                            top=1.0 - top / height, wspace=col_gap / ax_w, hspace=row_gap / ax_h)  # fmt: skip
+
+    fig.set_layout_engine("none")
+    place(left, col_gap)
+    if measure_y and fig.axes:
+        renderer = fig.canvas.get_renderer()
+        need = 0.0  # inches from an axes' left edge to the left end of its y axis' texts
+        for ax in fig.axes:
+            box = ax.yaxis.get_tightbbox(renderer)
+            if box is not None:
+                need = max(need, (ax.get_window_extent(renderer).x0 - box.x0) / fig.dpi)
+        pad = 0.08
+        if need + pad > left or need + pad > col_gap:
+            left, col_gap = max(left, need + pad), max(col_gap, need + pad)
+            place(left, col_gap)
+    if fit and fig.axes:
+        renderer = fig.canvas.get_renderer()
+        box = fig.bbox
+        out = [0.0, 0.0, 0.0, 0.0]  # inches beyond the left, right, bottom, top edge
+        for ax in fig.axes:
+            t = ax.get_tightbbox(renderer)
+            out = [max(out[0], (box.x0 - t.x0) / fig.dpi), max(out[1], (t.x1 - box.x1) / fig.dpi),
+                   max(out[2], (box.y0 - t.y0) / fig.dpi), max(out[3], (t.y1 - box.y1) / fig.dpi)]  # fmt: skip
+        if max(out) > 0.0:
+            pad = 0.04
+            left += out[0] + pad if out[0] > 0 else 0.0
+            right += out[1] + pad if out[1] > 0 else 0.0
+            bottom += out[2] + pad if out[2] > 0 else 0.0
+            top += out[3] + pad if out[3] > 0 else 0.0
+            place(left, col_gap)
+
+
+def title_lines(fig: Figure) -> int:
+    """The number of lines of ``fig``'s suptitle (a fault adds one)."""
+    return fig.get_suptitle().count("\n") + 1 if fig.get_suptitle() else 0
 
 
 def log_y(ax) -> None:
@@ -109,7 +190,7 @@ def plot_errors(result, path_stem) -> list[Path]:
     n = len(names)
     colors = agent_colors(n)
     many = n > LEGEND_MAX_AGENTS
-    fig = Figure(figsize=(10, 7), layout="constrained")
+    fig = Figure(figsize=(10, 7))
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2, sharex=True).ravel()
     for ax, (key, ylabel, what) in zip(axes, panels, strict=True):
@@ -135,7 +216,10 @@ def plot_errors(result, path_stem) -> list[Path]:
                      ha="right", va="top", fontsize=8)  # fmt: skip
     else:
         axes[0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 4.3, 4.5)"))
+    fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 4.3, 4.5)", fig.get_figwidth()))
+    # axes titles (10 pt) over each row; y labels and log tick labels left of each column
+    fixed_layout(fig, left=0.75, right=0.12, bottom=0.5, top=0.32 + SUPTITLE_LINE_IN * title_lines(fig),
+                 col_gap=0.75, row_gap=0.36, measure_y=True)  # fmt: skip
     return save_figure(fig, path_stem)
 
 
@@ -167,7 +251,7 @@ def plot_paths(result, path_stem) -> list[Path]:
     n = len(names)
     colors = agent_colors(n)
     many = n > LEGEND_MAX_AGENTS
-    fig = Figure(figsize=(8, 7), layout="constrained")
+    fig = Figure(figsize=(8, 7))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")
     centre = formation_centre(result, t)
@@ -195,5 +279,9 @@ def plot_paths(result, path_stem) -> list[Path]:
     except (NotImplementedError, ValueError):  # older matplotlib: keep the automatic box
         pass
     ax.legend(loc="upper left", fontsize=8)
-    fig.suptitle(figure_title(result, "spatial paths (NED shown as east, north, up; cf. thesis Fig. 4.4)"))
+    what = "spatial paths (NED shown as east, north, up; cf. thesis Fig. 4.4)"
+    fig.suptitle(figure_title(result, what, fig.get_figwidth()))
+    # a 3D axes draws its labels inside its own box: only the suptitle needs room
+    fixed_layout(fig, left=0.68, right=0.68, bottom=0.08, top=0.06 + SUPTITLE_LINE_IN * title_lines(fig),
+                 fit=True)  # fmt: skip
     return save_figure(fig, path_stem)
