@@ -144,13 +144,57 @@ def entry() -> None:
     ignored while the interpreter exits. The work is done and reported by then; without this, a
     SIGINT during the interpreter's teardown (after Python has put back the default handler) kills
     the process silently with the signal instead of the exit code main returned."""
+    if not set(sys.argv[1:]) & DASK_COMMANDS:
+        without_dask()
     try:
         code = main()
     except KeyboardInterrupt:  # in the instant between main's own handler and the line below
         print("error: interrupted", file=sys.stderr)
         code = EXIT_INTERRUPTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sys.exit(code)
+    quick_exit(code)
+
+
+#: the commands that compute with dask (a LocalCluster or a scheduler); the others run without it
+DASK_COMMANDS = {"sweep"}
+
+
+def without_dask() -> None:
+    """Make dask unimportable in this process (``sys.modules["dask"] = None``): for a console
+    command that computes nothing with dask (all but :data:`DASK_COMMANDS`).
+
+    xarray looks dask up whenever it builds a variable (a dask array is one of its duck arrays)
+    and asks dask for the active scheduler before every write, and dask's answer imports
+    dask.distributed to look for a client: 0.73 s of a 20 s ``fleetform run``, for arrays that are
+    numpy. Without dask xarray takes both answers from the ImportError (no dask arrays, no
+    scheduler) and writes the same file (tests/unit/test_quick_exit.py). Not done by :func:`main`,
+    which tests and other programs call in processes that may use dask."""
+    sys.modules.setdefault("dask", None)  # type: ignore[arg-type]
+
+
+def quick_exit(code: int) -> None:
+    """End the process with ``code`` without the interpreter's teardown.
+
+    What an exit must do is done here, in the order Python does it: wait for the threads that are
+    not daemons, run the ``atexit`` functions (multiprocessing's, dask's, ``weakref.finalize``),
+    flush the standard streams. What is skipped is the destruction of every module and object,
+    which took 0.3 s after a run (numba's LLVM state) and 1.0 s after a run had written netCDF
+    (h5py), a third of ``fleetform run``'s time (docs/design.md). Every file fleetform writes is
+    closed before its command returns (atomic writes), so nothing is left to flush at teardown."""
+    import atexit
+    import threading
+
+    current = threading.current_thread()
+    for thread in threading.enumerate():
+        if thread is not current and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away (fleetform … | head): nothing to do
+            pass
+    os._exit(code)
 
 
 def _main(argv: Sequence[str] | None) -> int:
