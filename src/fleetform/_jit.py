@@ -10,15 +10,25 @@ The first run after an install compiles (a minute or more); :func:`cache_is_cold
 compiled function has an entry in the on-disk cache yet, and :func:`announce_if_cold` says so on
 a terminal ("compiling (first run only)…") instead of waiting silently. ``fleetform compile``
 fills the cache ahead of time.
+
+Cache invalidation. numba keys a function's cache entry to its own source file only (a hash of
+that file). A compiled function also contains every helper it calls, most inlined from other
+modules (``geometry``, ``control``, …), and an edit of one of those left the old machine code in
+use without a word: the same results and the same speed as before the edit. :func:`njit` adds to
+each entry's key a hash of every module of the function's package that compiles with numba
+(:func:`package_stamp`), so an edit of any of them recompiles, and nothing else does.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import sys
+from pathlib import Path
 
 import numba
 
-__all__ = ["announce_if_cold", "cache_is_cold", "njit"]
+__all__ = ["announce_if_cold", "cache_is_cold", "njit", "package_stamp"]
 
 COMPILING_MESSAGE = "compiling (first run only)…"
 
@@ -29,8 +39,36 @@ def njit(fn=None, **kwargs):
     kwargs.setdefault("fastmath", False)
     kwargs.setdefault("error_model", "numpy")
     if fn is None:
-        return lambda f: numba.njit(**kwargs)(f)
-    return numba.njit(**kwargs)(fn)
+        return lambda f: _stamped(numba.njit(**kwargs)(f))
+    return _stamped(numba.njit(**kwargs)(fn))
+
+
+@functools.cache
+def package_stamp(root: str) -> str:
+    """SHA-256 of every ``.py`` file under ``root`` (a package's directory) that uses numba
+    (contains "njit"), paths and contents in sorted order: what a compiled function of that package
+    may contain. Computed once per process and package (≈ 150 files, a few milliseconds)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(root).rglob("*.py")):
+        data = path.read_bytes()
+        if b"njit" in data:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(hashlib.sha256(data).digest())
+    return h.hexdigest()
+
+
+def _stamped(dispatcher):
+    """Key ``dispatcher``'s cache entries to :func:`package_stamp` of its top-level package as well
+    as to its own file (numba's stamp), so an edited helper in another module recompiles."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    stamp = getattr(cache_file, "_source_stamp", None)
+    module = sys.modules.get(getattr(dispatcher.py_func, "__module__", "") or "")
+    top = sys.modules.get((getattr(module, "__name__", "") or "").partition(".")[0])
+    root = getattr(top, "__path__", None)
+    if stamp is None or not root:  # no cache (NUMBA_DISABLE_JIT), or a function outside a package
+        return dispatcher
+    cache_file._source_stamp = (stamp, package_stamp(str(list(root)[0])))
+    return dispatcher
 
 
 def cache_is_cold(*dispatchers) -> bool:

@@ -53,3 +53,55 @@ def test_cold_and_warm_cache_give_identical_results(tmp_path):
     assert len(keys) == 16
     for k in keys:
         assert np.array_equal(cold[k], warm[k], equal_nan=True), k
+
+
+# --- an edited helper in another module recompiles (fleetform._jit.package_stamp) ---------------
+
+HELPER = "from fleetform._jit import njit\n\n\n@njit\ndef helper(x):\n    return x + {value}\n"
+CALLER = """import numba
+from fleetform._jit import njit
+from .helper import helper
+
+
+@njit
+def stamped(x):  # fleetform's njit: keyed to every numba module of the package
+    return helper(x)
+
+
+@numba.njit(cache=True)
+def plain(x):  # numba's own key: this file only
+    return helper(x)
+"""
+CALL = """
+import sys
+from pkg.caller import plain, stamped
+print(stamped(1.0), bool(stamped.stats.cache_hits), plain(1.0), bool(plain.stats.cache_hits))
+"""
+
+
+def test_an_edited_helper_recompiles_its_callers(tmp_path):
+    """A caller cached with fleetform's njit is recompiled when a helper in another module changes,
+    and loaded from the cache otherwise. numba's own key (the caller's file) keeps the old machine
+    code: the trap this guards against (if numba ever tracks helpers, the last check says so)."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "caller.py").write_text(CALLER)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=f"{tmp_path}{os.pathsep}"
+               + os.environ.get("PYTHONPATH", ""))  # fmt: skip
+    env.pop("NUMBA_DISABLE_JIT", None)
+
+    def call(value: float):
+        (pkg / "helper.py").write_text(HELPER.format(value=value))
+        out = subprocess.run(
+            [sys.executable, "-c", CALL], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert out.returncode == 0, out.stderr
+        s, s_hit, p, p_hit = out.stdout.split()
+        return float(s), s_hit == "True", float(p), p_hit == "True"
+
+    assert call(1.0) == (2.0, False, 2.0, False)  # compiled and cached
+    assert call(1.0) == (2.0, True, 2.0, True)  # unchanged: both loaded from the cache
+    stamped, stamped_hit, plain, plain_hit = call(5.0)  # the helper edited
+    assert (stamped, stamped_hit) == (6.0, False)  # recompiled with the new helper
+    assert (plain, plain_hit) == (2.0, True), "numba now tracks helpers; fleetform._jit._stamped may go"
