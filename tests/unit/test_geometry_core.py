@@ -321,6 +321,26 @@ def test_sigma_jet_through_and_near_zero(p):
     assert_close(sigdd, b, 1e-15)
 
 
+def test_phi_at_p1_square_root_form_matches_the_powers_and_the_general_branch():
+    """p = 1 takes φ = r, φ' = −r³/2, φ'' = 3r⁵/4 with r = 1/√(1+s) (one square root instead of
+    three pow calls): within 8 ulp (r⁵: five roundings) of the powers (1+s)^(−1/2), −½(1+s)^(−3/2), ¾(1+s)^(−5/2) over
+    s from 0 to 10⁸, and continuous with the general branch at p = 1 + 10⁻¹⁰ (p ≥ 1)."""
+    from fleetform.geometry.saturation import _phi_derivs
+
+    s_values = np.concatenate([[0.0, 1e-300, 1e-12], np.geomspace(1e-9, 1e8, 400)])
+    for s in s_values:
+        b = 1.0 + s
+        want = (b**-0.5, -0.5 * b**-1.5, 0.75 * b**-2.5)
+        got = _phi_derivs(s, 1.0)
+        for g, w in zip(got, want, strict=True):
+            assert abs(g - w) <= 8 * np.spacing(abs(w)), (s, g, w)
+        # for p > 1, φ'(0) = 0 and φ'' carries (p − 1) s^(p−2), large where s ≲ p − 1: continuity
+        # in p holds away from s = 0 only
+        if s >= 1e-2:
+            near = _phi_derivs(s, 1.0 + 1e-10)
+            np.testing.assert_allclose(near, got, rtol=1e-7, atol=0.0)
+
+
 @settings(max_examples=100, deadline=None)
 @given(
     x=st.lists(st.floats(-20.0, 20.0, allow_nan=False), min_size=3, max_size=3),

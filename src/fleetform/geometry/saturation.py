@@ -19,18 +19,25 @@ from .vec import dot
 
 @njit(inline="always")
 def _phi_derivs(s, p):
-    """φ(s), φ'(s), φ''(s) for φ(s) = (1 + s^p)^(−1/(2p)); s ≥ 0."""
-    unit = p == 1.0  # s**1 = s and s**0 = 1 exactly: the same values without two pow calls
-    sp = s if unit else s**p
+    """φ(s), φ'(s), φ''(s) for φ(s) = (1 + s^p)^(−1/(2p)); s ≥ 0.
+
+    p = 1 (the thesis's gains): φ = r, φ' = −r³/2, φ'' = 3r⁵/4 with r = 1/√(1 + s), one square
+    root and one division instead of three ``pow`` calls (within 8 ulp of them, tested;
+    docs/design.md bounds the change of whole runs)."""
+    if p == 1.0:
+        r = 1.0 / np.sqrt(1.0 + s)
+        r3 = r * r * r
+        return r, -0.5 * r3, 0.75 * r3 * r * r
+    sp = s**p
     base = 1.0 + sp
     phi = base ** (-0.5 / p)
     g = base ** (-0.5 / p - 1.0)  # (1 + s^p)^(−(2p+1)/(2p))
-    sp1 = 1.0 if unit else s ** (p - 1.0)  # s^(p−1); 0**0 = 1 for p = 1
+    sp1 = s ** (p - 1.0)  # s^(p−1)
     dphi = -0.5 * sp1 * g
     # φ'' = −½[(p−1) s^(p−2) g + s^(p−1) g'],  g' = −(2p+1)/2 · s^(p−1) (1+s^p)^(−(2p+1)/(2p) − 1)
-    if p == 1.0 or s == 0.0:
-        # p = 1: the first term vanishes; s = 0 with p > 1: its contribution to σ̈ is
-        # multiplied by x ṡ² = O(|x|³) and vanishes, so 0 is the limit that σ̈ needs
+    if s == 0.0:
+        # s = 0 with p > 1: the first term's contribution to σ̈ is multiplied by x ṡ² = O(|x|³)
+        # and vanishes, so 0 is the limit that σ̈ needs
         t1 = 0.0
     else:
         t1 = (p - 1.0) * s ** (p - 2.0) * g
@@ -41,9 +48,9 @@ def _phi_derivs(s, p):
 
 @njit(inline="always")
 def sigma(x, p):
-    """σ_p(x) of (2.55) for a 3-tuple x."""
+    """σ_p(x) of (2.55) for a 3-tuple x (p = 1: one square root, as in :func:`_phi_derivs`)."""
     s = dot(x, x)
-    phi = (1.0 + (s if p == 1.0 else s**p)) ** (-0.5 / p)  # s**1 = s exactly
+    phi = 1.0 / np.sqrt(1.0 + s) if p == 1.0 else (1.0 + s**p) ** (-0.5 / p)
     return (phi * x[0], phi * x[1], phi * x[2])
 
 
