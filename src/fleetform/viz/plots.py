@@ -205,7 +205,7 @@ def plot_errors(result, path_stem) -> list[Path]:
         if np.isfinite(y).any():
             log_y(ax)
         ax.set_ylabel(ylabel)
-        ax.set_title(what, fontsize=10)
+        ax.set_title(what, fontsize=10, y=1.0)  # y given: no search for top-side ticks to clear (none here)
         ax.grid(True, which="both", alpha=0.3)
         if result.fault is not None:
             ax.axvline(result.fault["time"], color="red", ls="--", lw=1.0)
