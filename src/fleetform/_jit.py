@@ -62,10 +62,12 @@ def _stamped(dispatcher):
     as to its own file (numba's stamp), so an edited helper in another module recompiles."""
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     stamp = getattr(cache_file, "_source_stamp", None)
+    if stamp is None:  # no cache: NUMBA_DISABLE_JIT (a plain function), or cache=False
+        return dispatcher
     module = sys.modules.get(getattr(dispatcher.py_func, "__module__", "") or "")
     top = sys.modules.get((getattr(module, "__name__", "") or "").partition(".")[0])
     root = getattr(top, "__path__", None)
-    if stamp is None or not root:  # no cache (NUMBA_DISABLE_JIT), or a function outside a package
+    if not root:  # a function outside a package (a script, a test module)
         return dispatcher
     cache_file._source_stamp = (stamp, package_stamp(str(list(root)[0])))
     return dispatcher
