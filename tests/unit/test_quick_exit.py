@@ -1,6 +1,7 @@
 """fleetform.cli.quick_exit: the console script ends without the interpreter's teardown, but with
-everything an exit owes — the exit code, threads that are not daemons, atexit functions, the
-buffered standard streams."""
+everything an exit owes — the exit code, threads that are not daemons (and thread pools, which a
+first version waited for forever: a LocalCluster sweep hung after its report), atexit functions,
+the buffered standard streams."""
 
 from __future__ import annotations
 
@@ -16,6 +17,9 @@ def late():
     time.sleep(0.3)
     (out / "thread").write_text("joined")
 threading.Thread(target=late).start()
+from concurrent.futures import ThreadPoolExecutor
+pool = ThreadPoolExecutor(2)  # never shut down: its workers end by threading's exit hook only
+pool.submit(lambda: (out / "pool").write_text("done")).result()
 sys.stdout.write("buffered line, not flushed\n")  # a pipe: block-buffered
 sys.stderr.write("a warning\n")
 from fleetform.cli import quick_exit
@@ -29,7 +33,7 @@ def test_quick_exit_keeps_code_threads_atexit_and_streams(tmp_path):
                          timeout=60)  # fmt: skip
     assert out.returncode == 3, out
     assert out.stdout == "buffered line, not flushed\n" and "a warning" in out.stderr
-    assert (tmp_path / "thread").read_text() == "joined"
+    assert (tmp_path / "thread").read_text() == "joined" and (tmp_path / "pool").read_text() == "done"
     assert (tmp_path / "atexit").read_text() == "ran"
 
 

@@ -175,19 +175,25 @@ def without_dask() -> None:
 def quick_exit(code: int) -> None:
     """End the process with ``code`` without the interpreter's teardown.
 
-    What an exit must do is done here, in the order Python does it: wait for the threads that are
-    not daemons, run the ``atexit`` functions (multiprocessing's, dask's, ``weakref.finalize``),
-    flush the standard streams. What is skipped is the destruction of every module and object,
+    What an exit must do is done here, in the order Python does it: ``threading._shutdown`` (the
+    threading exit hooks, such as concurrent.futures' that ends a thread pool's workers, then the
+    join of every thread that is not a daemon: a dask LocalCluster leaves such pools), the
+    ``atexit`` functions (multiprocessing's, dask's, ``weakref.finalize``), the flush of the
+    standard streams. What is skipped is the destruction of every module and object,
     which took 0.3 s after a run (numba's LLVM state) and 1.0 s after a run had written netCDF
     (h5py), a third of ``fleetform run``'s time (docs/design.md). Every file fleetform writes is
     closed before its command returns (atomic writes), so nothing is left to flush at teardown."""
     import atexit
     import threading
 
-    current = threading.current_thread()
-    for thread in threading.enumerate():
-        if thread is not current and not thread.daemon:
-            thread.join()
+    shutdown = getattr(threading, "_shutdown", None)  # CPython's own first step of an exit
+    if shutdown is not None and threading.current_thread() is threading.main_thread():
+        shutdown()
+    else:
+        current = threading.current_thread()
+        for thread in threading.enumerate():
+            if thread is not current and not thread.daemon:
+                thread.join()
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
