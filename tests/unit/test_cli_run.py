@@ -98,6 +98,18 @@ def test_override_nested_fields():
     assert sc.integration.duration == 20.0 and sc.agents[0].params.mass == 1.0  # the original is untouched
 
 
+def test_override_builds_an_optional_group_that_is_not_set():
+    """--set "agents.0.robust={...}" builds the group (its defaults for the fields not given); it
+    raised a bare AttributeError on the run's first use of the dict."""
+    sc = registry.get(NAME)
+    assert sc.agents[0].robust is None
+    new = registry.override(sc, ["agents.0.robust={'thrust_alignment': 2.0}"])
+    r = new.agents[0].robust
+    assert r is not None and r.thrust_alignment == 2.0 and r.k_i == type(r)().k_i
+    res = run(registry.override(new, ["integration.duration=0.2"]))
+    assert res.ok
+
+
 @pytest.mark.parametrize(
     "item, match",
     [
@@ -110,6 +122,11 @@ def test_override_nested_fields():
         ("integration.dt=fast", r"integration\.dt: expected a number"),
         ("agents.0.params.mass=-1", r"agents\.0\.params\.mass: agent 'uav1': mass: must be > 0"),
         ("integration.duration", r"expected KEY=VALUE"),
+        # an optional group that is not set: built from a dict, or refused naming the key
+        ("agents.0.robust=3", r"agents\.0\.robust: is a group that is not set; give its fields as a dict"),
+        ("agents.0.robust={'thrust_alignmen': 2.0}", r"agents\.0\.robust: unknown key 'thrust_alignmen'"),
+        ("agents.0.robust={'thrust_alignment': -1.0}", r"agents\.0\.robust: robust\.thrust_alignment: must be"),
+        ("agents.0.initial.R={'a': 1}", r"agents\.0\.initial\.R: 'R' is not a group"),
     ],
 )  # fmt: skip
 def test_override_errors_name_the_key(item, match):

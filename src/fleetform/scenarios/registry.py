@@ -188,13 +188,53 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     current = getattr(obj, head)
     if last and _declared_float(fields[head]) and isinstance(current, int) and not isinstance(current, bool):
         current = float(current)  # a float field that a file (or a builder) wrote as ``k = 1`` takes 0.5
-    new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
+    group = _group_type(type(obj), head) if last and current is None else None
+    if group is not None or (last and current is None and raw.lstrip().startswith("{")):
+        new = _new_group(group, head, _literal(raw, key), key)  # an optional group not set yet
+    else:
+        new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
     try:
         return dataclasses.replace(obj, **{head: new})
     except ParameterError as exc:
         raise ParameterError(f"--set {key}: {exc}") from None
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"--set {key}: invalid value {raw!r}: {exc}") from None
+
+
+def _group_type(owner: type, name: str) -> type | None:
+    """The dataclass of field ``name`` of ``owner`` where it is declared ``SomeGroup | None``."""
+    import typing
+
+    try:
+        hint = typing.get_type_hints(owner).get(name)
+    except (NameError, TypeError):  # an annotation that does not resolve: not a group
+        return None
+    groups = [t for t in typing.get_args(hint) or (hint,) if dataclasses.is_dataclass(t)]
+    return groups[0] if groups else None
+
+
+def _new_group(group: type | None, name: str, value, key: str):
+    """The optional group ``name`` (a field declared ``SomeGroup | None`` and not set, such as an
+    agent's ``robust``) built from a dict literal, e.g.
+    ``--set "agents.0.robust={'thrust_alignment': 2.0}"``: its other fields keep their defaults
+    and its own validation runs."""
+    if group is None:
+        raise ParameterError(f"--set {key}: '{name}' is not a group; a dict cannot set it")
+    if not isinstance(value, dict):
+        raise ParameterError(f"--set {key}: is a group that is not set; give its fields as a dict such as "
+                             f"{{'name': value}}, got {value!r}")  # fmt: skip
+    fields = [f.name for f in dataclasses.fields(group) if f.init]
+    unknown = [k for k in value if k not in fields]
+    if unknown:
+        raise ParameterError(
+            f"--set {key}: unknown key '{unknown[0]}' in '{key}'; known: {', '.join(fields)}"
+        )
+    try:
+        return group(**value)
+    except ParameterError as exc:
+        raise ParameterError(f"--set {key}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"--set {key}: invalid value {value!r}: {exc}") from None
 
 
 def _declared_float(f: dataclasses.Field) -> bool:
