@@ -149,6 +149,10 @@ def test_shipped_sweeps_listed_and_valid(capsys):
     assert list(basin.fixed) == ["integration.duration=150.0", "integration.dt=0.001"]
     plan = make_plan(load("basin-so3", {"num": 5}))
     assert plan.nruns == 5 and len(plan.batches) == 1
+    aware = make_plan(load("basin-so3-aware", {"num": 5}))  # the same starts, the thrust law apart
+    assert [r[3:] for r in aware.runs] == [r[2:] for r in plan.runs]  # the draws, after the fixed sets
+    assert aware.runs[0][:2] == plan.runs[0][:2] and aware.base.agents[0].robust.thrust_alignment == 2.0
+    assert plan.base.agents[0].robust is None or plan.base.agents[0].robust.thrust_alignment == 0.0
     pair = make_plan(load("pair-coupling-gain"))
     assert pair.dims == (("k", 26), ("law", 2))
     laws = {plan_law for plan_law in (r[-1] for r in pair.runs)}

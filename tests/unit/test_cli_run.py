@@ -106,6 +106,10 @@ def test_override_builds_an_optional_group_that_is_not_set():
     new = registry.override(sc, ["agents.0.robust={'thrust_alignment': 2.0}"])
     r = new.agents[0].robust
     assert r is not None and r.thrust_alignment == 2.0 and r.k_i == type(r)().k_i
+    again = registry.override(
+        new, ["agents.0.robust={'thrust_alignment': 2.0}", "agents.0.robust={'k_i': 0.5}"]
+    )
+    assert again.agents[0].robust == dataclasses.replace(r, k_i=0.5)  # an existing group: those fields only
     res = run(registry.override(new, ["integration.duration=0.2"]))
     assert res.ok
 

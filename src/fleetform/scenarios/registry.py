@@ -213,11 +213,11 @@ def _group_type(owner: type, name: str) -> type | None:
     return groups[0] if groups else None
 
 
-def _new_group(group: type | None, name: str, value, key: str):
-    """The optional group ``name`` (a field declared ``SomeGroup | None`` and not set, such as an
-    agent's ``robust``) built from a dict literal, e.g.
-    ``--set "agents.0.robust={'thrust_alignment': 2.0}"``: its other fields keep their defaults
-    and its own validation runs."""
+def _new_group(group: type | None, name: str, value, key: str, current=None):
+    """The group ``name`` from a dict literal of some of its fields, e.g.
+    ``--set "agents.0.robust={'thrust_alignment': 2.0}"``: the other fields keep their values in
+    ``current``, or their defaults where the group is optional and not set yet (such as an agent's
+    ``robust``); its own validation runs. Setting the same dict twice gives the same group."""
     if group is None:
         raise ParameterError(f"--set {key}: '{name}' is not a group; a dict cannot set it")
     if not isinstance(value, dict):
@@ -230,7 +230,7 @@ def _new_group(group: type | None, name: str, value, key: str):
             f"--set {key}: unknown key '{unknown[0]}' in '{key}'; known: {', '.join(fields)}"
         )
     try:
-        return group(**value)
+        return group(**value) if current is None else dataclasses.replace(current, **value)
     except ParameterError as exc:
         raise ParameterError(f"--set {key}: {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -269,8 +269,12 @@ def _literal(raw: str, key: str):
 def _parse(current, raw: str, key: str):
     """``raw`` as a value of the type of ``current`` (the field's present value)."""
     if dataclasses.is_dataclass(current) and not isinstance(current, type):
+        if raw.lstrip().startswith("{"):  # some fields of the group at once: the others are kept
+            return _new_group(type(current), key.rsplit(".", 1)[-1], _literal(raw, key), key, current)
         names = ", ".join(f.name for f in dataclasses.fields(current) if f.init)
-        raise ParameterError(f"--set {key}: is a group; set one of its fields ({names})")
+        raise ParameterError(
+            f"--set {key}: is a group; set one of its fields ({names}), or several as a dict"
+        )
     if isinstance(current, bool):
         low = raw.lower()
         if low in _TRUE or low in _FALSE:
