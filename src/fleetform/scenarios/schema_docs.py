@@ -156,6 +156,10 @@ def render_docs() -> str:
         "initial headings).",
         "- A number field takes an integer too (`k = 1` is 1.0), and `--set` may then give it any number "
         "(`--set coupling.edges.0.k_rho=0.5`).",
+        "- `--set` sets one field, or several fields of one group as a Python dict: "
+        "`--set \"integration={'dt': 0.002, 'hold': 2}\"`. An optional group that the scenario does not have "
+        "(an agent's `robust`) is built that way, its other fields at their defaults: "
+        "`--set \"agents.0.robust={'thrust_alignment': 2.0}\"`.",
         "",
         *_limits_md(),
         "## Signals",
