@@ -189,7 +189,7 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     if last and _declared_float(fields[head]) and isinstance(current, int) and not isinstance(current, bool):
         current = float(current)  # a float field that a file (or a builder) wrote as ``k = 1`` takes 0.5
     group = _group_type(type(obj), head) if last and current is None else None
-    if group is not None or (last and current is None and raw.lstrip().startswith("{")):
+    if last and current is None and (group is not None or raw.lstrip().startswith("{")):
         new = _new_group(group, head, _literal(raw, key), key)  # an optional group not set yet
     else:
         new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
@@ -221,7 +221,8 @@ def _new_group(group: type | None, name: str, value, key: str, current=None):
     if group is None:
         raise ParameterError(f"--set {key}: '{name}' is not a group; a dict cannot set it")
     if not isinstance(value, dict):
-        raise ParameterError(f"--set {key}: is a group that is not set; give its fields as a dict such as "
+        state = "a group that is not set" if current is None else "a group"
+        raise ParameterError(f"--set {key}: is {state}; give its fields as a dict such as "
                              f"{{'name': value}}, got {value!r}")  # fmt: skip
     fields = [f.name for f in dataclasses.fields(group) if f.init]
     unknown = [k for k in value if k not in fields]
