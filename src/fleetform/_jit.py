@@ -64,9 +64,8 @@ def _stamped(dispatcher):
     stamp = getattr(cache_file, "_source_stamp", None)
     if stamp is None:  # no cache: NUMBA_DISABLE_JIT (a plain function), or cache=False
         return dispatcher
-    module = sys.modules.get(getattr(dispatcher.py_func, "__module__", "") or "")
-    top = sys.modules.get((getattr(module, "__name__", "") or "").partition(".")[0])
-    root = getattr(top, "__path__", None)
+    module = getattr(dispatcher.py_func, "__module__", None) or ""
+    root = getattr(sys.modules.get(module.partition(".")[0]), "__path__", None)
     if not root:  # a function outside a package (a script, a test module)
         return dispatcher
     cache_file._source_stamp = (stamp, package_stamp(str(list(root)[0])))
