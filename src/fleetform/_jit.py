@@ -26,7 +26,15 @@ import hashlib
 import sys
 from pathlib import Path
 
-import numba
+import llvmlite.binding as _llvm
+
+# LLVM's loop vectorizer gives up on a loop whose runtime overlap and no-wrap checks exceed 16;
+# the agent loop of the SIMD path (sim/simd.py) reads and writes 19 strided state entries per
+# agent and needs more. Set before numba compiles anything (it only raises a limit: where LLVM
+# vectorized before, it still does; where it adds checks they are run, not assumed).
+_llvm.set_option("", "-vectorize-scev-check-threshold=1000")
+
+import numba  # noqa: E402
 
 __all__ = ["announce_if_cold", "cache_is_cold", "njit", "package_stamp"]
 

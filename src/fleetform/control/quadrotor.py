@@ -77,6 +77,85 @@ def _u_sign(P, i):
 
 
 @njit(inline="always")
+def position_errors(Rf, rho_r, rho_rd, rho, R, nu):
+    """(4.7) in F: ρ_e = R_fᵀ(ρ_r − ρ), ν_e = R_fᵀ(ρ̇_r − Rν)."""
+    return matTvec(Rf, sub(rho_r, rho)), matTvec(Rf, sub(rho_rd, matvec(R, nu)))
+
+
+@njit(inline="always")
+def error_rates(wf, rho_e, nu_e, a):
+    """(4.8) in F: ρ̇_e = ν_e − ω_f × ρ_e, ν̇_e = a − ω_f × ν_e."""
+    return sub(nu_e, cross(wf, rho_e)), sub(a, cross(wf, nu_e))
+
+
+@njit(inline="always")
+def error_accelerations(wf, wfd, rho_e, nu_e, rho_ed, nu_ed, ad):
+    """d/dt of (4.8): ρ̈_e = ν̇_e − ω̇_f × ρ_e − ω_f × ρ̇_e, ν̈_e = ȧ − ω̇_f × ν_e − ω_f × ν̇_e."""
+    return (
+        sub(nu_ed, add(cross(wfd, rho_e), cross(wf, rho_ed))),
+        sub(ad, add(cross(wfd, nu_e), cross(wf, nu_ed))),
+    )
+
+
+@njit(inline="always")
+def thrust_vector_over_m(g, rho_rdd, Rf, u):
+    """h/m = g e3 − ρ̈_r + R_f û (before an estimated disturbance is added)."""
+    return add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u))
+
+
+@njit(inline="always")
+def thrust_vector_rate_over_m(rho_rddd, Rfd, Rf, u, ud):
+    """ḣ/m = −ρ⃛_r + Ṙ_f û + R_f û̇."""
+    return add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud)))
+
+
+@njit(inline="always")
+def thrust_vector_acc_over_m(rho_r4, Rfdd, Rfd, Rf, u, ud, udd):
+    """ḧ/m = −ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈."""
+    return add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd)))
+
+
+@njit(inline="always")
+def actual_acceleration(g, f, m, R):
+    """ρ̈ = g e3 − R e3 f / m (I)."""
+    return sub((0.0, 0.0, g), scale(f / m, col(R, 2)))
+
+
+@njit(inline="always")
+def actual_jerk(m, R, om, f, fd):
+    """ρ⃛ = −(R S(ω) e3 f + R e3 ḟ)/m (I)."""
+    return scale(-1.0 / m, matvec(R, add(scale(f, cross(om, (0.0, 0.0, 1.0))), (0.0, 0.0, fd))))
+
+
+@njit(inline="always")
+def desired_direction(R_r, om_r, omd_r, h, hd, hdd):
+    """F = R_rᵀh in the reference frame with Ḟ, F̈ (Ṙ_r = R_r S(ω_r)), normalised: (f_d, ḟ_d, f̈_d,
+    ‖F‖, d‖F‖, d²‖F‖) (:func:`fleetform.geometry.so3.normalize_jet`)."""
+    F0 = matTvec(R_r, h)
+    F1 = matTvec(R_r, hd)
+    F2 = matTvec(R_r, hdd)
+    Fd = sub(F1, cross(om_r, F0))
+    Fdd = add(sub(F2, add(scale(2.0, cross(om_r, F1)), cross(omd_r, F0))), cross(om_r, cross(om_r, F0)))
+    return normalize_jet(F0, Fd, Fdd)
+
+
+@njit(inline="always")
+def agent_fault(f, fmin, fd3, rho_e, emax, tau):
+    """The final sweep's fault code: thrust f ≤ f_min, f_d3 near −1, ‖ρ_e‖ ≥ e_max, or a
+    non-finite f or τ (in that order of precedence)."""
+    code = L.FAULT_NONE
+    if not (f > fmin):
+        code = L.FAULT_THRUST
+    elif 1.0 + fd3 < FD3_EPS:
+        code = L.FAULT_FD3
+    elif not (norm(rho_e) < emax):
+        code = L.FAULT_DIVERGED
+    elif not (math.isfinite(f) and math.isfinite(tau[0] + tau[1] + tau[2])):
+        code = L.FAULT_NAN
+    return code
+
+
+@njit(inline="always")
 def sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S):
     """Reference of agent i by flatness and its position errors (4.7) in F. Returns a fault code."""
     signal_jet(shapes[i], t, 4, p_jet)
@@ -126,8 +205,9 @@ def reference_errors(i, X, P, Rf, S, yaw, psi, psid, psidd):
     rho = load3(X[i], L.RHO)
     R = load9(X[i], L.ROT)
     nu = load3(X[i], L.NU)
-    store3(row, L.S_RHO_E, matTvec(Rf, sub(rho_r, rho)))  # (4.7a)
-    store3(row, L.S_NU_E, matTvec(Rf, sub(rho_rd, matvec(R, nu))))  # (4.7b)
+    rho_e, nu_e = position_errors(Rf, rho_r, rho_rd, rho, R, nu)  # (4.7)
+    store3(row, L.S_RHO_E, rho_e)
+    store3(row, L.S_NU_E, nu_e)
     if integral_on(P, i):
         integral_sweep(i, X, P, Rf, S)  # ξ and the estimate D̂ with its exact rates
     if not (f_r > 0.0) or bad:
@@ -147,7 +227,7 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
     rho_rdd = load3(row, L.S_RHO_R + 6)
     u = scale(_u_sign(P, i), load3(row, L.S_U))
     # h = m (g e3 − ρ̈_r + R_f û [+ D̂]) = R e3 f  (the realised thrust vector, (4.18) corrected)
-    h = scale(m, with_estimate(P, i, row, 0, add(sub((0.0, 0.0, g), rho_rdd), matvec(Rf, u))))
+    h = scale(m, with_estimate(P, i, row, 0, thrust_vector_over_m(g, rho_rdd, Rf, u)))
     f = norm(h)
     R = load9(X[i], L.ROT)
     if P[i, L.P_ALIGN] > 0.0:  # attitude-aware thrust f = ‖h‖ max(0, α)^k (control/thrust.py)
@@ -157,13 +237,14 @@ def sweep1(i, X, P, Rf_jet, wf_jet, S):
     store3(row, L.S_H, h)
     row[L.S_F] = f
     # actual acceleration ρ̈ = g e3 − R e3 f / m [+ D̂]; a = R_fᵀ (ρ̈_r − ρ̈)
-    rho_dd = with_estimate(P, i, row, 0, sub((0.0, 0.0, g), scale(f / m, col(R, 2))))
+    rho_dd = with_estimate(P, i, row, 0, actual_acceleration(g, f, m, R))
     a = matTvec(Rf, sub(rho_rdd, rho_dd))
     store3(row, L.S_A, a)
     rho_e = load3(row, L.S_RHO_E)
     nu_e = load3(row, L.S_NU_E)
-    store3(row, L.S_RHO_E + 3, sub(nu_e, cross(wf, rho_e)))  # (4.8a)
-    store3(row, L.S_NU_E + 3, sub(a, cross(wf, nu_e)))  # (4.8b)
+    rho_ed, nu_ed = error_rates(wf, rho_e, nu_e, a)  # (4.8)
+    store3(row, L.S_RHO_E + 3, rho_ed)
+    store3(row, L.S_NU_E + 3, nu_ed)
 
 
 @njit(inline="always")
@@ -180,7 +261,7 @@ def sweep2(i, X, P, Rf_jet, wf_jet, S):
     ud = scale(sg, load3(row, L.S_U + 3))
     rho_rddd = load3(row, L.S_RHO_R + 9)
     # ḣ = m (−ρ⃛_r + Ṙ_f û + R_f û̇)
-    hd = scale(m, with_estimate(P, i, row, 1, add(neg(rho_rddd), add(matvec(Rfd, u), matvec(Rf, ud)))))
+    hd = scale(m, with_estimate(P, i, row, 1, thrust_vector_rate_over_m(rho_rddd, Rfd, Rf, u, ud)))
     h = load3(row, L.S_H)
     f = row[L.S_F]
     R = load9(X[i], L.ROT)
@@ -193,17 +274,16 @@ def sweep2(i, X, P, Rf_jet, wf_jet, S):
     store3(row, L.S_H + 3, hd)
     row[L.S_F + 1] = fd
     # ρ⃛ = −(R S(ω) e3 f + R e3 ḟ)/m [+ D̂̇]
-    jerk = with_estimate(
-        P, i, row, 1, scale(-1.0 / m, matvec(R, add(scale(f, cross(om, (0.0, 0.0, 1.0))), (0.0, 0.0, fd))))
-    )
+    jerk = with_estimate(P, i, row, 1, actual_jerk(m, R, om, f, fd))
     a = load3(row, L.S_A)
     ad = sub(matTvec(Rf, sub(rho_rddd, jerk)), cross(wf, a))
     rho_e = load3(row, L.S_RHO_E)
     nu_e = load3(row, L.S_NU_E)
     rho_ed = load3(row, L.S_RHO_E + 3)
     nu_ed = load3(row, L.S_NU_E + 3)
-    store3(row, L.S_RHO_E + 6, sub(nu_ed, add(cross(wfd, rho_e), cross(wf, rho_ed))))
-    store3(row, L.S_NU_E + 6, sub(ad, add(cross(wfd, nu_e), cross(wf, nu_ed))))
+    rho_edd, nu_edd = error_accelerations(wf, wfd, rho_e, nu_e, rho_ed, nu_ed, ad)
+    store3(row, L.S_RHO_E + 6, rho_edd)
+    store3(row, L.S_NU_E + 6, nu_edd)
 
 
 @njit(inline="always")
@@ -249,22 +329,14 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     udd = scale(sg, load3(row, L.S_U + 6))
     rho_r4 = load3(row, L.S_RHO_R + 12)
     # ḧ = m (−ρ_r⁽⁴⁾ + R̈_f û + 2 Ṙ_f û̇ + R_f û̈ [+ D̂̈])
-    hdd = scale(m, with_estimate(
-        P, i, row, 2, add(add(neg(rho_r4), matvec(Rfdd, u)), add(scale(2.0, matvec(Rfd, ud)), matvec(Rf, udd)))
-    ))  # fmt: skip
+    hdd = scale(m, with_estimate(P, i, row, 2, thrust_vector_acc_over_m(rho_r4, Rfdd, Rfd, Rf, u, ud, udd)))
     h = load3(row, L.S_H)
     hd = load3(row, L.S_H + 3)
     R_r = load9(row, L.S_R_R)
     om_r = load3(row, L.S_OM_R)
     omd_r = load3(row, L.S_OMD_R)
-    # F = R_rᵀ h in the reference frame and its derivatives (Ṙ_r = R_r S(ω_r))
-    F0 = matTvec(R_r, h)
-    F1 = matTvec(R_r, hd)
-    F2 = matTvec(R_r, hdd)
-    F = F0
-    Fd = sub(F1, cross(om_r, F0))
-    Fdd = add(sub(F2, add(scale(2.0, cross(om_r, F1)), cross(omd_r, F0))), cross(om_r, cross(om_r, F0)))
-    fd_, fdd_, fddd_, f, _, _ = normalize_jet(F, Fd, Fdd)  # f_d, ḟ_d, f̈_d
+    # F = R_rᵀ h in the reference frame and its derivatives, normalised: f_d, ḟ_d, f̈_d
+    fd_, fdd_, fddd_, f, _, _ = desired_direction(R_r, om_r, omd_r, h, hd, hdd)
     R_d = minimal_tilt(fd_)  # (4.26)
     if _printed(P, i, L.PRINTED_OMEGA_D):
         om_d = minimal_tilt_rate_printed(fd_, fdd_)
@@ -298,15 +370,7 @@ def final_sweep(i, X, P, Rf_jet, S, U, A):
     store3(a, L.A_OME, om_e)
     a[L.A_VATT] = 0.5 * dot(om_e, matvec(J, om_e)) + kappa * attitude_error_potential(R_e, k1, k2, k3)
     a[L.A_DISS] = dot(om_e, matvec(K_om, om_e))
-    code = L.FAULT_NONE
-    if not (f > P[i, L.P_FMIN]):
-        code = L.FAULT_THRUST
-    elif 1.0 + fd_[2] < FD3_EPS:
-        code = L.FAULT_FD3
-    elif not (norm(load3(row, L.S_RHO_E)) < P[i, L.P_EMAX]):
-        code = L.FAULT_DIVERGED
-    elif not (math.isfinite(f) and math.isfinite(tau[0] + tau[1] + tau[2])):
-        code = L.FAULT_NAN
+    code = agent_fault(f, P[i, L.P_FMIN], fd_[2], load3(row, L.S_RHO_E), P[i, L.P_EMAX], tau)
     a[L.A_STATUS] = code
     return code
 
@@ -323,6 +387,12 @@ def saturated_pd(k_rho, K_nu, p, x, xd, xdd, y, yd, ydd, order):
     else:
         _, _, sx = sigma_jet(x, xd, xdd, p)
         _, _, sy = sigma_jet(y, yd, ydd, p)
+    return pd_combine(k_rho, K_nu, sx, sy)
+
+
+@njit(inline="always")
+def pd_combine(k_rho, K_nu, sx, sy):
+    """−k_ρ sx − K_ν sy: (4.11) (or one of its derivatives) from σ(ρ_e) and σ(ν_e) (or theirs)."""
     return neg(add(scale(k_rho, sx), matvec(K_nu, sy)))
 
 

@@ -27,6 +27,7 @@ from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.mixer import rotor_dynamics
 from ..vehicles.quadrotor import quadrotor_derivative
+from . import simd
 
 
 @njit
@@ -306,10 +307,22 @@ def simulate(
     k4 = np.empty((n, nx))
     Xs = np.empty((n, nx))
     t = t0 + first * dt
-    for step in range(first, last + 1):
+    fast = simd.eligible(law_code, X, P, shapes, dist, hold, continuous)
+    general_at = -1  # a step that the agent-SIMD path stopped at: the general loop takes it
+    step = first - 1
+    while step < last:
+        step += 1
         t = t0 + step * dt
         if step == last and last != nsteps:
             break  # the next chunk starts here
+        if fast and step != general_at and step % record_every != 0 and step != nsteps:
+            # steps that are not recorded: the agent-SIMD path (bit-identical, sim/simd.py)
+            stop = min(last, (step // record_every + 1) * record_every)
+            reached = simd.advance(X, P, form, shapes, t0, dt, step, stop, ws)
+            if reached < stop:
+                general_at = reached
+            step = reached - 1
+            continue
         if continuous or step % hold == 0:
             code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)
             if code != 0:

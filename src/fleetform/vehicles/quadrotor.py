@@ -17,24 +17,37 @@ from . import layout as L
 
 
 @njit(inline="always")
-def quadrotor_derivative(x, P_i, f, tau, F_ext, tau_ext, diss, dx):
-    """Write dx = ẋ for one agent's state row x (layout.NX) under thrust f (N) and torque τ (N m,
-    B), an external force F_ext (N, I) and torque τ_ext (N m, B); ``diss`` is the attitude
-    dissipation rate ω_eᵀK_ωω_e accumulated into the state's W entry."""
-    m = P_i[L.P_M]
-    if P_i[L.P_M_PLANT] > 0.0:  # a plant whose mass differs from the controller's model
-        m = P_i[L.P_M_PLANT]
-    g = P_i[L.P_G]
-    R = load9(x, L.ROT)
-    nu = load3(x, L.NU)
-    om = load3(x, L.OMEGA)
+def quadrotor_rates(R, nu, om, m, g, J, Jinv, f, tau, F_ext, tau_ext):
+    """(4.1) as values: (ρ̇ (I), ν̇ (B), Ṙ (row-major 9-tuple), ω̇ (B)) of one agent with attitude R,
+    velocity ν (m/s, B), rate ω (rad/s, B), plant mass m (kg), gravity g, inertia J and J⁻¹
+    (9-tuples, kg m², B) under thrust f (N), torque τ (N m, B), external force F_ext (N, I) and
+    torque τ_ext (N m, B)."""
     rho_d = matvec(R, nu)
     g_b = matTvec(R, (F_ext[0] / m, F_ext[1] / m, F_ext[2] / m + g))
     nu_d = sub(add(g_b, cross(nu, om)), (0.0, 0.0, f / m))
     R_d = matmul(R, skew(om))
-    J = load9(P_i, L.P_J)
-    Jinv = load9(P_i, L.P_JINV)
     om_d = matvec(Jinv, add(add(cross(matvec(J, om), om), tau), tau_ext))
+    return rho_d, nu_d, R_d, om_d
+
+
+@njit(inline="always")
+def plant_mass(P_i):
+    """The plant's mass (kg): ``P_M_PLANT`` when set (a controller whose model mass is wrong), else ``P_M``."""
+    m = P_i[L.P_M]
+    if P_i[L.P_M_PLANT] > 0.0:
+        m = P_i[L.P_M_PLANT]
+    return m
+
+
+@njit(inline="always")
+def quadrotor_derivative(x, P_i, f, tau, F_ext, tau_ext, diss, dx):
+    """Write dx = ẋ for one agent's state row x (layout.NX) under thrust f (N) and torque τ (N m,
+    B), an external force F_ext (N, I) and torque τ_ext (N m, B); ``diss`` is the attitude
+    dissipation rate ω_eᵀK_ωω_e accumulated into the state's W entry."""
+    rho_d, nu_d, R_d, om_d = quadrotor_rates(
+        load9(x, L.ROT), load3(x, L.NU), load3(x, L.OMEGA), plant_mass(P_i), P_i[L.P_G],
+        load9(P_i, L.P_J), load9(P_i, L.P_JINV), f, tau, F_ext, tau_ext,
+    )  # fmt: skip
     for k in range(3):
         dx[L.RHO + k] = rho_d[k]
         dx[L.NU + k] = nu_d[k]
