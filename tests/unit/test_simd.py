@@ -1,9 +1,9 @@
 """The agent-SIMD path (sim/simd.py) against the general loop: bit-identical states, records and
 faults, and taken only where it applies.
 
-Recording every step keeps the general loop on every step (the SIMD path only takes unrecorded
-steps); recording never hands every step but the first to the SIMD path. So the two runs of one
-scenario compare the two paths on the same arithmetic.
+The general loop is forced by a disturbance that is never on (the same arithmetic; the SIMD path
+refuses any disturbance); the SIMD path takes recorded steps (filling S, U and A as the general
+controller does) and unrecorded ones (state only), so the records are compared too.
 """
 
 from __future__ import annotations
@@ -19,8 +19,14 @@ from fleetform.sim.run import law_tuple, pack
 from fleetform.vehicles import layout as L
 
 
-def _simulate(sc, every, nsteps):
+def _simulate(sc, every, nsteps, general=False):
+    """simulate's state, return value and records; ``general``: the general loop on every step (a
+    disturbance that is never on: the same arithmetic, but the SIMD path refuses the run)."""
     X, P, form, shapes, dist = pack(sc)
+    if general:
+        dist[:, 0] = 1.0
+        dist[:, 6:8] = -1.0  # active on −1 ≤ t < −1: never
+        assert not simd.eligible(0, X, P, shapes, dist, sc.integration.hold, False)
     n = X.shape[0]
     nrec = nsteps // every + 2
     rec = (
@@ -53,11 +59,15 @@ def test_simd_path_is_bit_identical_to_the_general_loop(name):
     build, nsteps = CASES[name]
     sc = build()
     assert _eligible(sc)
-    Xg, outg, recg = _simulate(sc, 1, nsteps)  # the general loop on every step
-    Xs, outs, _ = _simulate(sc, nsteps + 1, nsteps)  # the SIMD path on every step but the first
+    Xg, outg, recg = _simulate(sc, 1, nsteps, general=True)  # the general loop on every step
+    Xs, outs, _ = _simulate(sc, nsteps + 1, nsteps)  # the SIMD path, unrecorded but the first and last
     assert outg[:4] == outs[:4] and outg[1] == 0
     assert np.array_equal(Xg.view(np.int64), Xs.view(np.int64))  # every bit, signs of zeros too
-    # recording every 7th step: the records are the general loop's at those steps
+    # the SIMD path recording every step, and every 7th: the general loop's records at those steps
+    X1, out1, rec1 = _simulate(sc, 1, nsteps)
+    assert out1 == outg and np.array_equal(X1, Xg)
+    for full, mine in zip(recg, rec1, strict=True):
+        assert np.array_equal(full.view(np.int64), mine.view(np.int64))
     X7, out7, rec7 = _simulate(sc, 7, nsteps)
     assert np.array_equal(X7, Xg)
     k = out7[4]
@@ -76,7 +86,7 @@ def test_a_fault_in_the_simd_path_stops_where_the_general_loop_stops():
     # a divergence limit that the transient crosses: one agent of five faults mid-run
     sc = override(bench_scenario(5, 3000), ["integration.e_max=1.0"])
     assert _eligible(sc)
-    Xg, outg, recg = _simulate(sc, 1, 3000)
+    Xg, outg, recg = _simulate(sc, 1, 3000, general=True)
     Xs, outs, recs = _simulate(sc, 4000, 3000)
     assert outg[1] == L.FAULT_DIVERGED and 0 < outg[0] < 3000
     assert outs[:4] == outg[:4]
@@ -84,6 +94,14 @@ def test_a_fault_in_the_simd_path_stops_where_the_general_loop_stops():
     # the faulted sample is recorded by both: the general loop's record at the fault step
     for full, part in zip(recg[:4], recs[:4], strict=True):
         assert np.array_equal(full[outg[4] - 1], part[outs[4] - 1])
+    # recording every 10th step (the fault step is not one): the same fault and records
+    X10, out10, rec10 = _simulate(sc, 10, 3000)
+    assert outg[0] % 10 != 0 and out10[:4] == outg[:4] and np.array_equal(X10, Xg)
+    k = out10[4]
+    for full, part in zip(recg[:4], rec10[:4], strict=True):
+        assert np.array_equal(full[: outg[0]][::10], part[: k - 1]) and np.array_equal(
+            full[outg[4] - 1], part[k - 1]
+        )
 
 
 @pytest.mark.parametrize(

@@ -35,11 +35,22 @@ NPOS = 5
 def leibniz_matmat(A, B, k, out):
     """out[:] = d^k/dt^k (A B) = Σ_j C(k, j) A^(j) B^(k−j) for matrix jets A, B (≥k+1, 9)."""
     # accumulated in registers and stored once (out may be a row of A: no aliasing through memory);
-    # the same sums in the same order as Σ_j over out[e] += c acc
+    # the same sums in the same order as Σ_j over out[e] += c acc. A term whose B row is exactly
+    # zero (ω_f⁽ᵐ⁾ = 0: ψ affine in t) is ±0 and is skipped: tot starts at +0 and is never −0
+    # (+0 + ±0 = +0, x + ±0 = x, and a sum that cancels rounds to +0), so the result is the
+    # same bits.
+    live = 0  # bit j set: row k − j of B is not all zero
+    for j in range(k + 1):
+        for e in range(9):
+            if B[k - j, e] != 0.0:
+                live |= 1 << j
+                break
     for r in range(3):
         for s in range(3):
             tot = 0.0
             for j in range(k + 1):
+                if not (live >> j) & 1:
+                    continue
                 acc = 0.0
                 for q in range(3):
                     acc += A[j, 3 * r + q] * B[k - j, 3 * q + s]

@@ -190,15 +190,18 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
         raise ParameterError("signal_jet: order must be in 0..MAX_ORDER=8")
     if out.shape[0] < order + 1 or out.shape[1] != m:
         raise ParameterError("signal_jet: out must have shape (>= order + 1, m)")
+    last_arg = math.nan  # the argument of the last sin/cos computed (components often share it)
+    sin_arg = 0.0
+    cos_arg = 0.0
     for c in range(m):
         amp = params[c, SIN_A]
         omega = params[c, SIN_W]
-        sin_arg = 0.0
-        cos_arg = 0.0
         if amp != 0.0:  # skip the trigonometry of absent sinusoids (hot path)
             arg = omega * t + params[c, SIN_PHI]
-            sin_arg = math.sin(arg)
-            cos_arg = math.cos(arg)
+            if arg != last_arg:  # the same argument gives the same values: computed once
+                sin_arg = math.sin(arg)
+                cos_arg = math.cos(arg)
+                last_arg = arg
         npoly = NPOLY  # effective number of coefficients: skip trailing zeros (hot path)
         while npoly > 0 and params[c, POLY0 + npoly - 1] == 0.0:
             npoly -= 1

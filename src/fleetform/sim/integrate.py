@@ -308,6 +308,7 @@ def simulate(
     Xs = np.empty((n, nx))
     t = t0 + first * dt
     fast = simd.eligible(law_code, X, P, shapes, dist, hold, continuous)
+    Xn = np.empty_like(X) if fast else X  # the state after a recorded step of the SIMD path
     general_at = -1  # a step that the agent-SIMD path stopped at: the general loop takes it
     step = first - 1
     while step < last:
@@ -315,13 +316,22 @@ def simulate(
         t = t0 + step * dt
         if step == last and last != nsteps:
             break  # the next chunk starts here
-        if fast and step != general_at and step % record_every != 0 and step != nsteps:
-            # steps that are not recorded: the agent-SIMD path (bit-identical, sim/simd.py)
-            stop = min(last, (step // record_every + 1) * record_every)
-            reached = simd.advance(X, P, form, shapes, t0, dt, step, stop, ws)
-            if reached < stop:
-                general_at = reached
-            step = reached - 1
+        if fast and step != general_at:  # the agent-SIMD path (bit-identical, sim/simd.py)
+            if step % record_every != 0 and step != nsteps:  # steps that are not recorded
+                stop = min(last, (step // record_every + 1) * record_every)
+                reached = simd.advance(X, P, form, shapes, t0, dt, step, stop, ws)
+                if reached < stop:
+                    general_at = reached
+                step = reached - 1
+                continue
+            if simd.recorded_step(X, Xn, P, form, shapes, t0, dt, step, ws, S, U, A):
+                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
+                if step == nsteps:
+                    break
+                X[:] = Xn
+                continue
+            general_at = step  # a fault or a non-finite state: the general loop takes this step
+            step -= 1
             continue
         if continuous or step % hold == 0:
             code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)

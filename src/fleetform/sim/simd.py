@@ -46,7 +46,13 @@ from ..control.quadrotor import (
     thrust_vector_rate_over_m,
 )
 from ..geometry.saturation import sigma, sigma_jet
-from ..geometry.so3 import minimal_tilt, minimal_tilt_acc, minimal_tilt_rate, orthonormalize
+from ..geometry.so3 import (
+    attitude_error_potential,
+    minimal_tilt,
+    minimal_tilt_acc,
+    minimal_tilt_rate,
+    orthonormalize,
+)
 from ..geometry.vec import cross, dot, load3, load9, matTvec, matvec, norm, scale, sub
 from ..reference.flatness import quadrotor_reference
 from ..reference.formation import formation_frame_jets
@@ -54,7 +60,7 @@ from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
 
-__all__ = ["advance", "eligible"]
+__all__ = ["advance", "eligible", "recorded_step"]
 
 _U = tuple(np.uint64(j) for j in range(L.NX))
 (U0, U1, U2, U3, U4, U5, U6, U7, U8, U9, U10, U11, U12, U13, U14, U15, U16, U17, U18) = _U
@@ -175,7 +181,22 @@ def _controller(rho, nu, R, om, p, fr, Pt):
     diss = dot(om_e, matvec(K_om, om_e))
     bad = bad | (not (fF > fmin)) | (1.0 + fd_[2] < FD3_EPS) | (not (norm(rho_e) < emax))
     bad = bad | (not np.isfinite(fF)) | (not np.isfinite(tau[0] + tau[1] + tau[2]))
-    return fF, tau, diss, bad
+    # what the general sweeps leave in S and A (records only; dead code in the unrecorded loop)
+    V = 0.5 * dot(om_e, matvec(J, om_e)) + kappa * attitude_error_potential(R_e, ks[0], ks[1], ks[2])
+    s_row = (
+        rho_r + rho_rd + rho_rdd + rho_rddd + rho_r4,
+        R_r,
+        om_r + omd_r + nu_r + tau_r,
+        (f_r, fd_r, fdd_r),
+        rho_e + rho_ed + rho_edd,
+        nu_e + nu_ed + nu_edd,
+        u + ud + udd,
+        h + hd,
+        (f, fd),
+        a,
+    )
+    a_row = fd_ + om_d + omd_d + R_e + om_e + (V, diss)
+    return fF, tau, diss, bad, s_row, a_row
 
 
 @njit(inline="always")
@@ -222,7 +243,7 @@ def _agent_step(x, p, fr, Pt, dt):
     re-projected (:func:`fleetform.geometry.so3.orthonormalize`). Returns (x at t + dt, flag):
     the flag is set where the general loop would stop (a controller fault at t, or a non-finite
     state at t + dt)."""
-    f, tau, diss, bad = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
+    f, tau, diss, bad, s_row, a_row = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
     k1 = _rates(x, f, tau, diss, Pt)
     k2 = _rates(_axpy19(x, 0.5 * dt, k1), f, tau, diss, Pt)
     k3 = _rates(_axpy19(x, 0.5 * dt, k2), f, tau, diss, Pt)
@@ -251,7 +272,7 @@ def _agent_step(x, p, fr, Pt, dt):
         + y[17]
         + y[18]
     )  # the general loop's sum, in its order
-    return y, bad | (not np.isfinite(s))
+    return y, bad | (not np.isfinite(s)), (f,) + tau, s_row, a_row
 
 
 @njit(inline="always")
@@ -295,10 +316,120 @@ def fleet_step(src, dst, pf, fr, Pt, dt, n):
     for i in range(np.uint64(0), np.uint64(n)):
         o = UNX * i
         q = U3 * i
-        y, b = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
+        y, b, _, _, _ = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
         _store(dst, o, y)
         bad = bad | b
     return bad
+
+
+@njit(inline="always")
+def _put2(Xf, o, v):
+    Xf[o] = v[0]
+    Xf[o + U1] = v[1]
+
+
+@njit(inline="always")
+def _put3(Xf, o, v):
+    Xf[o] = v[0]
+    Xf[o + U1] = v[1]
+    Xf[o + U2] = v[2]
+
+
+@njit(inline="always")
+def _put9(Xf, o, v):
+    _put3(Xf, o, v[0:3])
+    _put3(Xf, o + U3, v[3:6])
+    _put3(Xf, o + U6, v[6:9])
+
+
+UNS = np.uint64(L.NS)
+UNA = np.uint64(L.NA)
+UNU = np.uint64(L.NU_OUT)
+
+
+@njit(inline="always")
+def _at(o, col):
+    return o + np.uint64(col)
+
+
+@njit
+def fleet_step_recorded(src, dst, pf, fr, Pt, dt, n, Sf, Uf, Af):
+    """:func:`fleet_step` that also leaves in the flat rows of S (n·NS), U (n·NU_OUT) and A (n·NA)
+    what the general loop's controller writes there (the values a record copies; the columns of
+    options that are off stay as they are: zero)."""
+    bad = False
+    for i in range(np.uint64(0), np.uint64(n)):
+        o = UNX * i
+        q = U3 * i
+        y, b, u_row, s_row, a_row = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
+        _store(dst, o, y)
+        bad = bad | b
+        jets, R_r, rates, f_r, errs, nu_errs, us, hs, fs, a = s_row
+        os_ = UNS * i
+        _put3(Sf, _at(os_, L.S_RHO_R + 0), jets[0:3])
+        _put3(Sf, _at(os_, L.S_RHO_R + 3), jets[3:6])
+        _put3(Sf, _at(os_, L.S_RHO_R + 6), jets[6:9])
+        _put3(Sf, _at(os_, L.S_RHO_R + 9), jets[9:12])
+        _put3(Sf, _at(os_, L.S_RHO_R + 12), jets[12:15])
+        _put9(Sf, _at(os_, L.S_R_R), R_r)
+        _put3(Sf, _at(os_, L.S_OM_R), rates[0:3])
+        _put3(Sf, _at(os_, L.S_OMD_R), rates[3:6])
+        _put3(Sf, _at(os_, L.S_NU_R), rates[6:9])
+        _put3(Sf, _at(os_, L.S_TAU_R), rates[9:12])
+        _put3(Sf, _at(os_, L.S_F_R), f_r)
+        _put3(Sf, _at(os_, L.S_RHO_E + 0), errs[0:3])
+        _put3(Sf, _at(os_, L.S_NU_E + 0), nu_errs[0:3])
+        _put3(Sf, _at(os_, L.S_U + 0), us[0:3])
+        _put3(Sf, _at(os_, L.S_RHO_E + 3), errs[3:6])
+        _put3(Sf, _at(os_, L.S_NU_E + 3), nu_errs[3:6])
+        _put3(Sf, _at(os_, L.S_U + 3), us[3:6])
+        _put3(Sf, _at(os_, L.S_RHO_E + 6), errs[6:9])
+        _put3(Sf, _at(os_, L.S_NU_E + 6), nu_errs[6:9])
+        _put3(Sf, _at(os_, L.S_U + 6), us[6:9])
+        _put3(Sf, _at(os_, L.S_H), hs[0:3])
+        _put3(Sf, _at(os_, L.S_H + 3), hs[3:6])
+        _put2(Sf, _at(os_, L.S_F), fs)
+        _put3(Sf, _at(os_, L.S_A), a)
+        _put2(Uf, UNU * i, u_row[0:2])
+        _put2(Uf, _at(UNU * i, 2), u_row[2:4])
+        oa = UNA * i
+        _put3(Af, _at(oa, L.A_FD), a_row[0:3])
+        _put3(Af, _at(oa, L.A_OMD), a_row[3:6])
+        _put3(Af, _at(oa, L.A_OMDD), a_row[6:9])
+        _put9(Af, _at(oa, L.A_RE), a_row[9:18])
+        _put3(Af, _at(oa, L.A_OME), a_row[18:21])
+        _put2(Af, _at(oa, L.A_VATT), a_row[21:23])  # V_att, ω_eᵀK_ωω_e (A_DISS = A_VATT + 1)
+        Af[_at(oa, L.A_STATUS)] = 0.0
+    return bad
+
+
+@njit
+def recorded_step(X, Xn, P, form, shapes, t0, dt, step, ws, S, U, A):
+    """The controller of an :func:`eligible` run at ``step`` into S, U, A (as the general loop's
+    :func:`fleetform.sim.integrate.control` leaves them) and the state after that step into Xn;
+    returns False (and nothing is to be used) where the general loop would stop at this step."""
+    n = X.shape[0]
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
+    pf = np.empty(3 * n)
+    _shapes(shapes, t0 + step * dt, p_jet, pf)
+    t = t0 + step * dt
+    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
+    fr = _frame(rho_f_jet, Rf_jet, wf_jet)
+    bad = fleet_step_recorded(
+        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, fr, _params(P[0]), dt, n,
+        S.reshape(n * L.NS), U.reshape(n * L.NU_OUT), A.reshape(n * L.NA),
+    )  # fmt: skip
+    return not bad
+
+
+@njit(inline="always")
+def _shapes(shapes, t, p_jet, pf):
+    """The constant shape vectors p_i into pf (3n)."""
+    for i in range(shapes.shape[0]):
+        signal_jet(shapes[i], t, 0, p_jet)
+        for c in range(3):
+            pf[3 * i + c] = p_jet[0, c]
 
 
 @njit(nogil=True)
@@ -311,10 +442,7 @@ def advance(X, P, form, shapes, t0, dt, first, stop, ws):
     rho_f_par, psi_par, axis = form
     rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
     pf = np.empty(3 * n)
-    for i in range(n):
-        signal_jet(shapes[i], t0 + first * dt, 0, p_jet)
-        for c in range(3):
-            pf[3 * i + c] = p_jet[0, c]
+    _shapes(shapes, t0 + first * dt, p_jet, pf)
     Pt = _params(P[0])
     a = X.reshape(n * L.NX)
     b = np.empty_like(a)
