@@ -314,12 +314,20 @@ def fleet_step(src, dst, pf, fr, Pt, dt, n):
     agents is the one LLVM vectorizes."""
     bad = False
     for i in range(np.uint64(0), np.uint64(n)):
-        o = UNX * i
-        q = U3 * i
-        y, b, _, _, _ = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
-        _store(dst, o, y)
+        b, _, _, _ = _agent_in_place(src, dst, pf, fr, Pt, dt, i)
         bad = bad | b
     return bad
+
+
+@njit(inline="always")
+def _agent_in_place(src, dst, pf, fr, Pt, dt, i):
+    """:func:`_agent_step` of agent i (unsigned) from the flat arrays: its state from ``src``, the
+    new state into ``dst``; returns (flag, U row, S values, A values)."""
+    o = UNX * i
+    q = U3 * i
+    y, b, u_row, s_row, a_row = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
+    _store(dst, o, y)
+    return b, u_row, s_row, a_row
 
 
 @njit(inline="always")
@@ -359,10 +367,7 @@ def fleet_step_recorded(src, dst, pf, fr, Pt, dt, n, Sf, Uf, Af):
     options that are off stay as they are: zero)."""
     bad = False
     for i in range(np.uint64(0), np.uint64(n)):
-        o = UNX * i
-        q = U3 * i
-        y, b, u_row, s_row, a_row = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
-        _store(dst, o, y)
+        b, u_row, s_row, a_row = _agent_in_place(src, dst, pf, fr, Pt, dt, i)
         bad = bad | b
         jets, R_r, rates, f_r, errs, nu_errs, us, hs, fs, a = s_row
         os_ = UNS * i
