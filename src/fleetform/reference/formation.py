@@ -31,7 +31,7 @@ BINOM = np.array([[1, 0, 0, 0, 0, 0],
 NPOS = 5
 
 
-@njit
+@njit(inline="always")
 def leibniz_matmat(A, B, k, out):
     """out[:] = d^k/dt^k (A B) = Σ_j C(k, j) A^(j) B^(k−j) for matrix jets A, B (≥k+1, 9)."""
     # accumulated in registers and stored once (out may be a row of A: no aliasing through memory);

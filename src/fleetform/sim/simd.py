@@ -307,7 +307,7 @@ def _store(Xf, o, y):
     Xf[o + U18] = y[18]
 
 
-@njit
+@njit  # not inlined: inside advance's step loop LLVM no longer vectorizes the agent loop
 def fleet_step(src, dst, pf, fr, Pt, dt, n):
     """One step of n agents from the flat state ``src`` (n·NX) into ``dst``; ``pf`` (3n) the
     shape vectors. Returns True if any agent's flag is set (:func:`_agent_step`). The loop over
@@ -456,10 +456,8 @@ def advance(X, P, form, shapes, t0, dt, first, stop, ws):
         t = t0 + step * dt
         formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
         fr = _frame(rho_f_jet, Rf_jet, wf_jet)
-        if (step - first) % 2 == 0:
-            bad = fleet_step(a, b, pf, fr, Pt, dt, n)
-        else:
-            bad = fleet_step(b, a, pf, fr, Pt, dt, n)
+        src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
+        bad = fleet_step(src, dst, pf, fr, Pt, dt, n)
         if bad:
             break
         step += 1
