@@ -34,6 +34,7 @@ import llvmlite.binding as _llvm
 # vectorized before, it still does; where it adds checks they are run, not assumed).
 _llvm.set_option("", "-vectorize-scev-check-threshold=1000")
 
+
 import numba  # noqa: E402
 
 __all__ = ["announce_if_cold", "cache_is_cold", "njit", "package_stamp"]

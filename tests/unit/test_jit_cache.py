@@ -1,6 +1,7 @@
 """A cold on-disk cache (an empty NUMBA_CACHE_DIR: everything compiled in the process) and a warm
 one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
-fleet large enough for the parallel path, and the continuous mode."""
+fleet large enough for the parallel path, the continuous mode, and the agent-SIMD path (which
+the compiling process runs unvectorized and a loading one vectorized: docs/design.md)."""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ cases = [("single", thesis_single(duration=0.05, record_every=5, check_samples=1
          ("thesis", thesis_line5("complete", duration=0.05, record_every=5, check_samples=11)),
          ("consensus_cont", thesis_line5("path", law="consensus", duration=0.02, record_every=3,
                                          check_samples=11, control="continuous")),
-         ("parallel", bench_scenario(80, 20, law="thesis"))]
+         ("parallel", bench_scenario(80, 20, law="thesis")),
+         ("simd", bench_scenario(37, 30))]  # the agent-SIMD path: scalar code when compiled, vector when loaded
 arrays = {}
 for key, sc in cases:
     r = run(sc)
@@ -50,7 +52,7 @@ def test_cold_and_warm_cache_give_identical_results(tmp_path):
     warm = _run(cache, tmp_path / "warm.npz")
     assert not bool(warm["cold"]) and bool(warm["loaded"])  # loaded from the cache
     keys = [k for k in cold.files if k not in ("cold", "loaded")]
-    assert len(keys) == 16
+    assert len(keys) == 20
     for k in keys:
         assert np.array_equal(cold[k], warm[k], equal_nan=True), k
 

@@ -56,8 +56,10 @@ class _Fleet:
         self.form = parts[0][2]
         # optional state and parameter blocks are appended columns, zero (off) when unused
         # (CONTRACTS: a zero feature flag is the bit-identical default path): pad to the widest
-        self.X = np.concatenate([_pad(p[0], max(q[0].shape[1] for q in parts)) for p in parts])
-        self.P = np.concatenate([_pad(p[1], max(q[1].shape[1] for q in parts)) for p in parts])
+        nx = max(p[0].shape[1] for p in parts)
+        npar = max(p[1].shape[1] for p in parts)
+        self.X = np.concatenate([_pad(p[0], nx) for p in parts])
+        self.P = np.concatenate([_pad(p[1], npar) for p in parts])
         self.shapes = np.concatenate([p[3] for p in parts])
         self.dist = np.concatenate([p[4] for p in parts])
         self.runs = np.concatenate(
@@ -66,27 +68,37 @@ class _Fleet:
         self.law_name = scenarios[0].coupling.law
         self._law()
 
+    def _own(self, r: int) -> tuple:
+        """Run r's agent names and edges in the batch (``r<run>:<name>``), its agent pairs (i < j,
+        local indices) and whether it asks for the printed mass matrix; built once per run."""
+        if r not in self._owned:
+            sc = self.scenarios[r]
+            own = [f"r{r}:{a.name}" for a in sc.agents]
+            edges = [Edge(f"r{r}:{e.a}", f"r{r}:{e.b}", e.k_rho, e.k_nu) for e in sc.coupling.edges]
+            ia, ib = np.triu_indices(len(own), 1)
+            printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in sc.agents)
+            self._owned[r] = (own, edges, ia.astype(np.int64), ib.astype(np.int64), printed)
+        return self._owned[r]
+
     def _law(self) -> None:
+        if not hasattr(self, "_owned"):
+            self._owned = {}
         alive = sorted(set(self.runs.tolist()))
         names, edges, pairs = [], [], ([], [], [])
         base = 0
+        printed = False
         for r in alive:
-            sc = self.scenarios[r]
-            own = [f"r{r}:{a.name}" for a in sc.agents]
+            own, own_edges, ia, ib, own_printed = self._own(r)
             names += own
-            edges += [Edge(f"r{r}:{e.a}", f"r{r}:{e.b}", e.k_rho, e.k_nu) for e in sc.coupling.edges]
-            m = len(own)
-            for i in range(m):
-                for j in range(i + 1, m):
-                    pairs[0].append(base + i)
-                    pairs[1].append(base + j)
-                    pairs[2].append(r)
-            base += m
-        printed = any(
-            a.printed_forms & L.PRINTED_MASS_MATRIX for r in alive for a in self.scenarios[r].agents
-        )
+            edges += own_edges
+            if ia.size:
+                pairs[0].append(base + ia)
+                pairs[1].append(base + ib)
+                pairs[2].append(np.full(ia.size, r, dtype=np.int64))
+            printed = printed or own_printed
+            base += len(own)
         self.law = pack_law(Coupling(law=self.law_name, edges=tuple(edges)), names, printed)
-        self.pairs = tuple(np.asarray(p, dtype=np.int64) for p in pairs)
+        self.pairs = tuple(np.concatenate(p) if p else np.zeros(0, dtype=np.int64) for p in pairs)
 
     def drop(self, run: int) -> None:
         keep = self.runs != run
@@ -152,8 +164,9 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
         n = fleet.X.shape[0]
         last = min(nsteps, s + chunk)
         Xsave = fleet.X.copy()
-        if bufs is None or bufs[0].shape[1] != n:
-            bufs = tuple(np.zeros((nrec, n, w)) for w in (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size))
+        if bufs is None or bufs[0].shape[1] != n:  # (only the k records written are read: no zeroing,
+            # which for ≈ 32 MB of buffers after every fault cost more than a second per batch)
+            bufs = tuple(np.empty((nrec, n, w)) for w in (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size))
         xr, ur, ar, sr = bufs
         steps, code, agent, t_fault, k = simulate(
             code_law, fleet.X, fleet.P, fleet.form, fleet.shapes, fleet.law, fleet.dist, 0.0, cfg.dt, nsteps,

@@ -105,7 +105,9 @@ def run_sweep(spec, out=None, *, workers: int | None = None, scheduler: str | No
         bar.update(plan.batches[b].size)
 
     try:
-        payload = [[plan.runs[r] for r in plan.batches[b]] for b in todo]
+        # plan.base has the spec's fixed assignments already: a task applies the axes' only
+        nfixed = len(spec.fixed)
+        payload = [[plan.runs[r][nfixed:] for r in plan.batches[b]] for b in todo]
         if workers == 0 and scheduler is None and client is None:
             for b, assignments in zip(todo, payload, strict=True):
                 keep(b, run_batch(plan.base, assignments, spec.summary))
