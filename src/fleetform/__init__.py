@@ -6,10 +6,7 @@ The Python API (:mod:`fleetform.api`) is available at the top level: ``fleetform
 ``fleetform.sweep(spec, out)``.
 """
 
-from ._cpu import wide_vectors as _wide_vectors
 from ._version import __version__ as __version__
-
-_wide_vectors()  # before any module of the package imports numba (fleetform/_cpu.py)
 
 _API = ("check", "is_unicycle", "load", "load_result", "run", "save", "scenarios", "sweep")
 #: classes re-exported at the top level, imported on first use
