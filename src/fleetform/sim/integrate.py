@@ -22,38 +22,13 @@ from ..control.integral import robust_state_derivative
 from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
 from ..geometry.so3 import orthonormalize
 from ..geometry.vec import load3, load9, matTvec, norm, store9, sub
-from ..reference.formation import NPOS, agent_reference_position, formation_frame_jets
+from ..reference.formation import agent_reference_position
 from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.mixer import rotor_dynamics
 from ..vehicles.quadrotor import quadrotor_derivative
 from . import simd
-
-
-@njit
-def make_workspace(n=1):
-    """Scratch arrays of the formation frame jets (shared by all agents at one time) and a p_i jet
-    buffer per agent (n of them, for callers that evaluate agents concurrently)."""
-    return (
-        np.zeros((NPOS, 3)),  # ρ_f jet
-        np.zeros((NPOS, 1)),  # ψ jet
-        np.zeros((NPOS, 9)),  # R_f jet
-        np.zeros((NPOS - 1, 3)),  # ω_f jet
-        np.zeros((NPOS - 1, 9)),  # S(ω_f) jet
-        np.zeros((NPOS, 3)),  # p_i jet (per agent, reused)
-        np.zeros((max(n, 1), NPOS, 3)),  # p_i jet of agent i (concurrent callers)
-    )
-
-
-@njit
-def frame_at(form, ws, t):
-    """Evaluate the formation frame jets at time t into the workspace ``ws``; returns the jets the
-    sweeps read: (ρ_f jet, R_f jet, ω_f jet, the per-agent p_i jet buffer)."""
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
-    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
-    return rho_f_jet, Rf_jet, wf_jet, p_jet
-
+from .frame import frame_at, make_workspace
 
 #: what :func:`agent_after_reference` evaluates for one agent once sweep 0 is in S
 PART_SWEEP1 = 1  # sweep 1 of a coupled law
@@ -308,7 +283,8 @@ def simulate(
     Xs = np.empty((n, nx))
     t = t0 + first * dt
     fast = simd.eligible(law_code, X, P, shapes, dist, hold, continuous)
-    Xn = np.empty_like(X) if fast else X  # the state after a recorded step of the SIMD path
+    Xn = np.empty_like(X) if fast else X  # the SIMD path's second state buffer
+    pf = simd.shape_vectors(shapes, t0, ws) if fast else np.empty(0)
     general_at = -1  # a step that the agent-SIMD path stopped at: the general loop takes it
     step = first - 1
     while step < last:
@@ -319,12 +295,12 @@ def simulate(
         if fast and step != general_at:  # the agent-SIMD path (bit-identical, sim/simd.py)
             if step % record_every != 0 and step != nsteps:  # steps that are not recorded
                 stop = min(last, (step // record_every + 1) * record_every)
-                reached = simd.advance(X, P, form, shapes, t0, dt, step, stop, ws)
+                reached = simd.advance(X, Xn, P, form, pf, t0, dt, step, stop, ws)
                 if reached < stop:
                     general_at = reached
                 step = reached - 1
                 continue
-            if simd.recorded_step(X, Xn, P, form, shapes, t0, dt, step, ws, S, U, A):
+            if simd.recorded_step(X, Xn, P, form, pf, t0, dt, step, ws, S, U, A):
                 nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
                 if step == nsteps:
                     break

@@ -1,6 +1,6 @@
 """The agent-SIMD path of the uncoupled closed loop: steps outer, agents inner, one straight-line
-body per agent, so that LLVM's loop vectorizer runs several agents per instruction (AVX2: 4,
-AVX-512: 8 float64 lanes).
+body per agent, so that LLVM's loop vectorizer runs several agents per instruction (4 float64
+lanes of a 256-bit vector, LLVM's preferred width on x86 also with AVX-512; docs/design.md).
 
 The general loop (:func:`fleetform.sim.integrate.simulate`) evaluates the controller sweep by
 sweep over the whole fleet through the scratch rows S (a coupling law sits between the sweeps)
@@ -13,13 +13,14 @@ agent's step is a pure function of its state, its p_i and values shared by all a
 formation frame jets at t, the parameters), with no branch left but the fault test, which is
 reduced to one flag per step.
 
-:func:`advance` integrates such a fleet for a range of steps with exactly the operations of the
-general loop in the same order (the same inlined helpers of ``control/quadrotor.py``,
-``reference``, ``geometry`` and ``vehicles/quadrotor.py``), so X is bit-identical (tested). It
-does not record and does not diagnose: at a step where any agent would fault it stops, with X
-the state at that step, and the general loop takes that step (which then records the fault or
-the non-finite state exactly as before). The general loop also takes every recorded step, so
-the records (U, A, S of the sweeps) are its own.
+:func:`advance` integrates such a fleet for a range of unrecorded steps with exactly the
+operations of the general loop in the same order (the same inlined helpers of
+``control/quadrotor.py``, ``reference``, ``geometry`` and ``vehicles/quadrotor.py``), so X is
+bit-identical (tested); :func:`recorded_step` takes one recorded step and also leaves in S, U
+and A what the general controller writes there, so the records are bit-identical too. Neither
+diagnoses: at a step where any agent would fault they stop, with X the state at that step, and
+the general loop takes that step (which then records the fault or the non-finite state exactly
+as before).
 
 Why by hand: LLVM vectorizes a loop only when its body is straight-line code over loads and
 stores it can analyse; numba gives it that for this body when the indices are unsigned (no
@@ -55,18 +56,17 @@ from ..geometry.so3 import (
 )
 from ..geometry.vec import cross, dot, load3, load9, matTvec, matvec, norm, scale, sub
 from ..reference.flatness import quadrotor_reference
-from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
+from .frame import frame_at
 
-__all__ = ["advance", "eligible", "recorded_step"]
+__all__ = ["advance", "eligible", "recorded_step", "shape_vectors"]
 
 _U = tuple(np.uint64(j) for j in range(L.NX))
 (U0, U1, U2, U3, U4, U5, U6, U7, U8, U9, U10, U11, U12, U13, U14, U15, U16, U17, U18) = _U
 UNX = np.uint64(L.NX)
-#: parameter columns that :func:`advance` reads (shared by all agents) and those that must be off
-_USED = (L.P_M, L.P_G, L.P_KRHO, L.P_KAPPA, L.P_PSAT, L.P_FMIN, L.P_EMAX)
+#: parameter columns that must be off (0) for the SIMD path
 _OFF = (L.P_PRINTED, L.P_KI, L.P_M_PLANT, L.P_ALIGN)
 
 
@@ -111,8 +111,10 @@ def _params(p0):
 
 
 @njit(inline="always")
-def _frame(rho_f_jet, Rf_jet, wf_jet):
-    """The formation frame jets at one time as tuples: ρ_f … ρ_f⁽⁴⁾, R_f … R_f⁽⁴⁾, ω_f, ω̇_f."""
+def _frame(form, ws, t):
+    """The formation frame jets at time t (:func:`fleetform.sim.frame.frame_at`, into ``ws``) as
+    tuples: ρ_f … ρ_f⁽⁴⁾, R_f … R_f⁽⁴⁾, ω_f, ω̇_f."""
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
     rf = (load3(rho_f_jet[0], 0), load3(rho_f_jet[1], 0), load3(rho_f_jet[2], 0),
           load3(rho_f_jet[3], 0), load3(rho_f_jet[4], 0))  # fmt: skip
     Rf = (
@@ -409,56 +411,46 @@ def fleet_step_recorded(src, dst, pf, fr, Pt, dt, n, Sf, Uf, Af):
 
 
 @njit
-def recorded_step(X, Xn, P, form, shapes, t0, dt, step, ws, S, U, A):
+def recorded_step(X, Xn, P, form, pf, t0, dt, step, ws, S, U, A):
     """The controller of an :func:`eligible` run at ``step`` into S, U, A (as the general loop's
     :func:`fleetform.sim.integrate.control` leaves them) and the state after that step into Xn;
-    returns False (and nothing is to be used) where the general loop would stop at this step."""
+    returns False (and nothing is to be used) where the general loop would stop at this step.
+    ``pf``: :func:`shape_vectors`; ``ws``: the general loop's workspace."""
     n = X.shape[0]
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
-    pf = np.empty(3 * n)
-    _shapes(shapes, t0 + step * dt, p_jet, pf)
-    t = t0 + step * dt
-    formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
-    fr = _frame(rho_f_jet, Rf_jet, wf_jet)
     bad = fleet_step_recorded(
-        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, fr, _params(P[0]), dt, n,
+        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, _frame(form, ws, t0 + step * dt), _params(P[0]), dt, n,
         S.reshape(n * L.NS), U.reshape(n * L.NU_OUT), A.reshape(n * L.NA),
     )  # fmt: skip
     return not bad
 
 
-@njit(inline="always")
-def _shapes(shapes, t, p_jet, pf):
-    """The constant shape vectors p_i into pf (3n)."""
+@njit
+def shape_vectors(shapes, t, ws):
+    """The constant shape vectors p_i of an :func:`eligible` run, flat (3n)."""
+    p_jet = ws[5]
+    pf = np.empty(3 * shapes.shape[0])
     for i in range(shapes.shape[0]):
         signal_jet(shapes[i], t, 0, p_jet)
         for c in range(3):
             pf[3 * i + c] = p_jet[0, c]
+    return pf
 
 
 @njit(nogil=True)
-def advance(X, P, form, shapes, t0, dt, first, stop, ws):
+def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
     """Steps ``first`` … ``stop`` − 1 of an :func:`eligible` run from t0 with the state X at step
     ``first`` (modified in place), stopping early at a step where the general loop would stop
     (a fault at that step or a non-finite state after it). Returns the step that X is at.
-    ``ws``: the general loop's workspace (:func:`fleetform.sim.integrate.make_workspace`)."""
+    Xn: scratch of X's shape (the other half of the double buffer); ``pf``: :func:`shape_vectors`;
+    ``ws``: the general loop's workspace (:func:`fleetform.sim.frame.make_workspace`)."""
     n = X.shape[0]
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, p_jet, _ = ws
-    pf = np.empty(3 * n)
-    _shapes(shapes, t0 + first * dt, p_jet, pf)
     Pt = _params(P[0])
     a = X.reshape(n * L.NX)
-    b = np.empty_like(a)
+    b = Xn.reshape(n * L.NX)
     step = first
     while step < stop:
-        t = t0 + step * dt
-        formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet)
-        fr = _frame(rho_f_jet, Rf_jet, wf_jet)
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
-        bad = fleet_step(src, dst, pf, fr, Pt, dt, n)
-        if bad:
+        if fleet_step(src, dst, pf, _frame(form, ws, t0 + step * dt), Pt, dt, n):
             break
         step += 1
     if (step - first) % 2 == 1:  # the state is in b

@@ -66,6 +66,7 @@ class _Fleet:
             [np.full(len(sc.agents), r, dtype=np.int64) for r, sc in enumerate(scenarios)]
         )
         self.law_name = scenarios[0].coupling.law
+        self._owned: dict[int, tuple] = {}  # per run: :meth:`_own`
         self._law()
 
     def _own(self, r: int) -> tuple:
@@ -81,8 +82,6 @@ class _Fleet:
         return self._owned[r]
 
     def _law(self) -> None:
-        if not hasattr(self, "_owned"):
-            self._owned = {}
         alive = sorted(set(self.runs.tolist()))
         names, edges, pairs = [], [], ([], [], [])
         base = 0
