@@ -16,6 +16,9 @@ from __future__ import annotations
 import ast
 import dataclasses
 import difflib
+import functools
+import json
+import re
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -201,8 +204,11 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
         raise ParameterError(f"--set {key}: invalid value {raw!r}: {exc}") from None
 
 
+@functools.cache
 def _group_type(owner: type, name: str) -> type | None:
-    """The dataclass of field ``name`` of ``owner`` where it is declared ``SomeGroup | None``."""
+    """The dataclass of field ``name`` of ``owner`` where it is declared ``SomeGroup | None``
+    (cached: resolving the annotations is most of an assignment's cost, and a sweep makes one per
+    run and axis)."""
     import typing
 
     try:
@@ -260,7 +266,26 @@ def _element(items: tuple, head: str, here: str, key: str) -> int:
     )
 
 
+#: a literal of numbers in parentheses only (what a sweep writes for a vector or a matrix)
+_NUMBERS_IN_PARENS = re.compile(r"[\s0-9.eE+\-(),]*")
+_PARENS_TO_BRACKETS = str.maketrans("()", "[]")
+
+
+def nested_tuples(v):
+    """Nested lists (as JSON or ``ndarray.tolist`` give them) as nested tuples."""
+    return tuple(nested_tuples(x) for x in v) if isinstance(v, list) else v
+
+
 def _literal(raw: str, key: str):
+    """``raw`` as a Python literal (:func:`ast.literal_eval`). Numbers nested in parentheses, the
+    form of a sweep's vectors and matrices, are read by the JSON parser (several times faster;
+    the same numbers: both round correctly, and a form JSON does not take, such as ``(1,)`` or
+    ``.5``, goes to literal_eval)."""
+    if _NUMBERS_IN_PARENS.fullmatch(raw):
+        try:
+            return nested_tuples(json.loads(raw.translate(_PARENS_TO_BRACKETS)))
+        except ValueError:
+            pass
     try:
         return ast.literal_eval(raw)
     except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):

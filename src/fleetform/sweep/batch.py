@@ -67,35 +67,45 @@ class _Fleet:
         )
         self.law_name = scenarios[0].coupling.law
         self._owned: dict[int, tuple] = {}  # per run: :meth:`_own`
+        self._printed = np.array([any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in sc.agents)
+                                  for sc in scenarios])  # fmt: skip
         self._law()
 
     def _own(self, r: int) -> tuple:
         """Run r's agent names and edges in the batch (``r<run>:<name>``), its agent pairs (i < j,
-        local indices) and whether it asks for the printed mass matrix; built once per run."""
+        local indices); built once per run."""
         if r not in self._owned:
             sc = self.scenarios[r]
             own = [f"r{r}:{a.name}" for a in sc.agents]
             edges = [Edge(f"r{r}:{e.a}", f"r{r}:{e.b}", e.k_rho, e.k_nu) for e in sc.coupling.edges]
             ia, ib = np.triu_indices(len(own), 1)
-            printed = any(a.printed_forms & L.PRINTED_MASS_MATRIX for a in sc.agents)
-            self._owned[r] = (own, edges, ia.astype(np.int64), ib.astype(np.int64), printed)
+            self._owned[r] = (own, edges, ia.astype(np.int64), ib.astype(np.int64))
         return self._owned[r]
 
     def _law(self) -> None:
-        alive = sorted(set(self.runs.tolist()))
+        """The law tuple and the agent pairs of the runs still active. Without coupling the law
+        depends only on the number of agents, and single-agent runs have no pairs, so only the
+        runs with several agents are walked (a sweep of single-agent runs drops one run per fault,
+        hundreds per batch)."""
+        alive = np.flatnonzero(np.r_[True, self.runs[1:] != self.runs[:-1]]) if self.runs.size else self.runs
+        counts = np.diff(np.r_[alive, self.runs.size])
         names, edges, pairs = [], [], ([], [], [])
-        base = 0
-        printed = False
-        for r in alive:
-            own, own_edges, ia, ib, own_printed = self._own(r)
-            names += own
-            edges += own_edges
+        printed = bool(self._printed[self.runs[alive]].any())
+        coupled = self.law_name != "none"
+        for start, count in zip(alive.tolist(), counts.tolist(), strict=True):
+            if count == 1 and not coupled:
+                continue
+            r = int(self.runs[start])
+            own, own_edges, ia, ib = self._own(r)
+            if coupled:
+                names += own
+                edges += own_edges
             if ia.size:
-                pairs[0].append(base + ia)
-                pairs[1].append(base + ib)
+                pairs[0].append(start + ia)
+                pairs[1].append(start + ib)
                 pairs[2].append(np.full(ia.size, r, dtype=np.int64))
-            printed = printed or own_printed
-            base += len(own)
+        if not coupled:
+            names = [""] * self.runs.size  # pack_law reads only their number
         self.law = pack_law(Coupling(law=self.law_name, edges=tuple(edges)), names, printed)
         self.pairs = tuple(np.concatenate(p) if p else np.zeros(0, dtype=np.int64) for p in pairs)
 
@@ -155,7 +165,8 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
     chunk = -(-nrec_chunk * every // cfg.hold) * cfg.hold
     nrec = chunk // every + 2
     trec = np.zeros(nrec)
-    bufs = None
+    widths = (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size)
+    flat = tuple(np.empty(nrec * n0 * w) for w in widths)  # record buffers, viewed for n ≤ n0 agents
     continuous = cfg.control == "continuous"
     code_law = LAW_CODES[fleet.law_name]
     s = 0
@@ -163,10 +174,9 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
         n = fleet.X.shape[0]
         last = min(nsteps, s + chunk)
         Xsave = fleet.X.copy()
-        if bufs is None or bufs[0].shape[1] != n:  # (only the k records written are read: no zeroing,
-            # which for ≈ 32 MB of buffers after every fault cost more than a second per batch)
-            bufs = tuple(np.empty((nrec, n, w)) for w in (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size))
-        xr, ur, ar, sr = bufs
+        # (only the k records written are read: never zeroed, and after a fault the same memory is
+        # viewed for fewer agents; a new ≈ 32 MB per fault cost about a second per batch)
+        xr, ur, ar, sr = (f[: nrec * n * w].reshape(nrec, n, w) for f, w in zip(flat, widths, strict=True))
         steps, code, agent, t_fault, k = simulate(
             code_law, fleet.X, fleet.P, fleet.form, fleet.shapes, fleet.law, fleet.dist, 0.0, cfg.dt, nsteps,
             cfg.hold, continuous, every, S_COLS, xr, ur, ar, sr, trec, s, last, 0,

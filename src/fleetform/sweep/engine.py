@@ -52,9 +52,14 @@ def _client(workers: int | None, scheduler: str | None, client, nbatches: int):
         with c:
             yield c
         return
+    import dask
+
     n = max(1, min(workers or os.cpu_count() or 1, nbatches))
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+    # Dask's statistical profiler samples every worker thread 100 times a second; a batch is one
+    # compiled call, so its samples say nothing, and they cost a batch 5-10 % (docs/sweeps.md)
+    quiet_profiler = dask.config.set({"distributed.worker.profile.enabled": False})
+    with quiet_profiler, LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
             Client(cluster, set_as_default=False) as c:  # fmt: skip
         yield c
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..geometry.rotations import matrix_from_quaternion
+from ..scenarios.registry import nested_tuples
 from .summary import SummarySettings
 
 SPECS_DIR = Path(__file__).with_name("specs")
@@ -282,6 +283,7 @@ def axis_values(spec: SweepSpec, j: int, base_value=None) -> list:
     p = dict(a.params)
     shape = () if base_value is None else np.shape(base_value)
     out = []
+    quaternions = []
     for k in range(a.num):
         rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(j, k)))
         if a.kind == "uniform":
@@ -292,18 +294,21 @@ def axis_values(spec: SweepSpec, j: int, base_value=None) -> list:
             v = mu + sd * rng.standard_normal(np.broadcast_shapes(mu.shape, sd.shape, shape))
         elif a.kind == "so3":
             q = rng.standard_normal(4)  # isotropic in R^4 → uniform on S^3 → Haar measure on SO(3)
-            v = matrix_from_quaternion(q / np.linalg.norm(q))
+            quaternions.append(q / np.linalg.norm(q))
+            continue
         else:  # ball: direction uniform on S^2, radius r u^(1/3)
             d = rng.standard_normal(3)
             c = np.zeros(3) if base_value is None else np.asarray(base_value, dtype=float)
             v = c + d / np.linalg.norm(d) * (p["radius"] * rng.random() ** (1.0 / 3.0))
         out.append(_pyvalue(v))
+    if quaternions:  # the matrices at once: (2.50)-(2.52) is elementwise, the same bits as one by one
+        out = [_pyvalue(m) for m in matrix_from_quaternion(np.array(quaternions))]
     return out
 
 
 def _pyvalue(v):
     if isinstance(v, np.ndarray):
-        return float(v) if v.ndim == 0 else tuple(_pyvalue(x) for x in v)
+        return float(v) if v.ndim == 0 else nested_tuples(v.tolist())
     if isinstance(v, np.floating | np.integer):
         return v.item()
     return v
