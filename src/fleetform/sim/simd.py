@@ -56,6 +56,7 @@ from ..geometry.so3 import (
 )
 from ..geometry.vec import cross, dot, load3, load9, matTvec, matvec, norm, scale, sub
 from ..reference.flatness import quadrotor_reference
+from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
@@ -111,10 +112,10 @@ def _params(p0):
 
 
 @njit(inline="always")
-def _frame(form, ws, t):
-    """The formation frame jets at time t (:func:`fleetform.sim.frame.frame_at`, into ``ws``) as
-    tuples: ρ_f … ρ_f⁽⁴⁾, R_f … R_f⁽⁴⁾, ω_f, ω̇_f."""
-    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t)
+def _frame(rho_f_jet, Rf_jet, wf_jet):
+    """The formation frame jets at one time (evaluated into the workspace by
+    :func:`fleetform.reference.formation.formation_frame_jets`) as tuples: ρ_f … ρ_f⁽⁴⁾,
+    R_f … R_f⁽⁴⁾, ω_f, ω̇_f."""
     rf = (load3(rho_f_jet[0], 0), load3(rho_f_jet[1], 0), load3(rho_f_jet[2], 0),
           load3(rho_f_jet[3], 0), load3(rho_f_jet[4], 0))  # fmt: skip
     Rf = (
@@ -417,8 +418,9 @@ def recorded_step(X, Xn, P, form, pf, t0, dt, step, ws, S, U, A):
     returns False (and nothing is to be used) where the general loop would stop at this step.
     ``pf``: :func:`shape_vectors`; ``ws``: the general loop's workspace."""
     n = X.shape[0]
+    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t0 + step * dt)
     bad = fleet_step_recorded(
-        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, _frame(form, ws, t0 + step * dt), _params(P[0]), dt, n,
+        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, _frame(rho_f_jet, Rf_jet, wf_jet), _params(P[0]), dt, n,
         S.reshape(n * L.NS), U.reshape(n * L.NU_OUT), A.reshape(n * L.NA),
     )  # fmt: skip
     return not bad
@@ -447,10 +449,17 @@ def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
     Pt = _params(P[0])
     a = X.reshape(n * L.NX)
     b = Xn.reshape(n * L.NX)
+    # frame_at's arguments unpacked once, not per step: taking the arrays out of the tuples costs
+    # a reference count each, which at n = 1 was a sixth of a step
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
     step = first
     while step < stop:
+        formation_frame_jets(
+            rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
+        )
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
-        if fleet_step(src, dst, pf, _frame(form, ws, t0 + step * dt), Pt, dt, n):
+        if fleet_step(src, dst, pf, _frame(rho_f_jet, Rf_jet, wf_jet), Pt, dt, n):
             break
         step += 1
     if (step - first) % 2 == 1:  # the state is in b
