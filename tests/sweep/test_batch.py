@@ -122,3 +122,34 @@ def test_thesis_start_converges_and_a_short_horizon_does_not(tmp_path):
     assert "converged (attitude ≤ 0.01, tracking ≤ 0.01 over the last 2 s): 1 of 2" in report
     assert "fleetform run thesis-4.3-single --set integration.duration=1.5" in report
     assert (tmp_path / "time_to_eps.png").stat().st_size > 0
+
+
+def test_uncoupled_pairs_keep_their_own_pairs_when_other_runs_fault():
+    # pairs without coupling: a run that faults is dropped from the batch, and the agent pairs of
+    # the runs after it move down; their separations must still be their own (bitwise: without
+    # coupling a run's arithmetic is that of the run alone)
+    spec = {
+        "name": "u", "base": PAIR,
+        "set": ["integration.duration=0.4", "integration.allow_thrust_margin=true", "coupling.law=none"],
+        "seed": 3, "batch_runs": 8, "summary": {"every": 5},
+        "axis": [
+            {"field": "agents.0.initial.rho", "draw": "ball", "radius": 0.6, "num": 4, "dim": "s"},
+            {"field": "integration.e_max", "values": [0.45, 1000.0]},
+        ],
+    }  # fmt: skip
+    plan, ds, info = run_sweep(spec, None, workers=0)
+    assert info["batches"] == 1 and plan.nruns == 8
+    faulted = 0
+    for r in range(plan.nruns):
+        res = alone(plan, r)
+        if res.fault is not None:
+            faulted += 1
+            assert flat(ds, "fault_code")[r] == res.fault["code"]
+            continue
+        sep = np.linalg.norm(res.rho[:, 0] - res.rho[:, 1], axis=-1)
+        assert flat(ds, "fault_code")[r] == 0
+        assert flat(ds, "min_separation")[r] == sep.min()
+        assert flat(ds, "final_shape_error")[r] == pytest.approx(
+            shape_error_rms(res.rho, res.rho_r)[-1], rel=1e-12
+        )
+    assert 0 < faulted < plan.nruns  # some runs faulted and the pairs after them moved
