@@ -75,6 +75,16 @@ def test_ball_and_uniform_draws():
         ({"batch_runs": 0}, ["batch_runs"]),
         ({"summary": {"keep": ["converged", "fastest"]}}, ["summary.keep", "fastest"]),
         ({"summary": {"epsilon": {"tracking": 0.0}}}, ["epsilon.tracking"]),
+        # initial states only: after the first run's full check the runs' initial states are
+        # built alone (plan._initial_run); a bad one in a later run is still named the same way
+        ({"axis": [{"field": "agents.0.initial.R", "values": [[[1, 0, 0], [0, 1, 0], [0, 0, 1]]] * 2
+                    + [[[1, 0, 0], [0, 1, 0], [0, 0, 2]]]}]},
+         ["run 2", "index 2", "agents.0.initial.R", "not a rotation matrix"]),
+        ({"axis": [{"field": "agents.uav1.initial.rho", "values": [[0, 0, -1], [0, 0, -1.5], [0, 0]]}]},
+         ["index 2", "agents.uav1.initial.rho", "3 values"]),
+        ({"axis": [{"field": "agents.*.initial.nu", "values": [[0, 0, 0], [1, 0, 0]], "dim": "a"},
+                   {"field": "agents.0.initial.omega", "values": [[0, 0, 0], [0, 1]], "dim": "b"}]},
+         ["run 1", "axis b index 1", "agents.0.initial.omega", "3 values"]),
     ],
 )  # fmt: skip
 def test_bad_spec_rejected_naming_axis_index_and_field(change, words):

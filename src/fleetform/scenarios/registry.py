@@ -169,6 +169,13 @@ def override(scenario: Scenario, assignments: Sequence[str]) -> Scenario:
     return scenario
 
 
+def set_field(obj, name: str, raw: str, key: str):
+    """``obj`` (a dataclass, e.g. one agent's InitialState) with its field ``name`` set from the
+    text ``raw``, parsed and validated as :func:`override` does for the assignment ``key=raw``
+    (errors name ``key``). Cheaper than :func:`override` where the caller already holds the group."""
+    return _assign(obj, [name], 0, raw, key)
+
+
 def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     head = parts[depth]
     here = ".".join(parts[:depth]) or "scenario"
@@ -273,7 +280,9 @@ _PARENS_TO_BRACKETS = str.maketrans("()", "[]")
 
 def nested_tuples(v):
     """Nested lists (as JSON or ``ndarray.tolist`` give them) as nested tuples."""
-    return tuple(nested_tuples(x) for x in v) if isinstance(v, list) else v
+    if not isinstance(v, list):
+        return v
+    return tuple([nested_tuples(x) if isinstance(x, list) else x for x in v])
 
 
 def _literal(raw: str, key: str):

@@ -15,6 +15,8 @@ from ..geometry.rotations import matrix_from_rpy
 from ..reference import signals as sig
 from ..vehicles.params import ParameterError, QuadrotorGains, QuadrotorParams, _finite, _where
 
+_EYE3 = np.eye(3)
+
 
 @dataclass(frozen=True)
 class InitialState:
@@ -42,7 +44,13 @@ class InitialState:
                 )
         if self.R is not None:
             R = _finite(agent, "initial.R", self.R)
-            if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            # |RᵀR − I| ≤ 1e-9 + 1e-5 |I| entrywise: np.allclose(RᵀR, I, atol=1e-9) for a finite R, written out
+            # (a sweep validates 10⁵ initial attitudes before any work)
+            if (
+                R.shape != (3, 3)
+                or not (np.abs(R.T @ R - _EYE3) <= 1e-9 + 1e-5 * _EYE3).all()
+                or np.linalg.det(R) < 0
+            ):
                 raise ParameterError(f"{_where(agent, 'initial.R')}: not a rotation matrix, got {R.tolist()}")
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from ..scenarios.registry import override
+from ..scenarios.registry import override, set_field
 from ..sim.loop import check as check_kind
 from ..sim.model import Scenario
 from ..sim.run import check
@@ -87,7 +87,7 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
     base = load_base(spec)
     dims = tuple(spec.dims())
     dim_pos = {d: i for i, (d, _) in enumerate(dims)}
-    values, strings = [], []
+    values, strings, texts = [], [], []
     for j, a in enumerate(spec.axes):
         try:  # the base value: the centre of a ball, the shape of a uniform or normal draw
             probe = ".".join("0" if p == "*" else p for p in a.field.split("."))
@@ -96,7 +96,8 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
             raise ParameterError(f"sweep: axis {a.dim} (axis[{j}]) field {a.field}: {exc}") from None
         vals = axis_values(spec, j, centre)
         values.append(tuple(vals))
-        strings.append([f"{a.field}={literal(v)}" for v in vals])
+        texts.append([literal(v) for v in vals])
+        strings.append([f"{a.field}={x}" for x in texts[-1]])
     nruns = int(np.prod([s for _, s in dims]))
     idx = np.unravel_index(np.arange(nruns), [s for _, s in dims])
     runs = []
@@ -106,7 +107,17 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
     base_key = batch_key(base)
     checked: dict[tuple, None] = {}
     groups: dict[bytes, list[int]] = {}
+    initial_only = _initial_targets(spec, base)
     for r in range(nruns):
+        if (
+            initial_only is not None
+            and checked
+            and _initial_run(base, spec, initial_only, texts, idx, dim_pos, r)
+        ):
+            groups.setdefault(base_key, []).append(r)  # (the slow path below raises the error, if any)
+            if progress is not None and (r % 1000 == 999 or r == nruns - 1):
+                progress(r + 1, nruns)
+            continue
         sc = base
         for j, a in enumerate(spec.axes):
             i = int(idx[dim_pos[a.dim]][r])
@@ -141,6 +152,48 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
         m = np.asarray(members, dtype=np.int64)
         batches += [m[i : i + spec.batch_runs] for i in range(0, m.size, spec.batch_runs)]
     return Plan(spec, base, dims, tuple(values), tuple(runs), tuple(batches))
+
+
+def _initial_targets(spec: SweepSpec, base: Scenario):
+    """Where every axis sets a field of agents' initial states (``agents.<agent>.initial.<field>``,
+    ``*`` for every agent) of a base that runs in the batch loop: per axis the agents' indices and
+    the field; else None. Such runs differ from the base only in initial states, so after the
+    first run's full check each run needs only its initial states built and validated
+    (:func:`_initial_run`), not the whole scenario (the same values: the same parser)."""
+    if own_loop(base):
+        return None
+    names = [a.name for a in base.agents]
+    out = []
+    for a in spec.axes:
+        parts = a.field.split(".")
+        if len(parts) != 4 or parts[0] != "agents" or parts[2] != "initial":
+            return None
+        if parts[1] == "*":
+            out.append((tuple(range(len(names))), parts[3]))
+        elif parts[1] in names:
+            out.append(((names.index(parts[1]),), parts[3]))
+        elif parts[1].lstrip("-").isdigit() and -len(names) <= int(parts[1]) < len(names):
+            out.append(((int(parts[1]) % len(names),), parts[3]))
+        else:
+            return None
+    return out
+
+
+def _initial_run(base: Scenario, spec: SweepSpec, targets, texts, idx, dim_pos, r: int) -> bool:
+    """Build and validate run r's initial states from the base's (:func:`_initial_targets`);
+    False if any value fails (the caller then builds the whole run, which names the error)."""
+    states = {}
+    try:
+        for j, (agents, name) in enumerate(targets):
+            a = spec.axes[j]
+            raw = texts[j][int(idx[dim_pos[a.dim]][r])]
+            for k in agents:
+                states[k] = set_field(states.get(k, base.agents[k].initial), name, raw, a.field)
+        for k, state in states.items():
+            state.validate(base.agents[k].name)
+    except ParameterError:
+        return False
+    return True
 
 
 def describe_run(spec: SweepSpec, dims, values, index: tuple[int, ...]) -> str:
