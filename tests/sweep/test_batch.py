@@ -30,6 +30,13 @@ def flat(ds, name):
     return np.asarray(ds[name].values).ravel()
 
 
+def one_batch(spec: dict, nruns: int):
+    """(plan, dataset) of a sweep that must be one batch of ``nruns`` runs, in this process."""
+    plan, ds, info = run_sweep(spec, None, workers=0)
+    assert info["batches"] == 1 and plan.nruns == nruns
+    return plan, ds
+
+
 def test_uncoupled_batch_is_bitwise_the_runs_alone_and_a_fault_stops_only_its_run():
     # twelve single-agent runs in one batch: random starts, two gains; integration.e_max = 0.72 m
     # makes the runs that stray farther than 0.72 m from the reference stop on a divergence fault
@@ -43,8 +50,7 @@ def test_uncoupled_batch_is_bitwise_the_runs_alone_and_a_fault_stops_only_its_ru
             {"field": "integration.e_max", "values": [1000.0, 0.72]},
         ],
     }  # fmt: skip
-    plan, ds, info = run_sweep(spec, None, workers=0)
-    assert info["batches"] == 1 and plan.nruns == 12
+    plan, ds = one_batch(spec, 12)
     faulted = 0
     for r in range(plan.nruns):
         res = alone(plan, r)
@@ -132,13 +138,10 @@ def test_uncoupled_pairs_keep_their_own_pairs_when_other_runs_fault():
         "name": "u", "base": PAIR,
         "set": ["integration.duration=0.4", "integration.allow_thrust_margin=true", "coupling.law=none"],
         "seed": 3, "batch_runs": 8, "summary": {"every": 5},
-        "axis": [
-            {"field": "agents.0.initial.rho", "draw": "ball", "radius": 0.6, "num": 4, "dim": "s"},
-            {"field": "integration.e_max", "values": [0.45, 1000.0]},
-        ],
+        "axis": [{"field": "agents.0.initial.rho", "draw": "ball", "radius": 0.6, "num": 4, "dim": "s"},
+                 {"field": "integration.e_max", "values": [0.45, 1000.0]}],
     }  # fmt: skip
-    plan, ds, info = run_sweep(spec, None, workers=0)
-    assert info["batches"] == 1 and plan.nruns == 8
+    plan, ds = one_batch(spec, 8)
     faulted = 0
     for r in range(plan.nruns):
         res = alone(plan, r)
