@@ -42,6 +42,27 @@ sys.exit(main(sys.argv[2:]))
 """
 
 
+# Ctrl-C inside an object's __init__ (llvmlite's ObjectRef while numba loads its cache): the
+# half-built object's __del__ fails later; that must not print beside the one line
+_CHILD_CUT_SHORT = """
+import dataclasses, os, signal, sys
+from fleetform import cli
+class CutShort:
+    def __init__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10**6): pass  # the handler raises here, before the attribute is set
+        self._as_parameter_ = 1
+    def __del__(self):
+        del self._as_parameter_  # AttributeError for the half-built one
+def handler(args):
+    CutShort()
+    return 0
+cli.COMMANDS = tuple(dataclasses.replace(c, handler=handler) if c.name == "version" else c for c in cli.COMMANDS)
+sys.argv = ["fleetform", "version"]
+cli.entry()
+"""
+
+
 def _start(argv: list[str]) -> subprocess.Popen:
     p = subprocess.Popen([sys.executable, "-c", _CHILD, *argv], stderr=subprocess.PIPE, text=True)
     assert p.stderr.readline() == "ready\n"
@@ -205,3 +226,8 @@ def test_ctrl_c_that_a_ctypes_callback_swallows_still_stops_the_run(tmp_path):
             text=True,
         )
         assert _check_interrupted(p, out) == expect  # one line on stderr, none of it "ignored"
+
+
+def test_ctrl_c_inside_a_library_object_prints_only_the_one_line():
+    p = subprocess.run([sys.executable, "-c", _CHILD_CUT_SHORT], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 130 and p.stderr == "error: interrupted\n", (p.returncode, p.stderr)
