@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from ..scenarios.registry import override, set_field
+from ..scenarios.registry import _element, override, set_field
 from ..sim.loop import check as check_kind
 from ..sim.model import Scenario
 from ..sim.run import check
@@ -162,19 +162,17 @@ def _initial_targets(spec: SweepSpec, base: Scenario):
     (:func:`_initial_run`), not the whole scenario (the same values: the same parser)."""
     if own_loop(base):
         return None
-    names = [a.name for a in base.agents]
     out = []
     for a in spec.axes:
         parts = a.field.split(".")
         if len(parts) != 4 or parts[0] != "agents" or parts[2] != "initial":
             return None
         if parts[1] == "*":
-            out.append((tuple(range(len(names))), parts[3]))
-        elif parts[1] in names:
-            out.append(((names.index(parts[1]),), parts[3]))
-        elif parts[1].lstrip("-").isdigit() and -len(names) <= int(parts[1]) < len(names):
-            out.append(((int(parts[1]) % len(names),), parts[3]))
-        else:
+            out.append((tuple(range(len(base.agents))), parts[3]))
+            continue
+        try:  # an agent by name or index, as --set resolves it
+            out.append(((_element(base.agents, parts[1], "agents", a.field),), parts[3]))
+        except ParameterError:
             return None
     return out
 
