@@ -10,7 +10,7 @@ package's own default below — a ``"module:function"`` name resolved on first u
 layer therefore has no import edge to viz (tests/unit/test_architecture.py reads the import graph):
 viz plugs into results, like a plotting backend, and the one-way flow results → viz holds.
 
-Every output function takes the result first: ``plot(result, outdir) -> list[Path]``,
+Every output function takes the result first: ``plot(result, outdir, *, formats=("png",)) -> list[Path]``,
 ``animate(result, path, **kw) -> Path``, ``report(result, path, **kw) -> Path``. One function
 serves every vehicle kind (it reads ``result.vehicle``).
 """

@@ -11,9 +11,10 @@ from fleetform.sim.dataset import load_netcdf
 from fleetform.unicycle.model import UnicycleScenario
 
 NAMES = registry.names()
-FLEET = {f"fleet-{k}.{e}" for k in ("error-magnitudes", "paths", "tracking-coupling") for e in ("png", "pdf")}
-BASE = {"result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf"}
-MEASURED = {f"{k}.{e}" for k in ("estimation", "measured-positions") for e in ("png", "pdf")}
+#: the figures are PNG unless --pdf asks for PDFs too (tests/unit/test_cli_run.py::test_run_pdf)
+FLEET = {f"fleet-{k}.png" for k in ("error-magnitudes", "paths", "tracking-coupling")}
+BASE = {"result.nc", "errors.png", "paths.png"}
+MEASURED = {f"{k}.png" for k in ("estimation", "measured-positions")}
 #: variables the result file must hold (issue: the front door, "Interfaces later work relies on")
 QUAD_VARS = {
     "rho",
@@ -51,7 +52,7 @@ def test_shipped_scenario_runs_and_writes_everything(name, tmp_path, capsys):
     assert capsys.readouterr().err == ""
     files = {p.name for p in out.iterdir()}
     if unicycle:
-        want = BASE | {"wheels.png", "wheels.pdf", "report.html"}
+        want = BASE | {"wheels.png", "report.html"}
     else:
         want = BASE | {"report.html"} | (FLEET if len(sc.agents) > 1 else set())
         if getattr(sc, "sensing", None) is not None:  # a measured run: estimates and measurements

@@ -109,7 +109,7 @@ def test_dataset_and_netcdf_of_a_partial_result(tmp_path: Path):
 def test_figures(tmp_path: Path):
     """Figure 3.2-like figures of a (here partial) result: six non-empty files, nothing else left."""
     res = run(_reversing(math.pi, "backstepping"))
-    files = plot_unicycle(res, tmp_path / "fig")
+    files = plot_unicycle(res, tmp_path / "fig", formats=("png", "pdf"))
     assert sorted(p.name for p in files) == sorted(
         f"{s}.{x}" for s in ("errors", "paths", "wheels") for x in ("png", "pdf")
     )

@@ -137,13 +137,15 @@ def test_results_find_their_outputs_by_name(tmp_path):
 
     res = fleetform.run("thesis-4.3-single", ["integration.duration=0.05"])
     calls = []
-    outputs.register("plot", lambda result, outdir: calls.append((result, outdir)) or ["x"])
+    outputs.register("plot", lambda result, outdir, **kw: calls.append((result, outdir)) or ["x"])
     try:
         assert res.plot(tmp_path) == ["x"] and calls == [(res, tmp_path)]
     finally:
         outputs._REGISTERED.pop("plot")
     files = res.plot(tmp_path / "figs")  # the package's default: fleetform.viz.figures.plot_result
-    assert {p.name for p in files} == {"errors.png", "errors.pdf", "paths.png", "paths.pdf"}
+    assert {p.name for p in files} == {"errors.png", "paths.png"}
+    files = res.plot(tmp_path / "both", formats=("png", "pdf"))
+    assert [p.name for p in files] == ["errors.png", "errors.pdf", "paths.png", "paths.pdf"]
 
 
 def test_a_variable_group_is_a_one_place_change(tmp_path):

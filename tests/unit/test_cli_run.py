@@ -27,7 +27,8 @@ from fleetform.vehicles.params import ParameterError
 
 NAME = "thesis-4.3-single"
 SHORT = ["--set", "integration.duration=2.0"]
-FILES = {"result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf", "report.html"}
+#: what a run writes: the figures as PNG (with --pdf also as PDF, test_run_pdf)
+FILES = {"result.nc", "errors.png", "paths.png", "report.html"}
 VECTORS = ["rho", "nu", "omega", "tau", "rho_r", "omega_r", "rho_e", "nu_e", "u", "omega_e", "omega_d", "f_d"]
 SCALARS = ["f", "f_r", "att_err", "V_att", "shape_err"]
 MATRICES = ["R", "R_r"]
@@ -196,7 +197,17 @@ def test_run_writes_files(cli_run):
     for stem in ("errors", "paths"):
         png = (out / f"{stem}.png").read_bytes()
         assert len(png) > 1000 and png.startswith(b"\x89PNG\r\n\x1a\n")
-        assert (out / f"{stem}.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_run_pdf(tmp_path, capsys):
+    """--pdf adds a vector PDF of every figure (written by the figure process, atomically)."""
+    out = tmp_path / "p"
+    assert cli.main(["run", NAME, "--out", str(out), "--quiet", "--pdf", *SHORT]) == 0
+    assert {p.name for p in out.iterdir()} == FILES | {"errors.pdf", "paths.pdf"}
+    for stem in ("errors", "paths"):
+        pdf = (out / f"{stem}.pdf").read_bytes()
+        assert pdf.startswith(b"%PDF") and pdf.rstrip().endswith(b"%%EOF") and len(pdf) > 5000
+    assert capsys.readouterr().err == ""
 
 
 def test_run_dataset_layout(cli_run):
@@ -320,9 +331,7 @@ def test_demo(short_registry, tmp_path, capsys):
     assert cli.main(["demo", "--out", str(out)]) == 1  # "faulty" faults
     cap = capsys.readouterr()
     assert "faulty" in cap.err and "faulted" in cap.err
-    fleet = {
-        f"fleet-{k}.{e}" for k in ("error-magnitudes", "paths", "tracking-coupling") for e in ("png", "pdf")
-    }
+    fleet = {f"fleet-{k}.png" for k in ("error-magnitudes", "paths", "tracking-coupling")}
     for name in short_registry:
         want = FILES | (fleet if name != NAME else set())  # Figures 4.3–4.7 for fleets
         assert {p.name for p in (out / name).iterdir()} == want, name

@@ -52,7 +52,16 @@ def test_plot_report_export_from_a_saved_result(saved, tmp_path, capsys):
     res, out = saved
     assert (
         cli.main(
-            ["plot", str(out), "--out", str(tmp_path / "figs"), "--animate", str(tmp_path / "a.gif"), "-q"]
+            [
+                "plot",
+                str(out),
+                "--out",
+                str(tmp_path / "figs"),
+                "--animate",
+                str(tmp_path / "a.gif"),
+                "-q",
+                "--pdf",
+            ]
         )
         == 0
     )
@@ -111,7 +120,7 @@ def test_animation_with_unknown_suffix_fails_before_work(saved, tmp_path, capsys
 
 # --- saved unicycle runs ------------------------------------------------------------------------
 
-UNICYCLE_FIGURES = {f"{s}.{e}" for s in ("errors", "paths", "wheels") for e in ("png", "pdf")}
+UNICYCLE_FIGURES = {f"{s}.png" for s in ("errors", "paths", "wheels")}
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +150,7 @@ def test_plot_a_saved_unicycle_run(saved_unicycles, tmp_path, capsys):
         str(tmp_path / "a.gif"),
     ]
     assert cli.main(argv) == 0
-    assert "wrote 7 files" in capsys.readouterr().out
+    assert "wrote 4 files" in capsys.readouterr().out  # 3 PNG figures and the animation
     assert {p.name for p in (tmp_path / "figs").iterdir()} == UNICYCLE_FIGURES
     assert all((tmp_path / "figs" / n).stat().st_size > 1000 for n in UNICYCLE_FIGURES)
     res = load_unicycle_result(saved_unicycles / "result.nc")

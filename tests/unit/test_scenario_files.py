@@ -616,7 +616,7 @@ def test_run_file_writes_results(tmp_path, monkeypatch, capsys):
     (tmp_path / "short.toml").write_text(PAIR.read_text())
     assert cli.main(["run", "short.toml", "--quiet"]) == 0
     assert {p.name for p in (tmp_path / "out" / "short").iterdir()} >= {
-        "result.nc", "errors.png", "errors.pdf", "paths.png", "paths.pdf", "report.html"
+        "result.nc", "errors.png", "paths.png", "report.html"
     }  # fmt: skip
     assert capsys.readouterr().err == ""
 
@@ -1083,7 +1083,7 @@ def test_check_and_run_a_unicycle_file(tmp_path, monkeypatch, capsys):
     assert "realisation offaxle" in out and rows["r1"][3] == "-"  # offaxle: no a-priori force bound
     assert cli.main(["run", "u.toml", "--quiet"]) == 0
     written = {p.name for p in (tmp_path / "out" / "u").iterdir()}
-    assert written >= {"result.nc", "errors.png", "paths.png", "wheels.png", "wheels.pdf"}
+    assert written >= {"result.nc", "errors.png", "paths.png", "wheels.png"}
     assert capsys.readouterr().err == ""
     from fleetform.sim.dataset import load_netcdf
 

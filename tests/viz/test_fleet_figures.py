@@ -252,6 +252,10 @@ def test_tracking_vs_coupling_uncoupled_is_zero_and_says_so(uncoupled):
 # --- files ---------------------------------------------------------------------------------------
 
 
+#: both formats (PNG alone is the default)
+BOTH = ("png", "pdf")
+
+
 def _check_files(paths: list[Path]) -> None:
     for p in paths:
         assert p.exists() and p.stat().st_size > 1000, p
@@ -263,7 +267,7 @@ def _check_files(paths: list[Path]) -> None:
 
 
 def test_fleet_figures_writes_png_and_pdf(complete, single, tmp_path):
-    paths = fleet.fleet_figures(complete, tmp_path / "out")
+    paths = fleet.fleet_figures(complete, tmp_path / "out", formats=BOTH)
     assert [p.name for p in paths] == [
         f"thesis-4.3-line5-complete-{kind}.{fmt}"
         for kind in ("error-magnitudes", "paths", "tracking-coupling")
@@ -272,7 +276,7 @@ def test_fleet_figures_writes_png_and_pdf(complete, single, tmp_path):
     _check_files(paths)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(p.name for p in paths)
     # one agent: no coupling, zero shape error, still every figure
-    one = fleet.fleet_figures(single, tmp_path / "one", prefix="a/b c")
+    one = fleet.fleet_figures(single, tmp_path / "one", prefix="a/b c", formats=BOTH)
     assert [p.name for p in one][:2] == ["a_b_c-error-magnitudes.png", "a_b_c-error-magnitudes.pdf"]
     _check_files(one)
     fig = fleet.tracking_vs_coupling_figure(single)
@@ -281,27 +285,30 @@ def test_fleet_figures_writes_png_and_pdf(complete, single, tmp_path):
 
 
 def test_plot_stem_keeps_dots_and_drops_image_suffix(single, tmp_path):
-    a = fleet.plot_tracking_vs_coupling(single, tmp_path / "run-4.3")
+    a = fleet.plot_tracking_vs_coupling(single, tmp_path / "run-4.3", formats=BOTH)
     assert [p.name for p in a] == ["run-4.3.png", "run-4.3.pdf"]
-    b = fleet.plot_fleet_paths(single, tmp_path / "p.png")
+    b = fleet.plot_fleet_paths(single, tmp_path / "p.png", formats=BOTH)
     assert [p.name for p in b] == ["p.png", "p.pdf"]
     _check_files(a + b)
 
 
 def test_interrupted_write_leaves_no_file(complete, tmp_path, monkeypatch):
     old = tmp_path / "old.png"
-    fleet.plot_error_magnitudes(complete, tmp_path / "old")
+    fleet.plot_error_magnitudes(complete, tmp_path / "old", formats=BOTH)
     before = old.read_bytes()
 
-    def broken(self, fname, *args, **kwargs):
-        with open(fname, "wb") as fh:
-            fh.write(b"\x89PNG half")
+    def broken(self, fname, *args, **kwargs):  # half a file, then the disk is full
+        if hasattr(fname, "write"):  # the PNG writer renders into memory first
+            fname.write(b"\x89PNG half")
+        else:
+            with open(fname, "wb") as fh:
+                fh.write(b"%PDF half")
         raise OSError("disk full")
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken)
     with pytest.raises(OSError, match="disk full"):
-        fleet.plot_error_magnitudes(complete, tmp_path / "new")
+        fleet.plot_error_magnitudes(complete, tmp_path / "new", formats=BOTH)
     with pytest.raises(OSError, match="disk full"):
-        fleet.plot_error_magnitudes(complete, tmp_path / "old")
+        fleet.plot_error_magnitudes(complete, tmp_path / "old", formats=BOTH)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.pdf", "old.png"]
     assert old.read_bytes() == before

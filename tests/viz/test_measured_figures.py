@@ -26,7 +26,7 @@ def _drawn(path) -> bool:
 def test_a_measured_run_gets_the_estimation_figures_also_from_its_saved_result(tmp_path):
     r = run_any(appendix_a_pair("observer", duration=1.5))
     assert r.fault is None and "est_err" in r.extra
-    files = {p.name for p in r.plot(tmp_path / "live")}
+    files = {p.name for p in r.plot(tmp_path / "live", formats=("png", "pdf"))}
     for stem in MEASURED:
         assert {f"{stem}.png", f"{stem}.pdf"} <= files
         assert _drawn(tmp_path / "live" / f"{stem}.png")

@@ -26,10 +26,12 @@ __all__ = [
     "Command",
     "Progress",
     "check_any",
+    "figure_process",
     "load_result",
     "load_scenario",
     "naming_file",
     "one_line",
+    "pdf_argument",
     "run_and_write",
     "set_argument",
 ]
@@ -70,6 +72,14 @@ def set_argument(p: argparse.ArgumentParser) -> None:
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario field by its dotted key, e.g. integration.duration=2.0, "
         "agents.uav1.params.mass=1.2 or agents.*.gains.k_rho=0.8 (repeatable)",
+    )  # fmt: skip
+
+
+def pdf_argument(p: argparse.ArgumentParser) -> None:
+    """``--pdf``: also write every figure as PDF (vector, for papers); PNG alone otherwise."""
+    p.add_argument(
+        "--pdf", action="store_true",
+        help="also write every figure as PDF (vector, for papers; PNG alone by default)",
     )  # fmt: skip
 
 
@@ -185,24 +195,38 @@ def output_folder(out: Path):
                               f"{', '.join(written)} (an incomplete set)") from None  # fmt: skip
 
 
-def run_and_write(sc, out: Path, quiet: bool = False):
-    """Run ``sc`` and write result.nc and the figures into ``out``; returns (result, files).
-
-    The folder is held for the whole run (:func:`output_folder`). A faulted run is written as well
-    (the partial result up to the fault). Unless ``quiet``, a progress bar is shown on a terminal."""
+def figure_process(pdf: bool = False):
+    """A second process (:class:`fleetform._beside.Beside`) that warms matplotlib up (imported
+    there, not here) until it is handed a run's figures; ``pdf``: the PDF backend as well."""
     from .._beside import Beside  # on use: multiprocessing is not every command's start-up
+
+    return Beside("fleetform.viz.warm:warm_up_pdf" if pdf else "fleetform.viz.warm:warm_up")
+
+
+def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None):
+    """Run ``sc`` and write result.nc and the figures (PNG; with ``pdf`` also PDF) into ``out``;
+    returns (result, files).
+
+    ``figures``: a :func:`figure_process` started earlier (``fleetform run`` forks it before it
+    loads the scenario, so that it is warm when the run ends); else one is started here. Either way
+    it is stopped before this returns. The folder is held for the whole run (:func:`output_folder`).
+    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
+    progress bar is shown on a terminal."""
+    import functools
+
     from ..sim.loop import run
 
     with output_folder(out):
-        # a second process, warming matplotlib up while this one simulates (imported there, not here)
-        figures = Beside("fleetform.viz.warm:warm_up")
+        figures = figure_process(pdf) if figures is None else figures
         try:
             bar = Progress(sc.name, quiet)
             try:
                 result = run(sc, progress=bar)
             finally:
                 bar.close()
-            figures.start(result.plot, out)  # drawn there while this process writes the rest
+            formats = ("png", "pdf") if pdf else ("png",)
+            getattr(result, "rho_f", None)  # ρ_f computed here (numba loaded) and pickled with the result
+            figures.start(functools.partial(result.plot, formats=formats), out)  # drawn there meanwhile
             data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
             files = [data, *figures.join(), report]
         finally:

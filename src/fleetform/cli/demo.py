@@ -11,7 +11,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, run_and_write, set_argument
+from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, pdf_argument, run_and_write, set_argument
 
 HELP = "run every shipped scenario and write a report"
 
@@ -42,6 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="record at most every S seconds, a large fleet coarser (default: %(default)s; "
         "0: each scenario's own record_every)",
     )  # fmt: skip
+    pdf_argument(p)
     set_argument(p)
 
 
@@ -134,7 +135,9 @@ def handler(args: argparse.Namespace) -> int:
         entry = entries[name]
         if "error" not in entry:
             try:
-                entry["result"], entry["files"] = run_and_write(entry["scenario"], out / name, args.quiet)
+                entry["result"], entry["files"] = run_and_write(
+                    entry["scenario"], out / name, args.quiet, pdf=args.pdf
+                )
             except Exception as exc:  # keep going: one broken scenario should not hide the others
                 if args.traceback:
                     traceback.print_exc()
@@ -152,7 +155,7 @@ def handler(args: argparse.Namespace) -> int:
             status = "FAULT" if result.fault is not None else "ok"
             print(f"[{k}/{len(names)}] {name}: {status}; {errors_text(result)} -> {out / name}/")
     report = out / "report.md"
-    text = demo_markdown(entries, descs)
+    text = demo_markdown(entries, descs, pdf=args.pdf)
     write_text(report, text)
     page = write_demo_html(text, out, out / "report.html")
     if not args.quiet:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_OK, RESULT_HELP, load_result
+from .common import EXIT_OK, RESULT_HELP, load_result, pdf_argument
 
 HELP = "write the figures (and an animation) of a saved result"
 DESCRIPTION = (
-    "Write the figures of a saved result (PNG and PDF): error norms and paths, and for a fleet "
+    "Write the figures of a saved result (PNG, with --pdf also PDF): error norms and paths, and for a fleet "
     "the thesis's Figures 4.3-4.7 (for unicycles errors, paths and wheel forces); with --animate FILE.gif "
     "(or .mp4 with ffmpeg) an animation (3D, or in the plane for unicycles)."
 )
@@ -28,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--fps", type=float, default=20.0, help="animation frames per second (default: %(default)s)"
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    pdf_argument(p)
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -37,7 +38,7 @@ def handler(args: argparse.Namespace) -> int:
         from ..viz.animate import _check
 
         _check(Path(args.animate), args.fps, 300)  # a bad suffix or a missing ffmpeg fails before any work
-    files = result.plot(out)
+    files = result.plot(out, formats=("png", "pdf") if args.pdf else ("png",))
     if args.animate:
         files.append(result.animate(args.animate, fps=args.fps))
     if not args.quiet:

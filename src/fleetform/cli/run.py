@@ -11,8 +11,10 @@ from .common import (
     EXIT_FAILURE,
     EXIT_OK,
     SCENARIO_HELP,
+    figure_process,
     load_scenario,
     naming_file,
+    pdf_argument,
     run_and_write,
     set_argument,
 )
@@ -20,7 +22,7 @@ from .common import (
 HELP = "run a scenario (shipped or a file) and write its data and figures"
 DESCRIPTION = (
     "Run a shipped scenario or a scenario file; write DIR/result.nc (netCDF, time x agent x component), "
-    "the figures (PNG and PDF; for a fleet also Figures 4.3-4.7) and DIR/report.html (interactive, offline), "
+    "the figures (PNG, with --pdf also PDF; for a fleet also Figures 4.3-4.7) and DIR/report.html (interactive, offline), "
     "and print a summary. A run that faults still writes its partial result and exits 1."
 )
 
@@ -31,6 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", default=None, help="output directory (default: out/NAME, for a file out/STEM)"
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    pdf_argument(p)
     set_argument(p)
 
 
@@ -53,11 +56,16 @@ def handler(args: argparse.Namespace) -> int:
     from ..scenarios.catalog import scenario_path
     from ..viz.summary import fault_text
 
-    sc = load_scenario(args.name, args.set)
-    path = scenario_path(args.name)
-    out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
-    with naming_file(args.name):  # validation fails before anything is written
-        result, files = run_and_write(sc, out, args.quiet)
+    # forked first, before this process imports the simulator: it is warm by the time the run ends
+    figures = figure_process(args.pdf)
+    try:
+        sc = load_scenario(args.name, args.set)
+        path = scenario_path(args.name)
+        out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
+        with naming_file(args.name):  # validation fails before anything is written
+            result, files = run_and_write(sc, out, args.quiet, pdf=args.pdf, figures=figures)
+    finally:
+        figures.stop()  # a bad scenario: the waiting process ends
     try:
         if not args.quiet:
             print(summary(sc, result, files))

@@ -80,12 +80,13 @@ class Result:
         return to_mat(self.to_dataset(), path)
 
     # --- outputs (python-control style conveniences; the drawing lives in viz) ---
-    def plot(self, outdir) -> list[Path]:
-        """Write the figures of this run into ``outdir`` (PNG + PDF, atomic); returns the paths.
+    def plot(self, outdir, **kw) -> list[Path]:
+        """Write the figures of this run into ``outdir`` (atomic; PNG, with ``formats=("png", "pdf")``
+        also PDF); returns the paths.
         Quadrotors: error norms and paths, and for a fleet the thesis's Figures 4.3–4.7;
         unicycles: Figure 3.2-like errors and paths, and the wheel forces
         (:func:`fleetform.viz.figures.plot_result`)."""
-        return output("plot")(self, outdir)
+        return output("plot")(self, outdir, **kw)
 
     def animate(self, path, **kw) -> Path:
         """Write an animation (GIF, or MP4 with ffmpeg): 3D for quadrotors, the plane for

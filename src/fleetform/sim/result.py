@@ -121,6 +121,21 @@ class SimResult(Result):
         ρ̈ = g e3 − R e3 f/m (the vehicle model without external forces), in F."""
         return self._s("a")
 
+    # --- the formation frame's origin (4.41) ---
+    @cached_property
+    def rho_f(self) -> np.ndarray | None:
+        """The formation centre ρ_f(t) (m, in I) at the recorded times, shape (time, 3), from the
+        scenario's formation; None if it has none (or it cannot be evaluated). Cached: the process
+        that ran the scenario computes it with the compiled signal already loaded, and a figure
+        process that gets the result pickled needs no numba of its own (fleetform.cli.common)."""
+        rho_f = getattr(getattr(self.scenario, "formation", None), "rho_f", None)
+        if rho_f is None or not callable(rho_f):
+            return None
+        try:
+            return np.array([rho_f(float(tk)) for tk in self.t], dtype=float).reshape(len(self.t), 3)
+        except Exception:
+            return None
+
     # --- fleet metrics (4.88)–(4.89), (4.62), shape error ---
     def _coupling(self):
         return self.scenario.coupling, [a.name for a in self.scenario.agents]

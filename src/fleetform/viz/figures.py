@@ -11,36 +11,41 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .fleet import fleet_figures
 from .measured import measured_figures
-from .plots import plot_errors, plot_paths
+from .plots import DEFAULT_FORMATS, plot_errors, plot_paths
 from .unicycle import plot_unicycle
 
 __all__ = ["FIGURES", "plot_result"]
 
 
-def quadrotor_figures(result, outdir) -> list[Path]:
+def quadrotor_figures(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    files = plot_errors(result, out / "errors") + plot_paths(result, out / "paths")
+    files = plot_errors(result, out / "errors", formats=formats) + plot_paths(
+        result, out / "paths", formats=formats
+    )
     if result.X.shape[1] > 1:
-        files += fleet_figures(result, out, prefix="fleet")
-    return files + measured_figures(result, out)
+        files += fleet_figures(result, out, prefix="fleet", formats=formats)
+    return files + measured_figures(result, out, formats=formats)
 
 
-def generic_figures(result, outdir) -> list[Path]:
+def generic_figures(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    return plot_errors(result, out / "errors")
+    return plot_errors(result, out / "errors", formats=formats)
 
 
-#: vehicle kind → figures(result, outdir) -> paths
+#: vehicle kind → figures(result, outdir, *, formats) -> paths
 FIGURES: dict[str, Callable] = {"quadrotor": quadrotor_figures, "unicycle": plot_unicycle}
 
 
-def plot_result(result, outdir) -> list[Path]:
-    """Write the figures of ``result`` into ``outdir`` (PNG + PDF, atomic); returns the paths."""
-    return FIGURES.get(getattr(result, "vehicle", "quadrotor"), generic_figures)(result, outdir)
+def plot_result(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """Write the figures of ``result`` into ``outdir`` (atomic), each in every one of ``formats``
+    (default PNG; ``("png", "pdf")`` adds vector PDFs); returns the paths."""
+    return FIGURES.get(getattr(result, "vehicle", "quadrotor"), generic_figures)(
+        result, outdir, formats=formats
+    )

@@ -28,6 +28,7 @@ NED positions are drawn as east, north, up (−z), a right-handed picture with a
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,7 @@ from ..analysis.metrics import agent_coupling_errors, generalized_coordinates, s
 from ..coupling.graph import Coupling, edge_pairs
 from .decimate import envelope, path
 from .plots import (
+    DEFAULT_FORMATS,
     LEGEND_MAX_AGENTS,
     agent_colors,
     agent_names,
@@ -185,9 +187,9 @@ def error_magnitudes_figure(result) -> Figure:
     return fig
 
 
-def plot_error_magnitudes(result, path) -> list[Path]:
-    """Write :func:`error_magnitudes_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return save_figure(error_magnitudes_figure(result), _stem(path))
+def plot_error_magnitudes(result, path, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """Write :func:`error_magnitudes_figure` to ``<path>.png`` (and ``.pdf`` if ``formats`` asks); returns the paths."""
+    return save_figure(error_magnitudes_figure(result), _stem(path), formats)
 
 
 # --- Figures 4.4, 4.6, 4.7 -----------------------------------------------------------------------
@@ -303,9 +305,11 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     return fig
 
 
-def plot_fleet_paths(result, path, snapshots: int = 4) -> list[Path]:
-    """Write :func:`fleet_paths_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return save_figure(fleet_paths_figure(result, snapshots=snapshots), _stem(path))
+def plot_fleet_paths(
+    result, path, snapshots: int = 4, *, formats: Sequence[str] = DEFAULT_FORMATS
+) -> list[Path]:
+    """Write :func:`fleet_paths_figure` to ``<path>.png`` (and ``.pdf`` if ``formats`` asks); returns the paths."""
+    return save_figure(fleet_paths_figure(result, snapshots=snapshots), _stem(path), formats)
 
 
 # --- Figure 4.5 ----------------------------------------------------------------------------------
@@ -352,9 +356,9 @@ def tracking_vs_coupling_figure(result) -> Figure:
     return fig
 
 
-def plot_tracking_vs_coupling(result, path) -> list[Path]:
-    """Write :func:`tracking_vs_coupling_figure` to ``<path>.png`` and ``<path>.pdf``; returns the paths."""
-    return save_figure(tracking_vs_coupling_figure(result), _stem(path))
+def plot_tracking_vs_coupling(result, path, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """Write :func:`tracking_vs_coupling_figure` to ``<path>.png`` (and ``.pdf`` if ``formats`` asks); returns the paths."""
+    return save_figure(tracking_vs_coupling_figure(result), _stem(path), formats)
 
 
 # --- all of them ---------------------------------------------------------------------------------
@@ -371,7 +375,9 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "run"
 
 
-def fleet_figures(result, outdir, prefix: str | None = None) -> list[Path]:
+def fleet_figures(
+    result, outdir, prefix: str | None = None, *, formats: Sequence[str] = DEFAULT_FORMATS
+) -> list[Path]:
     """Write every fleet figure into ``outdir`` (created) as ``<prefix>-<kind>.png`` and ``.pdf``,
     kinds ``error-magnitudes``, ``paths``, ``tracking-coupling``; ``prefix`` defaults to the
     scenario name (characters other than letters, digits, ``.``, ``_``, ``-`` become ``_``).
@@ -381,5 +387,5 @@ def fleet_figures(result, outdir, prefix: str | None = None) -> list[Path]:
     base = _safe(str(prefix if prefix is not None else getattr(result.scenario, "name", "run")))
     out: list[Path] = []
     for kind, writer in FLEET_FIGURES.items():
-        out += writer(result, outdir / f"{base}-{kind}")
+        out += writer(result, outdir / f"{base}-{kind}", formats=formats)
     return out

@@ -13,6 +13,7 @@ Both read the result's ``extra`` variables (``est_err``, ``rho_hat``, ``meas_*``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .decimate import envelope
-from .plots import agent_colors, agent_names, figure_title, log_y, positive_for_log, save_figure
+from .plots import (
+    DEFAULT_FORMATS,
+    agent_colors,
+    agent_names,
+    figure_title,
+    log_y,
+    positive_for_log,
+    save_figure,
+)
 
 __all__ = ["is_measured", "measured_figures", "plot_estimation", "plot_measured_positions"]
 
@@ -43,8 +52,8 @@ def is_measured(result) -> bool:
     return _extra(result, "est_err") is not None and _extra(result, "rho_hat") is not None
 
 
-def plot_estimation(result, path_stem) -> list[Path]:
-    """‖ρ̂ − ρ‖ (m) per agent over time, the fixes' capture times as a rug, ‖ρ_e‖ dotted; PNG + PDF."""
+def plot_estimation(result, path_stem, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """‖ρ̂ − ρ‖ (m) per agent over time, the fixes' capture times as a rug, ‖ρ_e‖ dotted; PNG (PDF if asked)."""
     t = np.asarray(result.t, dtype=float)
     err = positive_for_log(_extra(result, "est_err"))
     track = positive_for_log(np.linalg.norm(np.asarray(result.rho_e, dtype=float), axis=-1))
@@ -72,11 +81,11 @@ def plot_estimation(result, path_stem) -> list[Path]:
     fig.suptitle(
         figure_title(result, "estimation error (solid), tracking error (dotted), camera fixes (rug)")
     )
-    return save_figure(fig, path_stem)
+    return save_figure(fig, path_stem, formats)
 
 
-def plot_measured_positions(result, path_stem) -> list[Path]:
-    """Per axis x, y, z (NED, m): true ρ, estimate ρ̂ and the camera's positions per agent; PNG + PDF."""
+def plot_measured_positions(result, path_stem, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """Per axis x, y, z (NED, m): true ρ, estimate ρ̂ and the camera's positions per agent; PNG (PDF if asked)."""
     t = np.asarray(result.t, dtype=float)
     rho = np.asarray(result.rho, dtype=float)
     rho_hat = _extra(result, "rho_hat")
@@ -114,15 +123,15 @@ def plot_measured_positions(result, path_stem) -> list[Path]:
     axes[-1].set_xlabel("t (s)")
     axes[0].legend(loc="upper right", fontsize=7, ncol=min(3, max(1, n)))
     fig.suptitle(figure_title(result, "true (solid), estimated (dashed) and measured (dots) positions, NED"))
-    return save_figure(fig, path_stem)
+    return save_figure(fig, path_stem, formats)
 
 
-def measured_figures(result, outdir) -> list[Path]:
+def measured_figures(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
     """The figures above as ``outdir/estimation.*`` and ``outdir/measured-positions.*`` for a measured
     run; [] for any other result."""
     if not is_measured(result):
         return []
     out = Path(outdir)
-    return plot_estimation(result, out / "estimation") + plot_measured_positions(
-        result, out / "measured-positions"
+    return plot_estimation(result, out / "estimation", formats=formats) + plot_measured_positions(
+        result, out / "measured-positions", formats=formats
     )

@@ -1,4 +1,4 @@
-"""Figures of a :class:`~fleetform.sim.result.SimResult`, written as PNG and PDF.
+"""Figures of a :class:`~fleetform.sim.result.SimResult`, written as PNG (and PDF on request).
 
 - :func:`plot_errors`: ‖ρ_e‖, ‖ν_e‖, the attitude error angle ∠R_e and ‖ω_e‖ over time per agent on
   log axes, like thesis Figures 4.3 and 4.5.
@@ -7,12 +7,19 @@
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no display,
 no global figure state), and each file is written atomically: a temporary file in the same
-directory, then :func:`os.replace`. ``path_stem`` is a path without suffix; ``.png`` and ``.pdf``
-are appended to it as text (so a stem such as ``out/thesis-4.3-single`` keeps its dots).
+directory, then :func:`os.replace`. ``path_stem`` is a path without suffix; ``.png`` (and
+``.pdf``) are appended to it as text (so a stem such as ``out/thesis-4.3-single`` keeps its dots).
+
+Every ``plot_*`` function takes ``formats`` (a subset of :data:`FORMATS`, in the order written):
+PNG alone by default (:data:`DEFAULT_FORMATS`: what the reports show), PDF where asked for
+(``--pdf`` of ``run``, ``plot`` and ``demo``). A PNG is stored as a 256-colour palette image
+(:func:`write_png`): line figures on white need no more, and it is a third of the bytes of RGBA.
 """
 
 from __future__ import annotations
 
+import io
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +29,12 @@ from matplotlib.figure import Figure
 from .._atomic import atomic_path
 from .decimate import envelope, path
 
-__all__ = ["FORMATS", "fixed_layout", "plot_errors", "plot_paths"]
+__all__ = ["DEFAULT_FORMATS", "FORMATS", "check_formats", "fixed_layout", "plot_errors", "plot_paths"]
 
+#: the formats a figure can be written in
 FORMATS = ("png", "pdf")
+#: what a run's figures are written as unless PDF is asked for
+DEFAULT_FORMATS = ("png",)
 #: above this many agents, lines are thin and unlabelled (one legend entry per kind)
 LEGEND_MAX_AGENTS = 10
 
@@ -66,8 +76,44 @@ def figure_title(result, what: str, width_in: float | None = None) -> str:
 PNG_DPI = 100
 
 
-def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
-    """Write ``fig`` to ``<path_stem>.png`` and ``.pdf`` atomically; returns the paths.
+def check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+    """``formats`` as a tuple, each checked to be one of :data:`FORMATS` (ValueError naming it)."""
+    out = tuple(formats)
+    for fmt in out:
+        if fmt not in FORMATS:
+            raise ValueError(f"figure format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    return out
+
+
+#: colours of a PNG figure (a palette image; the antialiased edges of lines share them)
+PNG_COLOURS = 256
+
+
+def write_png(fig: Figure, target, dpi: int = PNG_DPI) -> None:
+    """Render ``fig`` at ``dpi`` and write it to ``target`` as a palette PNG of at most
+    :data:`PNG_COLOURS` colours (Pillow's fast octree quantizer: deterministic, ≈ 20 ms for a
+    1000 × 700 figure). The figures are opaque (white face), so the alpha channel is dropped."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    buf.seek(0)
+    with Image.open(buf) as im:
+        rgb = im.convert("RGB")
+    pal = rgb.quantize(PNG_COLOURS, method=Image.Quantize.FASTOCTREE)
+    # the octree averages its bins (white comes out 254): the face colour's entry is set exact
+    k, face = pal.getpixel((0, 0)), rgb.getpixel((0, 0))
+    colours = pal.getpalette()
+    colours[3 * k : 3 * k + 3] = face
+    pal.putpalette(colours)
+    pal.save(target, format="PNG")
+
+
+def save_figure(
+    fig: Figure, path_stem, formats: Sequence[str] = DEFAULT_FORMATS, dpi: int = PNG_DPI
+) -> list[Path]:
+    """Write ``fig`` to ``<path_stem>.<format>`` for each of ``formats`` (:data:`FORMATS`),
+    atomically; returns the paths, in that order.
 
     A constrained layout is computed once, for the first format, and kept for the others: it does
     not depend on the format, and it is half of a save. A figure with a fixed layout
@@ -75,10 +121,13 @@ def save_figure(fig: Figure, path_stem, dpi: int = PNG_DPI) -> list[Path]:
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
-    for fmt in FORMATS:
+    for fmt in check_formats(formats):
         target = Path(f"{stem}.{fmt}")
         with atomic_path(target) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=dpi)
+            if fmt == "png":
+                write_png(fig, tmp, dpi)
+            else:
+                fig.savefig(tmp, format=fmt, dpi=dpi)
         fig.set_layout_engine("none")  # the positions that the first save computed stay
         out.append(target)
     return out
@@ -174,10 +223,10 @@ def positive_for_log(y: np.ndarray) -> np.ndarray:
     return y
 
 
-def plot_errors(result, path_stem) -> list[Path]:
+def plot_errors(result, path_stem, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
     """Error magnitudes over time per agent (log y): ‖ρ_e‖ (m), ‖ν_e‖ (m/s), ∠R_e (rad), ‖ω_e‖ (rad/s).
 
-    Writes ``<path_stem>.png`` and ``<path_stem>.pdf``; returns their paths. A fault time is marked."""
+    Writes ``<path_stem>.png`` (and ``.pdf`` if ``formats`` asks); returns the paths. A fault time is marked."""
     norms = result.error_norms()
     panels = (
         ("rho_e", r"$\|\rho_e\|$ (m)", "position error"),
@@ -220,10 +269,15 @@ def plot_errors(result, path_stem) -> list[Path]:
     # axes titles (10 pt) over each row; y labels and log tick labels left of each column
     fixed_layout(fig, left=0.75, right=0.12, bottom=0.5, top=0.32 + SUPTITLE_LINE_IN * title_lines(fig),
                  col_gap=0.75, row_gap=0.36, measure_y=True)  # fmt: skip
-    return save_figure(fig, path_stem)
+    return save_figure(fig, path_stem, formats)
 
 
 def formation_centre(result, t: np.ndarray) -> np.ndarray | None:
+    """ρ_f at the times ``t`` (time, 3), or None without a formation; at the recorded times it is
+    the result's own (``result.rho_f``, cached where the run was computed)."""
+    own = np.asarray(result.t, dtype=float)
+    if t.shape == own.shape and np.array_equal(t, own) and hasattr(type(result), "rho_f"):
+        return result.rho_f
     formation = getattr(result.scenario, "formation", None)
     rho_f = getattr(formation, "rho_f", None)
     if rho_f is None or not callable(rho_f):
@@ -239,11 +293,11 @@ def enu(p: np.ndarray):
     return p[..., 1], p[..., 0], -p[..., 2]
 
 
-def plot_paths(result, path_stem) -> list[Path]:
+def plot_paths(result, path_stem, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
     """3D paths: formation centre ρ_f (grey, dotted), references ρ_ir (dashed) and vehicles ρ_i
     (solid, start ○, end ×) per agent. NED is shown as east, north, up (z inverted).
 
-    Writes ``<path_stem>.png`` and ``<path_stem>.pdf``; returns their paths."""
+    Writes ``<path_stem>.png`` (and ``.pdf`` if ``formats`` asks); returns the paths."""
     t = np.asarray(result.t, dtype=float)
     rho = np.asarray(result.rho, dtype=float)
     rho_r = np.asarray(result.rho_r, dtype=float)
@@ -284,4 +338,4 @@ def plot_paths(result, path_stem) -> list[Path]:
     # a 3D axes draws its labels inside its own box: only the suptitle needs room
     fixed_layout(fig, left=0.68, right=0.68, bottom=0.08, top=0.06 + SUPTITLE_LINE_IN * title_lines(fig),
                  fit=True)  # fmt: skip
-    return save_figure(fig, path_stem)
+    return save_figure(fig, path_stem, formats)

@@ -12,6 +12,7 @@ temporary file then os.replace).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .decimate import envelope, path
-from .plots import agent_colors, figure_title, log_y, positive_for_log, save_figure
+from .plots import DEFAULT_FORMATS, agent_colors, figure_title, log_y, positive_for_log, save_figure
 
 __all__ = ["plot_unicycle"]
 
@@ -29,7 +30,7 @@ def _fault_line(ax, result) -> None:
         ax.axvline(result.fault["time"], color="red", ls="--", lw=1.0)
 
 
-def _errors(result, stem) -> list[Path]:
+def _errors(result, stem, formats: Sequence[str]) -> list[Path]:
     norms = result.error_norms()
     panels = (
         ("rho_e", r"$\|\rho_e\|$ (m)", "position error (3.23a)"),
@@ -65,10 +66,10 @@ def _errors(result, stem) -> list[Path]:
         ax.set_xlabel("t (s)")
     axes[0].legend(loc="upper right", fontsize=8)
     fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 3.2a)"))
-    return save_figure(fig, stem)
+    return save_figure(fig, stem, formats)
 
 
-def _paths(result, stem) -> list[Path]:
+def _paths(result, stem, formats: Sequence[str]) -> list[Path]:
     rho = np.asarray(result.rho, dtype=float)
     rho_r = np.asarray(result.rho_r, dtype=float)
     rho_f = np.asarray(result.rho_f, dtype=float)
@@ -92,10 +93,10 @@ def _paths(result, stem) -> list[Path]:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.suptitle(figure_title(result, "paths in the plane (cf. thesis Fig. 3.2b)"))
-    return save_figure(fig, stem)
+    return save_figure(fig, stem, formats)
 
 
-def _wheels(result, stem) -> list[Path]:
+def _wheels(result, stem, formats: Sequence[str]) -> list[Path]:
     t = np.asarray(result.t, dtype=float)
     names = result.names
     colors = agent_colors(len(names))
@@ -118,16 +119,16 @@ def _wheels(result, stem) -> list[Path]:
     axes[0].legend(loc="upper right", fontsize=8)
     sat = result.analysis.get("wheel_saturated")
     fig.suptitle(figure_title(result, "wheel forces" + (" — SATURATED" if sat else "")))
-    return save_figure(fig, stem)
+    return save_figure(fig, stem, formats)
 
 
-def plot_unicycle(result, outdir) -> list[Path]:
-    """Write ``errors``, ``paths`` and ``wheels`` (each .png and .pdf) into ``outdir`` (created if
+def plot_unicycle(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
+    """Write ``errors``, ``paths`` and ``wheels`` (each as PNG, and PDF if ``formats`` asks) into ``outdir`` (created if
     needed); returns the six paths."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     return (
-        _errors(result, outdir / "errors")
-        + _paths(result, outdir / "paths")
-        + _wheels(result, outdir / "wheels")
+        _errors(result, outdir / "errors", formats)
+        + _paths(result, outdir / "paths", formats)
+        + _wheels(result, outdir / "wheels", formats)
     )
