@@ -15,6 +15,7 @@ from fleetform.scenarios.appendix_a import appendix_a_pair
 from fleetform.sensing.imu import ImuConfig
 from fleetform.sensing.localization import LocalizationConfig
 from fleetform.sim.measured import SensingConfig, run_any
+from fleetform.sim.model import Disturbance
 from fleetform.sim.run import run
 from fleetform.vehicles import layout as L
 
@@ -78,6 +79,52 @@ def test_a_lost_track_stops_the_run_with_a_diagnosis_and_keeps_the_partial_resul
     ds = r.to_dataset()
     assert ds.attrs["complete"] == 0 and {"rho_hat", "est_err", "meas_id"} <= set(ds.data_vars)
     assert ds["est_err"].attrs["units"] == "m"
+
+
+def _every(sc, record_every):
+    return dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=record_every))
+
+
+def _same_samples(coarse, full, idx):
+    np.testing.assert_array_equal(coarse.t, full.t[idx])
+    for name in ("X", "U", "A", "S"):
+        np.testing.assert_array_equal(getattr(coarse, name), getattr(full, name)[idx], err_msg=name)
+    for name in ("rho_hat", "R_hat", "est_err"):
+        np.testing.assert_array_equal(coarse.extra[name][1], full.extra[name][1][idx], err_msg=name)
+    for name in ("meas_t_capture", "meas_position", "meas_id"):  # every detection, whatever is recorded
+        np.testing.assert_array_equal(coarse.extra[name][1], full.extra[name][1], err_msg=name)
+
+
+def test_record_every_subsamples_a_measured_run_without_changing_it():
+    """record_every of a measured run (steps of dt) records every ⌊record_every / 8⌋-th control
+    instant (100 Hz on dt = 1.25 ms) and the last one: the same run, fewer samples."""
+    sc = _short(appendix_a_pair("observer"), 1.03)  # 103 control periods
+    full = run_any(sc)
+    assert full.fault is None and len(full.t) == 104
+    coarse = run_any(_every(sc, 5 * 8 + 3))  # rounds down to every 5th instant
+    _same_samples(coarse, full, [*range(0, 104, 5), 103])
+
+
+def test_a_fault_between_recorded_instants_is_still_the_last_sample():
+    sc = _short(appendix_a_pair("latest"), 3.0)
+    cam = LocalizationConfig(lost_prob=1.0)  # no agent is ever seen: the track is lost at t = 0.51 s
+    sc = dataclasses.replace(
+        sc, sensing=dataclasses.replace(sc.sensing, localization=cam, track_timeout_s=0.5)
+    )
+    full = run_any(sc)
+    coarse = run_any(_every(sc, 10 * 8))
+    assert coarse.fault == full.fault and len(full.t) == 52
+    _same_samples(coarse, full, [*range(0, 52, 10), 51])
+    # a state that turns non-finite inside a control period (a force of 1e308 N from t = 0.333 s):
+    # the instant that period started from (t = 0.33 s) is kept
+    sc = _short(appendix_a_pair("latest"), 3.0)
+    blow = Disturbance(force=(1e308, 0.0, 0.0), t_on=0.333)
+    sc = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], disturbance=blow), *sc.agents[1:]))
+    full = run_any(sc, check_first=False)
+    coarse = run_any(_every(sc, 10 * 8), check_first=False)
+    assert full.fault is not None and full.fault["code"] == L.FAULT_NAN and coarse.fault == full.fault
+    assert len(full.t) == 34 and full.t[-1] == pytest.approx(0.33)
+    _same_samples(coarse, full, [0, 10, 20, 30, 33])
 
 
 def _tail_rms(r, t0):

@@ -27,7 +27,7 @@ DESCRIPTION = (
     "scenario's description, final errors, fault and figures. The demo records at most every "
     f"{RECORD_DT} s (--record-dt; 0 keeps each scenario's own record_every, as 'fleetform run' does; "
     f"a run shorter than {MIN_SAMPLES} such samples finer, a fleet coarser, to about "
-    f"{AGENT_SAMPLES} samples × agents; measured runs keep their control rate). "
+    f"{AGENT_SAMPLES} samples × agents; a measured run at the control instants nearest below that). "
     "Exit 1 if any run faulted."
 )
 
@@ -64,8 +64,6 @@ def _demo_interval(sc, record_dt: float):
     """``sc`` recorded at :func:`demo_record_every` if that passes the checks, else ``sc``."""
     import dataclasses
 
-    if getattr(sc, "sensing", None) is not None:  # a measured run records at its control rate anyway
-        return sc
     k = demo_record_every(sc, record_dt)
     if k == sc.integration.record_every:
         return sc

@@ -100,7 +100,9 @@ class IntegrationModel(_Model):
         "steps the zoh controller output is held", "steps", lib=(Integration, "hold")
     )
     record_every: Annotated[Any, Check("integer", ge=1)] = F(
-        "store every k-th step in the result", "steps", lib=(Integration, "record_every")
+        "store every k-th step in the result (a measured run: every ⌊k / control period⌋-th control instant)",
+        "steps",
+        lib=(Integration, "record_every"),
     )
     e_max: Positive = F(
         "position error declared divergence (the run stops with a diagnosis)", "m", lib=(Integration, "e_max")

@@ -12,6 +12,8 @@ A scenario with ``sensing`` set (:class:`SensingConfig`) runs here instead of th
    ``observer`` (:class:`fleetform.estimation.observer.Observer`: IMU fused with the delayed camera,
    delay compensated);
 2. ``Controller.update(t_k, estimate)`` (the same compiled code as ``run``), held for the period;
+   the result records the control instants, every ⌊``record_every`` / (T_c/dt)⌋-th (at least
+   each one), the last, and the instant that a fault stops the run at or after;
 3. the plant (:func:`fleetform.sim.plant.step_plant`) in steps of the IMU period; at every IMU instant the
    IMU samples the true specific force and rate, the observer propagates, the camera frames captured
    in the interval are taken from the true state (interpolated to the capture time), queued, and the
@@ -173,6 +175,9 @@ def run_measured(scenario, analysis: dict | None = None) -> SimResult:
     dets: list[Detections] = []
     fault = None
     U = np.zeros((n, L.NU_OUT))
+    # recorded: every `every`-th control instant, the last one, and the one before a fault
+    every = max(1, int(integ.record_every) // hold)
+    pending = None  # the latest control instant's sample when it was not recorded
     for k in range(ncontrol + 1):
         t = k * hold * dt
         e = est.estimate(t, X)
@@ -183,21 +188,21 @@ def run_measured(scenario, analysis: dict | None = None) -> SimResult:
         except ControllerFault as exc:
             fault = {"code": exc.code, "what": L.FAULT_NAMES.get(exc.code, str(exc)), "agent": exc.agent,
                      "time": float(t), "step": k * hold}  # fmt: skip
-        rec["t"].append(t)
-        rec["X"].append(X.copy())
-        rec["U"].append(ctl._U.copy())
-        rec["A"].append(ctl._A.copy())
-        rec["S"].append(ctl._S[:, REC_S_COLS].copy())
-        for name, v in zip(
-            ("rho_hat", "nu_hat", "R_hat", "omega_hat"), (st.rho, st.nu, st.R, st.omega), strict=True
-        ):
-            rec[name].append(np.array(v, copy=True))
         lost = np.flatnonzero(t - last_seen > cfg.track_timeout_s) if cfg.estimator != "truth" else []
         if fault is None and len(lost):
             i = int(lost[0])
             fault = {"code": L.FAULT_TRACK_LOST, "agent": scenario.agents[i].name, "time": float(t), "step": k * hold,
                      "what": f"{L.FAULT_NAMES[L.FAULT_TRACK_LOST]}: no detection applied since "
                              f"t = {last_seen[i]:.4g} s (sensing.track_timeout_s = {cfg.track_timeout_s:g} s)"}  # fmt: skip
+        sample = {"t": t, "X": X.copy(), "U": ctl._U.copy(), "A": ctl._A.copy(), "S": ctl._S[:, REC_S_COLS].copy(),
+                  "rho_hat": np.array(st.rho, copy=True), "nu_hat": np.array(st.nu, copy=True),
+                  "R_hat": np.array(st.R, copy=True), "omega_hat": np.array(st.omega, copy=True)}  # fmt: skip
+        if k % every == 0 or fault is not None or k == ncontrol:
+            for name, v in sample.items():
+                rec[name].append(v)
+            pending = None
+        else:
+            pending = sample
         if fault is not None or k == ncontrol:
             break
         for j in range(hold // imu_steps):
@@ -209,6 +214,9 @@ def run_measured(scenario, analysis: dict | None = None) -> SimResult:
             if code != 0:
                 fault = {"code": int(code), "what": L.FAULT_NAMES[int(code)], "agent": scenario.agents[agent].name,
                          "time": float(t0 + steps * dt), "step": k * hold}  # fmt: skip
+                if pending is not None:  # the state the faulted period started from is kept
+                    for name, v in pending.items():
+                        rec[name].append(v)
                 break
             # camera frames captured in [t0, t1): the truth interpolated to the capture time
             rho1 = X[:, L.RHO : L.RHO + 3]
