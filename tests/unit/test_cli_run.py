@@ -13,6 +13,7 @@ from fleetform import __version__, cli
 from fleetform.scenarios import registry
 from fleetform.scenarios.thesis import thesis_shape, thesis_single
 from fleetform.sim.dataset import (
+    DERIVED,
     VARIABLES,
     load_netcdf,
     save_netcdf,
@@ -36,6 +37,20 @@ MATRICES = ["R", "R_r"]
 
 def _array(result, name):
     return shape_error(result.rho, result.rho_r) if name == "shape_err" else getattr(result, name)
+
+
+def _stored(result, name):
+    """What the file holds of ``name``: the value itself, or for a variable computed from the packed
+    arrays (DERIVED) its float32 rounding (the reload computes it again, _check_reload)."""
+    v = _array(result, name)
+    return np.asarray(v, dtype=np.float32) if name in DERIVED else v
+
+
+def _check_reload(path, result):
+    """The lossless reload: every variable, the derived ones included, bit for bit."""
+    back = SimResult.from_netcdf(path)
+    for name in VARIABLES:
+        np.testing.assert_array_equal(_array(back, name), _array(result, name), err_msg=name)
 
 
 def _one_error_line(err: str) -> str:
@@ -168,7 +183,8 @@ def test_dataset_round_trip_fleet_and_fault(tmp_path):
     assert sorted(p.name for p in path.parent.iterdir()) == ["r.nc"]  # no temporary file left behind
     back = load_netcdf(path)
     for name in VARIABLES:
-        np.testing.assert_array_equal(back[name].values, _array(result, name), err_msg=name)
+        np.testing.assert_array_equal(back[name].values, _stored(result, name), err_msg=name)
+    _check_reload(path, result)
     np.testing.assert_array_equal(back.time.values, result.t)
     assert back.attrs["fault"] == ds.attrs["fault"] and back.attrs["n_agents"] == 3
     assert 0 < back.sizes["time"] < 101 and np.all(back.shape_err.values > 0)
@@ -224,7 +240,8 @@ def test_run_dataset_layout(cli_run):
             assert ds[name].dims == ("time", "agent", "row", "col"), name
         for name in [*VECTORS, *SCALARS, *MATRICES]:
             assert ds[name].attrs["units"] and ds[name].attrs["description"], name
-            assert ds[name].dtype == np.float64
+            assert ds[name].dtype == (np.float32 if name in DERIVED else np.float64), name
+            assert ("stored_as" in ds[name].attrs) == (name in DERIVED), name
         assert (
             ds.rho.attrs["units"] == "m"
             and ds.omega.attrs["units"] == "rad s-1"
@@ -244,7 +261,8 @@ def test_run_round_trips_losslessly(cli_run, short_result):
     ds = load_netcdf(out / "result.nc")
     np.testing.assert_array_equal(ds.time.values, short_result.t)
     for name in VARIABLES:
-        np.testing.assert_array_equal(ds[name].values, _array(short_result, name), err_msg=name)
+        np.testing.assert_array_equal(ds[name].values, _stored(short_result, name), err_msg=name)
+    _check_reload(out / "result.nc", short_result)
     assert ds.attrs["scenario_sha256"] == scenario_sha256(short_result.scenario)
 
 
@@ -362,21 +380,22 @@ def test_demo_ok_and_bad_set(monkeypatch, tmp_path, capsys):
 
 
 def test_demo_records_at_its_interval_unless_told(short_registry, tmp_path, capsys, monkeypatch):
-    """The demo records every 0.05 s (record_every 50 at dt = 1 ms) instead of the scenario's 10;
+    """The demo records every RECORD_DT = 0.1 s (record_every 100 at dt = 1 ms) instead of the scenario's 10;
     --record-dt 0 and an explicit --set integration.record_every keep what they say; the files
     still reload bit for bit (what is stored is stored whole)."""
     from fleetform.cli import demo
 
-    monkeypatch.setattr(demo, "MIN_SAMPLES", 10)  # the 1 s runs: 0.05 s gives 20 samples
+    monkeypatch.setattr(demo, "MIN_SAMPLES", 10)  # the 1 s runs: 0.1 s gives 10 samples
     demo_record_every = demo.demo_record_every
     sc = short_registry[NAME][0]()
-    assert sc.integration.record_every == 10 and demo_record_every(sc, 0.05) == 50
+    assert demo.RECORD_DT == 0.1
+    assert sc.integration.record_every == 10 and demo_record_every(sc, 0.1) == 100
     out = tmp_path / "d"
     assert cli.main(["demo", "--out", str(out), "--quiet"]) == 1  # "faulty" faults
     ds = load_netcdf(out / NAME / "result.nc")
-    assert ds.attrs["record_every"] == 50 and ds.sizes["time"] == 21  # 1 s every 0.05 s
+    assert ds.attrs["record_every"] == 100 and ds.sizes["time"] == 11  # 1 s every 0.1 s
     back = SimResult.from_netcdf(out / NAME / "result.nc")
-    again = run(dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=50)))
+    again = run(dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=100)))
     for key in ("t", "X", "U", "A", "S", "P"):
         np.testing.assert_array_equal(getattr(back, key), getattr(again, key), err_msg=key)
     page = (out / "report.html").read_text(encoding="utf-8")
@@ -393,11 +412,11 @@ def test_demo_records_at_its_interval_unless_told(short_registry, tmp_path, caps
 
 
 def test_demo_interval_never_lowers_and_bounds_a_large_fleet():
-    from fleetform.cli.demo import AGENT_SAMPLES, MIN_SAMPLES, demo_record_every
+    from fleetform.cli.demo import AGENT_SAMPLES, MIN_SAMPLES, RECORD_DT, demo_record_every
 
     for name in registry.names():
         sc = registry.get(name)
-        k, integ = demo_record_every(sc, 0.05), sc.integration
+        k, integ = demo_record_every(sc, RECORD_DT), sc.integration
         samples = integ.duration / (k * integ.dt)
         assert k >= integ.record_every, name
         assert samples * len(sc.agents) <= 1.05 * AGENT_SAMPLES or k == integ.record_every, name

@@ -13,7 +13,8 @@ import scipy.io
 
 from fleetform.scenarios import registry
 from fleetform.sim import export
-from fleetform.sim.dataset import load_netcdf, save_netcdf, to_dataset
+from fleetform.sim.dataset import DERIVED, load_netcdf, save_netcdf, to_dataset
+from fleetform.sim.result import SimResult
 from fleetform.sim.run import run
 
 
@@ -95,10 +96,22 @@ def test_csv_from_a_dataset_with_nan_and_inf(result, tmp_path):
 
 
 def test_csv_of_a_loaded_netcdf_equals_csv_of_the_result(result, tmp_path):
+    """The reloaded result exports the same bytes (its derived variables computed again); the
+    file's own dataset holds those as float32 and exports them so, everything else the same."""
     nc = save_netcdf(result, tmp_path / "run.nc")
     a = export.to_csv(result, tmp_path / "a.csv").read_bytes()
-    b = export.to_csv(load_netcdf(nc), tmp_path / "b.csv").read_bytes()
+    b = export.to_csv(SimResult.from_netcdf(nc), tmp_path / "b.csv").read_bytes()
     assert a == b
+    ds = load_netcdf(nc)
+    derived = {n for n in ds.data_vars if ds[n].attrs.get("stored_as")}
+    assert derived and derived <= DERIVED
+    c = export.dataset_of(ds)
+    full = export.dataset_of(result)
+    for name in full.data_vars:
+        if name in derived:
+            np.testing.assert_array_equal(c[name].values, full[name].values.astype(np.float32), err_msg=name)
+        else:
+            np.testing.assert_array_equal(c[name].values, full[name].values, err_msg=name)
 
 
 def test_mat_round_trip(result, tmp_path):

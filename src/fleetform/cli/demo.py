@@ -15,8 +15,9 @@ from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, pdf_argument, ru
 
 HELP = "run every shipped scenario and write a report"
 
-#: the demo's record interval (s): a result for people, not a study's raw data (see docs/design.md)
-RECORD_DT = 0.05
+#: the demo's record interval (s): a result for people, not a study's raw data (see docs/design.md).
+#: With MIN_SAMPLES every run keeps ≥ 400 samples: ≤ 2.5 px apart on a 1000 px wide figure
+RECORD_DT = 0.1
 #: a study records at most about this many samples × agents (a 200-agent, 120 s run: every 0.6 s)
 AGENT_SAMPLES = 40_000
 #: but a short run keeps at least this many samples (a 6 s run: every 15 ms)

@@ -15,7 +15,10 @@ Values are stored as float64 without loss (deflate after byte shuffle, no fill v
 ``load_netcdf(p)[name].values`` equals the SimResult array bit for bit, NaNs of a faulted run
 included. The file holds each value once: the packed ``raw_*`` arrays that rebuild the
 SimResult are stored without the columns a variable repeats (:func:`compact`), and
-:func:`packed_arrays` restores them bit for bit.
+:func:`packed_arrays` restores them bit for bit. The variables computed from the packed arrays
+(:data:`DERIVED`: ``att_err``, ``shape_err``, the coupling metrics, the safety records), which
+the lossless reload does not read but computes again, are stored as float32 (attribute
+``stored_as``): 7 significant digits for plotting and analysis at half the bytes.
 
 Adding a variable: a :class:`VariableGroup` in :data:`VARIABLE_GROUPS` (one place; see there).
 """
@@ -372,6 +375,19 @@ def compact(ds):
     return out
 
 
+def derived(name: str) -> bool:
+    """True for a variable of a quadrotor file that the packed arrays determine and
+    :func:`packed_arrays` does not read (its value is computed again from them on reload): any
+    variable that no ``raw_*`` column repeats (:data:`RAW_COVERED`), not an ``extra`` (stored as given)."""
+    return name in DERIVED
+
+
+#: the variables :func:`derived` names: computed from the packed arrays, stored as float32
+DERIVED = frozenset(
+    {*VARIABLES, *(v for g in VARIABLE_GROUPS for v in g.variables)}
+    - {v for cols in RAW_COVERED.values() for _, v in cols}
+)
+
 #: HDF5 filters of every variable: deflate (zlib) after byte shuffle, both lossless
 COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
 
@@ -379,28 +395,42 @@ COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
 #: samples per HDF5 chunk along time (a chunk is one component's time series: smooth, so the
 #: shuffled bytes compress better than rows of mixed components)
 TIME_CHUNK = 8192
+#: values a chunk holds at least: a short run's chunk spans ⌈CHUNK_VALUES / samples⌉ agents (one
+#: component each), so that a 200-agent run of 201 samples is not 20 000 chunks of 1.6 kB, each with
+#: its index entry and a deflate stream too short to compress well (−10 % of the demo's results)
+CHUNK_VALUES = 4096
 
 
 def _chunks(da) -> dict:
     if "time" not in da.dims or da.size == 0:
         return {}
-    return {
-        "chunksizes": tuple(
-            min(n, TIME_CHUNK) if d == "time" else 1 for d, n in zip(da.dims, da.shape, strict=True)
-        )
-    }
+    T = da.sizes["time"]
+    agents = -(-CHUNK_VALUES // max(T, 1))
+
+    def size(d, n):
+        return min(n, TIME_CHUNK) if d == "time" else min(n, agents) if d == "agent" else 1
+
+    return {"chunksizes": tuple(size(d, n) for d, n in zip(da.dims, da.shape, strict=True))}
 
 
 def write_dataset(ds, path) -> Path:
     """Write a result's dataset to ``path`` (netCDF4/HDF5 via h5netcdf) atomically: a temporary
     file in the same directory, then :func:`os.replace`, so readers never see a partial file.
     Compressed (:data:`COMPRESSION`, chunks of one component's time series) and
-    :func:`compact`: lossless. Creates the parent directory.
+    :func:`compact`: lossless for everything the reload reads; the :data:`DERIVED` variables as
+    float32. Creates the parent directory.
     Returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     ds = compact(ds)
     encoding = {name: {**COMPRESSION, "_FillValue": None, **_chunks(ds[name])} for name in ds.data_vars}
+    quadrotor = ds.attrs.get("vehicle") == "quadrotor"  # (another kind's variables are its own)
+    for name in ds.data_vars:
+        if quadrotor and derived(name) and not ds[name].attrs.get("extra") and ds[name].dtype == np.float64:
+            encoding[name]["dtype"] = "float32"
+            ds[name].attrs["stored_as"] = (
+                "float32 (computed from the packed raw_* arrays; load_result computes it again)"
+            )
     encoding["time"] = {"_FillValue": None}
     return write_netcdf(path, ds, encoding=encoding)  # in memory, then an atomic write (fleetform._atomic)
 

@@ -66,8 +66,10 @@ _MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}\Z")
 
 
 def dataset_of(result_or_dataset):
-    """The :class:`xarray.Dataset` of a result (its ``to_dataset()``), or
-    the Dataset itself, without the packed ``raw_*`` arrays (internal to the netCDF round trip)."""
+    """The :class:`xarray.Dataset` of a result (its ``to_dataset()``), or the Dataset itself (a
+    file's: its derived variables are the float32 it stores; ``fleetform export`` reloads the
+    result first, which computes them again), without the packed ``raw_*`` arrays (internal to
+    the netCDF round trip)."""
     import xarray as xr
 
     ds = result_or_dataset if isinstance(result_or_dataset, xr.Dataset) else result_or_dataset.to_dataset()

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from ..geometry.rotations import angle_so3
+
 #: error panels: key, label (HTML text), unit
 ERROR_KEYS = ("rho_e", "nu_e", "att_err", "omega_e")
 #: the same for unicycles: heading error |φ_e| and rate error |ω_e| on SO(2)
@@ -228,7 +230,7 @@ def _run_from_dataset(ds, source: str) -> _Run:
     errors = {
         "rho_e": _quiet(np.linalg.norm, rho_e, None, -1),
         "nu_e": _quiet(np.linalg.norm, nu_e, None, -1),
-        "att_err": arr("att_err"),
+        "att_err": angle_so3(arr("R_e")) if "R_e" in ds else arr("att_err"),  # the file's is float32
         "omega_e": _quiet(np.linalg.norm, om_e, None, -1),
     }
     integration = {}
