@@ -110,6 +110,18 @@ def _stop_requested(signum, frame):
 
 
 def _child(ask, answer, warm) -> None:
+    """The child's whole life; it ends with ``os._exit``, not through multiprocessing's exit path,
+    which flushes sys.stdout and sys.stderr: a lock that another thread of the parent held at the
+    fork (a thread writing to stderr, say) is held for ever in the child, and that flush waited on
+    it until :meth:`Beside.stop` killed the child (tests/reliability/test_beside.py). The child
+    writes nothing to either stream; its answer has gone through the pipe by then."""
+    try:
+        _serve(ask, answer, warm)
+    finally:
+        os._exit(0)
+
+
+def _serve(ask, answer, warm) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_requested)
     try:

@@ -69,3 +69,43 @@ def test_a_child_that_never_gets_work_ends_when_stopped():
     t0 = time.monotonic()
     b.stop()
     assert time.monotonic() - t0 < 10 and b._proc.exitcode is not None
+
+
+def test_a_thread_writing_to_stderr_at_the_fork_does_not_hang_the_child(tmp_path, monkeypatch):
+    """Another thread of the parent holds sys.stderr's lock at the moment of the fork (here one
+    that writes all the time): the child inherits it held. Ending through multiprocessing's exit
+    path (which flushes sys.stderr) hung every child until stop() killed it; the child ends with
+    os._exit instead, so both a stop and a finished piece of work return at once."""
+    import sys
+    import threading
+
+    from fleetform import _beside
+
+    monkeypatch.setattr(_beside, "STOP_WAIT", 5.0)
+    done = threading.Event()
+    with open(tmp_path / "stderr.txt", "w", encoding="utf-8", buffering=1 << 16) as err:
+        monkeypatch.setattr(sys, "stderr", err)
+
+        def spam():
+            while not done.is_set():
+                err.write("x" * 1000 + "\n")
+
+        writer = threading.Thread(target=spam, daemon=True)
+        writer.start()
+        try:
+            for k in range(3):
+                folder = tmp_path / f"d{k}"
+                folder.mkdir()
+                b = _started(_slow_write, folder)
+                while not (folder / "started").exists():
+                    time.sleep(0.01)
+                t0 = time.monotonic()
+                b.stop()
+                assert time.monotonic() - t0 < 2.5, k  # a hung child is killed after STOP_WAIT = 5 s
+                assert not (folder / "slow.txt").exists()
+                t0 = time.monotonic()
+                assert [f.name for f in _started(_paths, folder).join()] == ["f0.txt", "f1.txt", "f2.txt"]
+                assert time.monotonic() - t0 < 2.5, k
+        finally:
+            done.set()
+            writer.join()
