@@ -26,6 +26,7 @@ __all__ = [
     "Command",
     "Progress",
     "check_any",
+    "figure_formats",
     "figure_process",
     "load_result",
     "load_scenario",
@@ -195,6 +196,11 @@ def output_folder(out: Path):
                               f"{', '.join(written)} (an incomplete set)") from None  # fmt: skip
 
 
+def figure_formats(pdf: bool) -> tuple[str, ...]:
+    """The formats of a command's figures: PNG, and PDF with ``--pdf``."""
+    return ("png", "pdf") if pdf else ("png",)
+
+
 def figure_process(pdf: bool = False):
     """A second process (:class:`fleetform._beside.Beside`) that warms matplotlib up (imported
     there, not here) until it is handed a run's figures; ``pdf``: the PDF backend as well."""
@@ -224,7 +230,7 @@ def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures
                 result = run(sc, progress=bar)
             finally:
                 bar.close()
-            formats = ("png", "pdf") if pdf else ("png",)
+            formats = figure_formats(pdf)
             getattr(result, "rho_f", None)  # ρ_f computed here (numba loaded) and pickled with the result
             figures.start(functools.partial(result.plot, formats=formats), out)  # drawn there meanwhile
             data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_OK, RESULT_HELP, load_result, pdf_argument
+from .common import EXIT_OK, RESULT_HELP, figure_formats, load_result, pdf_argument
 
 HELP = "write the figures (and an animation) of a saved result"
 DESCRIPTION = (
@@ -38,7 +38,7 @@ def handler(args: argparse.Namespace) -> int:
         from ..viz.animate import _check
 
         _check(Path(args.animate), args.fps, 300)  # a bad suffix or a missing ffmpeg fails before any work
-    files = result.plot(out, formats=("png", "pdf") if args.pdf else ("png",))
+    files = result.plot(out, formats=figure_formats(args.pdf))
     if args.animate:
         files.append(result.animate(args.animate, fps=args.fps))
     if not args.quiet:

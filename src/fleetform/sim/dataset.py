@@ -375,14 +375,9 @@ def compact(ds):
     return out
 
 
-def derived(name: str) -> bool:
-    """True for a variable of a quadrotor file that the packed arrays determine and
-    :func:`packed_arrays` does not read (its value is computed again from them on reload): any
-    variable that no ``raw_*`` column repeats (:data:`RAW_COVERED`), not an ``extra`` (stored as given)."""
-    return name in DERIVED
-
-
-#: the variables :func:`derived` names: computed from the packed arrays, stored as float32
+#: the variables of a quadrotor file that the packed arrays determine and :func:`packed_arrays`
+#: does not read (their values are computed again from them on reload): those no ``raw_*`` column
+#: repeats (:data:`RAW_COVERED`). Stored as float32; an ``extra`` is stored as given.
 DERIVED = frozenset(
     {*VARIABLES, *(v for g in VARIABLE_GROUPS for v in g.variables)}
     - {v for cols in RAW_COVERED.values() for _, v in cols}
@@ -426,7 +421,7 @@ def write_dataset(ds, path) -> Path:
     encoding = {name: {**COMPRESSION, "_FillValue": None, **_chunks(ds[name])} for name in ds.data_vars}
     quadrotor = ds.attrs.get("vehicle") == "quadrotor"  # (another kind's variables are its own)
     for name in ds.data_vars:
-        if quadrotor and derived(name) and not ds[name].attrs.get("extra") and ds[name].dtype == np.float64:
+        if quadrotor and name in DERIVED and not ds[name].attrs.get("extra") and ds[name].dtype == np.float64:
             encoding[name]["dtype"] = "float32"
             ds[name].attrs["stored_as"] = (
                 "float32 (computed from the packed raw_* arrays; load_result computes it again)"
