@@ -49,6 +49,25 @@ def _csr_row_apply(ptr, idx, val, S, i, col):
     return (x, y, z)
 
 
+@njit(inline="always")
+def _substitute(ptr, idx, val, diag, w, r):
+    """Row r of a triangular solve, the three right-hand sides side by side:
+    w[r] = (w[r] − Σ_q val_q w[idx_q]) / diag_r, each component's terms in the order of the row."""
+    x = w[r, 0]
+    y = w[r, 1]
+    z = w[r, 2]
+    for q in range(ptr[r], ptr[r + 1]):
+        j = idx[q]
+        v = val[q]
+        x -= v * w[j, 0]
+        y -= v * w[j, 1]
+        z -= v * w[j, 2]
+    d = diag[r]
+    w[r, 0] = x / d
+    w[r, 1] = y / d
+    w[r, 2] = z / d
+
+
 @njit
 def solve_factored(law, S, src, dst, P, printed_mass):
     """S[:, dst:dst+3] = K̃⁻¹ S[:, src:src+3] with the SuperLU factors in ``law`` (P_r K̃ P_c = LU).
@@ -63,17 +82,9 @@ def solve_factored(law, S, src, dst, P, printed_mass):
         for c in range(3):
             w[perm_r[k], c] = s * S[k, src + c]
     for r in range(n):  # forward: L z = y
-        for c in range(3):
-            acc = w[r, c]
-            for q in range(Lp[r], Lp[r + 1]):
-                acc -= Lv[q] * w[Li[q], c]
-            w[r, c] = acc / Ld[r]
+        _substitute(Lp, Li, Lv, Ld, w, r)
     for r in range(n - 1, -1, -1):  # backward: U v = z
-        for c in range(3):
-            acc = w[r, c]
-            for q in range(Up[r], Up[r + 1]):
-                acc -= Uv[q] * w[Ui[q], c]
-            w[r, c] = acc / Ud[r]
+        _substitute(Up, Ui, Uv, Ud, w, r)
     for k in range(n):  # x = v[perm_c]
         s = 1.0 / P[k, L.P_M] if printed_mass else 1.0
         for c in range(3):

@@ -27,7 +27,7 @@ from ..reference.signals import signal_jet
 from ..vehicles import layout as L
 from ..vehicles.mixer import rotor_dynamics
 from ..vehicles.quadrotor import quadrotor_derivative
-from . import simd
+from . import simd, simd_coupled
 from .frame import frame_at, make_workspace
 
 #: what :func:`agent_after_reference` evaluates for one agent once sweep 0 is in S
@@ -283,8 +283,10 @@ def simulate(
     Xs = np.empty((n, nx))
     t = t0 + first * dt
     fast = simd.eligible(law_code, X, P, shapes, dist, hold, continuous)
-    Xn = np.empty_like(X) if fast else X  # the SIMD path's second state buffer
-    pf = simd.shape_vectors(shapes, t0, ws) if fast else np.empty(0)
+    coupled_fast = simd_coupled.eligible(law_code, X, P, shapes, dist, hold, continuous)
+    Xn = np.empty_like(X) if fast or coupled_fast else X  # the SIMD paths' second state buffer
+    pf = simd.shape_vectors(shapes, t0, ws) if fast or coupled_fast else np.empty(0)
+    C = np.empty(n * simd_coupled.NC if coupled_fast else 0)  # the coupled SIMD path's carry rows
     general_at = -1  # a step that the agent-SIMD path stopped at: the general loop takes it
     step = first - 1
     while step < last:
@@ -308,6 +310,14 @@ def simulate(
                 continue
             general_at = step  # a fault or a non-finite state: the general loop takes this step
             step -= 1
+            continue
+        if coupled_fast and step != general_at and step % record_every != 0 and step != nsteps:
+            # unrecorded steps of a coupled law: the agent-SIMD stages (bit-identical, sim/simd_coupled.py)
+            stop = min(last, (step // record_every + 1) * record_every)
+            reached = simd_coupled.advance(law_code, law, X, Xn, P, form, pf, t0, dt, step, stop, ws, S, C)
+            if reached < stop:
+                general_at = reached
+            step = reached - 1
             continue
         if continuous or step % hold == 0:
             code, agent = control(law_code, t, X, P, form, shapes, law, ws, S, U, A)

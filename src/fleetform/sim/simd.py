@@ -62,7 +62,7 @@ from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
 from .frame import frame_at
 
-__all__ = ["advance", "eligible", "recorded_step", "shape_vectors"]
+__all__ = ["advance", "eligible", "recorded_step", "shape_vectors", "uniform_fleet"]
 
 _U = tuple(np.uint64(j) for j in range(L.NX))
 (U0, U1, U2, U3, U4, U5, U6, U7, U8, U9, U10, U11, U12, U13, U14, U15, U16, U17, U18) = _U
@@ -74,7 +74,15 @@ _OFF = (L.P_PRINTED, L.P_KI, L.P_M_PLANT, L.P_ALIGN)
 @njit
 def eligible(law_code, X, P, shapes, dist, hold, continuous):
     """True if :func:`advance` can integrate this run (see the module's docstring)."""
-    if law_code != 0 or continuous or hold != 1 or X.shape[1] != L.NX or X.shape[0] == 0:
+    return law_code == 0 and uniform_fleet(X, P, shapes, dist, hold, continuous)
+
+
+@njit
+def uniform_fleet(X, P, shapes, dist, hold, continuous):
+    """Everything the SIMD paths need but the law: the controller at every step (``hold = 1``,
+    not continuous), the base state, every agent the same parameters with no option on and p = 1,
+    no disturbance, constant shape vectors."""
+    if continuous or hold != 1 or X.shape[1] != L.NX or X.shape[0] == 0:
         return False
     p0 = P[0]
     if p0[L.P_PSAT] != 1.0:
@@ -137,43 +145,61 @@ def _reference_position(rf_k, Rf_k, p):
 
 
 @njit(inline="always")
-def _controller(rho, nu, R, om, p, fr, Pt):
-    """The corrected controller of one agent (sweep 0, law (4.11), sweeps 1, 2 and the final
-    sweep of ``control/quadrotor.py`` with every option off): (f, τ, ω_eᵀK_ωω_e, fault flag)."""
+def _sweep0(rho, nu, R, p, fr, Pt):
+    """Sweep 0 of one agent (``control/quadrotor.py: sweep0`` with every option off): the position
+    jet ρ_r … ρ_r⁽⁴⁾ (5 tuples), the reference quadrotor (R_r, ω_r, ω̇_r, ν_r, τ_r, f_r, ḟ_r, f̈_r),
+    its fault flag and the errors ρ_e, ν_e (4.7)."""
     m, g, k_rho, kappa, ks, J, Jinv, K_nu, K_om, fmin, emax = Pt
     rf, Rfj, wf, wfd = fr
-    Rf = Rfj[0]
-    Rfd = Rfj[1]
-    Rfdd = Rfj[2]
-    rho_r = _reference_position(rf[0], Rfj[0], p)
-    rho_rd = _reference_position(rf[1], Rfj[1], p)
-    rho_rdd = _reference_position(rf[2], Rfj[2], p)
-    rho_rddd = _reference_position(rf[3], Rfj[3], p)
-    rho_r4 = _reference_position(rf[4], Rfj[4], p)
+    jets = (
+        _reference_position(rf[0], Rfj[0], p),
+        _reference_position(rf[1], Rfj[1], p),
+        _reference_position(rf[2], Rfj[2], p),
+        _reference_position(rf[3], Rfj[3], p),
+        _reference_position(rf[4], Rfj[4], p),
+    )
     R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r, r = quadrotor_reference(
-        rho_rd, rho_rdd, rho_rddd, rho_r4, m, g, J, False
+        jets[1], jets[2], jets[3], jets[4], m, g, J, False
     )
     bad = (not (f_r > 0.0)) | (1.0 + r[2] < FD3_EPS)
-    rho_e, nu_e = position_errors(Rf, rho_r, rho_rd, rho, R, nu)  # (4.7)
-    u = scale(1.0, pd_combine(k_rho, K_nu, sigma(rho_e, 1.0), sigma(nu_e, 1.0)))  # (4.11)
-    # sweep 1
+    rho_e, nu_e = position_errors(Rfj[0], jets[0], jets[1], rho, R, nu)  # (4.7)
+    return jets, (R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r), bad, rho_e, nu_e
+
+
+@njit(inline="always")
+def _sweep1(u, rho_rdd, R, rho_e, nu_e, fr, Pt):
+    """Sweep 1 (``sweep1``): h = m(g e3 − ρ̈_r + R_f û), f = ‖h‖, the actual acceleration error
+    a = R_fᵀ(ρ̈_r − ρ̈) and the error rates ρ̇_e, ν̇_e (4.8)."""
+    m, g = Pt[0], Pt[1]
+    Rf = fr[1][0]
     h = scale(m, thrust_vector_over_m(g, rho_rdd, Rf, u))
     f = norm(h)
-    a = matTvec(Rf, sub(rho_rdd, actual_acceleration(g, f, m, R)))  # a = R_fᵀ(ρ̈_r − ρ̈)
-    rho_ed, nu_ed = error_rates(wf, rho_e, nu_e, a)
-    _, sxd, _ = sigma_jet(rho_e, rho_ed, rho_ed, 1.0)
-    _, syd, _ = sigma_jet(nu_e, nu_ed, nu_ed, 1.0)
-    ud = scale(1.0, pd_combine(k_rho, K_nu, sxd, syd))
-    # sweep 2
+    a = matTvec(Rf, sub(rho_rdd, actual_acceleration(g, f, m, R)))
+    rho_ed, nu_ed = error_rates(fr[2], rho_e, nu_e, a)
+    return h, f, a, rho_ed, nu_ed
+
+
+@njit(inline="always")
+def _sweep2(u, ud, rho_rddd, R, om, h, f, a, rho_e, nu_e, rho_ed, nu_ed, fr, Pt):
+    """Sweep 2 (``sweep2``): ḣ, ḟ = hᵀḣ/f, the actual jerk and the errors' second derivatives."""
+    m = Pt[0]
+    Rf = fr[1][0]
+    Rfd = fr[1][1]
+    wf = fr[2]
     hd = scale(m, thrust_vector_rate_over_m(rho_rddd, Rfd, Rf, u, ud))
     fd = dot(h, hd) / f
     ad = sub(matTvec(Rf, sub(rho_rddd, actual_jerk(m, R, om, f, fd))), cross(wf, a))
-    rho_edd, nu_edd = error_accelerations(wf, wfd, rho_e, nu_e, rho_ed, nu_ed, ad)
-    _, _, sxdd = sigma_jet(rho_e, rho_ed, rho_edd, 1.0)
-    _, _, sydd = sigma_jet(nu_e, nu_ed, nu_edd, 1.0)
-    udd = scale(1.0, pd_combine(k_rho, K_nu, sxdd, sydd))
-    # final sweep
-    hdd = scale(m, thrust_vector_acc_over_m(rho_r4, Rfdd, Rfd, Rf, u, ud, udd))
+    rho_edd, nu_edd = error_accelerations(wf, fr[3], rho_e, nu_e, rho_ed, nu_ed, ad)
+    return hd, fd, rho_edd, nu_edd
+
+
+@njit(inline="always")
+def _final(u, ud, udd, rho_r4, R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt):
+    """The final sweep (``final_sweep``): ḧ, the desired attitude with its exact ω_d, ω̇_d, the
+    torque (4.32) corrected. Returns (f, τ, ω_eᵀK_ωω_e, fault flag, (f_d, ω_d, ω̇_d, R_e, ω_e, V))."""
+    m, g, k_rho, kappa, ks, J, Jinv, K_nu, K_om, fmin, emax = Pt
+    Rfj = fr[1]
+    hdd = scale(m, thrust_vector_acc_over_m(rho_r4, Rfj[2], Rfj[1], Rfj[0], u, ud, udd))
     fd_, fdd_, fddd_, fF, _, _ = desired_direction(R_r, om_r, omd_r, h, hd, hdd)
     R_d = minimal_tilt(fd_)  # (4.26)
     om_d = minimal_tilt_rate(fd_, fdd_)  # (4.27) corrected
@@ -182,12 +208,50 @@ def _controller(rho, nu, R, om, p, fr, Pt):
         R, om, R_r, om_r, omd_r, R_d, om_d, omd_d, J, K_om, kappa, ks[0], ks[1], ks[2], False
     )
     diss = dot(om_e, matvec(K_om, om_e))
-    bad = bad | (not (fF > fmin)) | (1.0 + fd_[2] < FD3_EPS) | (not (norm(rho_e) < emax))
+    bad = (not (fF > fmin)) | (1.0 + fd_[2] < FD3_EPS) | (not (norm(rho_e) < emax))
     bad = bad | (not np.isfinite(fF)) | (not np.isfinite(tau[0] + tau[1] + tau[2]))
-    # what the general sweeps leave in S and A (records only; dead code in the unrecorded loop)
+    # what the general sweeps leave in A (records only; dead code in the unrecorded loop)
     V = 0.5 * dot(om_e, matvec(J, om_e)) + kappa * attitude_error_potential(R_e, ks[0], ks[1], ks[2])
+    return fF, tau, diss, bad, (fd_, om_d, omd_d, R_e, om_e, V)
+
+
+@njit(inline="always")
+def _uncoupled_law(rho_e, nu_e, Pt):
+    """(4.11) with p = 1: û = −k_ρ σ(ρ_e) − K_ν σ(ν_e)."""
+    return scale(1.0, pd_combine(Pt[2], Pt[7], sigma(rho_e, 1.0), sigma(nu_e, 1.0)))
+
+
+@njit(inline="always")
+def _uncoupled_law_rate(rho_e, nu_e, rho_ed, nu_ed, Pt):
+    """The first derivative of (4.11) along ρ̇_e, ν̇_e."""
+    _, sxd, _ = sigma_jet(rho_e, rho_ed, rho_ed, 1.0)
+    _, syd, _ = sigma_jet(nu_e, nu_ed, nu_ed, 1.0)
+    return scale(1.0, pd_combine(Pt[2], Pt[7], sxd, syd))
+
+
+@njit(inline="always")
+def _uncoupled_law_acc(rho_e, nu_e, rho_ed, nu_ed, rho_edd, nu_edd, Pt):
+    """The second derivative of (4.11)."""
+    _, _, sxdd = sigma_jet(rho_e, rho_ed, rho_edd, 1.0)
+    _, _, sydd = sigma_jet(nu_e, nu_ed, nu_edd, 1.0)
+    return scale(1.0, pd_combine(Pt[2], Pt[7], sxdd, sydd))
+
+
+@njit(inline="always")
+def _controller(rho, nu, R, om, p, fr, Pt):
+    """The corrected controller of one agent (sweep 0, law (4.11), sweeps 1, 2 and the final
+    sweep of ``control/quadrotor.py`` with every option off): (f, τ, ω_eᵀK_ωω_e, fault flag)."""
+    jets, ref, bad0, rho_e, nu_e = _sweep0(rho, nu, R, p, fr, Pt)
+    R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r = ref
+    u = _uncoupled_law(rho_e, nu_e, Pt)  # (4.11)
+    h, f, a, rho_ed, nu_ed = _sweep1(u, jets[2], R, rho_e, nu_e, fr, Pt)
+    ud = _uncoupled_law_rate(rho_e, nu_e, rho_ed, nu_ed, Pt)
+    hd, fd, rho_edd, nu_edd = _sweep2(u, ud, jets[3], R, om, h, f, a, rho_e, nu_e, rho_ed, nu_ed, fr, Pt)
+    udd = _uncoupled_law_acc(rho_e, nu_e, rho_ed, nu_ed, rho_edd, nu_edd, Pt)
+    fF, tau, diss, bad, diag = _final(u, ud, udd, jets[4], R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt)
+    fd_, om_d, omd_d, R_e, om_e, V = diag
     s_row = (
-        rho_r + rho_rd + rho_rdd + rho_rddd + rho_r4,
+        jets[0] + jets[1] + jets[2] + jets[3] + jets[4],
         R_r,
         om_r + omd_r + nu_r + tau_r,
         (f_r, fd_r, fdd_r),
@@ -199,7 +263,7 @@ def _controller(rho, nu, R, om, p, fr, Pt):
         a,
     )
     a_row = fd_ + om_d + omd_d + R_e + om_e + (V, diss)
-    return fF, tau, diss, bad, s_row, a_row
+    return fF, tau, diss, bad0 | bad, s_row, a_row
 
 
 @njit(inline="always")
@@ -241,12 +305,9 @@ def _rk4_combine(x, h, k1, k2, k3, k4):
 
 
 @njit(inline="always")
-def _agent_step(x, p, fr, Pt, dt):
-    """One closed-loop step of one agent: the controller at t, RK4 with (f, τ) held, the attitude
-    re-projected (:func:`fleetform.geometry.so3.orthonormalize`). Returns (x at t + dt, flag):
-    the flag is set where the general loop would stop (a controller fault at t, or a non-finite
-    state at t + dt)."""
-    f, tau, diss, bad, s_row, a_row = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
+def _integrate(x, f, tau, diss, Pt, dt):
+    """RK4 of one agent's 19-tuple state x over dt with (f, τ) held and the attitude re-projected
+    (:func:`fleetform.geometry.so3.orthonormalize`): (x at t + dt, the general loop's finiteness sum)."""
     k1 = _rates(x, f, tau, diss, Pt)
     k2 = _rates(_axpy19(x, 0.5 * dt, k1), f, tau, diss, Pt)
     k3 = _rates(_axpy19(x, 0.5 * dt, k2), f, tau, diss, Pt)
@@ -275,6 +336,16 @@ def _agent_step(x, p, fr, Pt, dt):
         + y[17]
         + y[18]
     )  # the general loop's sum, in its order
+    return y, s
+
+
+@njit(inline="always")
+def _agent_step(x, p, fr, Pt, dt):
+    """One closed-loop step of one agent: the controller at t, then :func:`_integrate`. Returns
+    (x at t + dt, flag, U row, S values, A values): the flag is set where the general loop would
+    stop (a controller fault at t, or a non-finite state at t + dt)."""
+    f, tau, diss, bad, s_row, a_row = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
+    y, s = _integrate(x, f, tau, diss, Pt, dt)
     return y, bad | (not np.isfinite(s)), (f,) + tau, s_row, a_row
 
 
