@@ -1,7 +1,8 @@
 """A cold on-disk cache (an empty NUMBA_CACHE_DIR: everything compiled in the process) and a warm
 one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
-fleet large enough for the parallel path, the continuous mode, and the agent-SIMD path (which
-the compiling process runs unvectorized and a loading one vectorized: docs/design.md)."""
+fleet large enough for the parallel path, the continuous mode, the agent-SIMD path (which
+the compiling process runs unvectorized and a loading one vectorized: docs/design.md) and the
+coupled SIMD path in agent blocks on numba's threads."""
 
 from __future__ import annotations
 
@@ -24,7 +25,11 @@ cases = [("single", thesis_single(duration=0.05, record_every=5, check_samples=1
          ("consensus_cont", thesis_line5("path", law="consensus", duration=0.02, record_every=3,
                                          check_samples=11, control="continuous")),
          ("parallel", bench_scenario(80, 20, law="thesis")),
-         ("simd", bench_scenario(37, 30))]  # the agent-SIMD path: scalar code when compiled, vector when loaded
+         ("simd", bench_scenario(37, 30)),  # the agent-SIMD path: scalar code when compiled, vector when loaded
+         # the coupled SIMD path in two agent blocks on numba's threads: a cached function calling a
+         # parallel one crashed when loaded from the cache (numba #8578, sim/simd_coupled.py)
+         ("blocks_thesis", bench_scenario(131, 20, law="thesis", graph="grid")),
+         ("blocks_consensus", bench_scenario(131, 20, law="consensus"))]
 arrays = {}
 for key, sc in cases:
     r = run(sc)
@@ -35,7 +40,7 @@ np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **array
 
 
 def _run(cache, out):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="2", FLEETFORM_THREADS="2")
     env.pop("NUMBA_DISABLE_JIT", None)
     res = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, capture_output=True, text=True,
                          timeout=1800)  # fmt: skip
@@ -52,7 +57,7 @@ def test_cold_and_warm_cache_give_identical_results(tmp_path):
     warm = _run(cache, tmp_path / "warm.npz")
     assert not bool(warm["cold"]) and bool(warm["loaded"])  # loaded from the cache
     keys = [k for k in cold.files if k not in ("cold", "loaded")]
-    assert len(keys) == 20
+    assert len(keys) == 28
     for k in keys:
         assert np.array_equal(cold[k], warm[k], equal_nan=True), k
 

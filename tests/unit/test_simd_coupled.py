@@ -20,8 +20,10 @@ from fleetform.sim.run import law_tuple, pack
 from fleetform.vehicles import layout as L
 
 
-def _simulate(sc, every, nsteps, general=False):
+def _simulate(sc, every, nsteps, general=False, blocks=1):
     X, P, form, shapes, dist = pack(sc)
+    law = law_tuple(sc)
+    law[0][2] = blocks  # the coupled SIMD path's agent blocks (numba's threads)
     code = LAW_CODES[sc.law]
     if general:
         dist[:, 0] = 1.0
@@ -35,7 +37,7 @@ def _simulate(sc, every, nsteps, general=False):
     )  # fmt: skip
     cols = np.arange(L.S_U, L.S_U + 9).astype(np.int64)  # û, û̇, û̈: what the law computed
     c = sc.integration
-    out = simulate(code, X, P, form, shapes, law_tuple(sc), dist, 0.0, c.dt, nsteps, c.hold, False,
+    out = simulate(code, X, P, form, shapes, law, dist, 0.0, c.dt, nsteps, c.hold, False,
                    every, cols, *rec)  # fmt: skip
     return X, out, rec
 
@@ -53,6 +55,18 @@ CASES = {
     "thesis-grid-12": (lambda: bench_scenario(12, 600, law="thesis", graph="grid"), 600),
     "consensus-complete-5": (lambda: bench_scenario(5, 600, law="consensus", graph="complete"), 600),
 }
+
+
+@pytest.mark.parametrize("law", ["thesis", "consensus"])
+def test_agent_blocks_on_threads_give_the_same_bits(law):
+    # 2 · BLOCK_MIN + 3 agents in two blocks (the block edge inside a vector's lanes) and in one
+    sc = bench_scenario(2 * simd_coupled.BLOCK_MIN + 3, 300, law=law, graph="grid")
+    Xg, outg, _ = _simulate(sc, 1, 300, general=True)
+    X1, out1, _ = _simulate(sc, 301, 300, blocks=1)
+    X2, out2, _ = _simulate(sc, 301, 300, blocks=2)
+    assert outg[:4] == out1[:4] == out2[:4] and outg[1] == 0
+    assert np.array_equal(X1.view(np.int64), Xg.view(np.int64))
+    assert np.array_equal(X2.view(np.int64), Xg.view(np.int64))
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

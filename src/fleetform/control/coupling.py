@@ -23,6 +23,8 @@ term added to both ends with opposite signs (σ is odd).
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._jit import njit
 from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.vec import load3, load9, store3
@@ -50,22 +52,24 @@ def _csr_row_apply(ptr, idx, val, S, i, col):
 
 
 @njit(inline="always")
-def _substitute(ptr, idx, val, diag, w, r):
-    """Row r of a triangular solve, the three right-hand sides side by side:
-    w[r] = (w[r] − Σ_q val_q w[idx_q]) / diag_r, each component's terms in the order of the row."""
+def _substitute(ptr, idx, val, d_inv, w, r):
+    """Row r (unsigned) of a triangular solve, the three right-hand sides side by side:
+    w[r] = (w[r] − Σ_q val_q w[idx_q]) · (1/d_r), each component's terms in the order of the row,
+    with the pivots' reciprocals ``d_inv`` (coupling/pack.py; 1 for SuperLU's unit L: exact).
+    Unsigned indices: no negative-index wrap-around in the row's loop (a third of its time)."""
     x = w[r, 0]
     y = w[r, 1]
     z = w[r, 2]
-    for q in range(ptr[r], ptr[r + 1]):
-        j = idx[q]
+    for q in range(np.uint64(ptr[r]), np.uint64(ptr[r + np.uint64(1)])):
+        j = np.uint64(idx[q])
         v = val[q]
         x -= v * w[j, 0]
         y -= v * w[j, 1]
         z -= v * w[j, 2]
-    d = diag[r]
-    w[r, 0] = x / d
-    w[r, 1] = y / d
-    w[r, 2] = z / d
+    d = d_inv[r]
+    w[r, 0] = x * d
+    w[r, 1] = y * d
+    w[r, 2] = z * d
 
 
 @njit
@@ -73,22 +77,25 @@ def solve_factored(law, S, src, dst, P, printed_mass):
     """S[:, dst:dst+3] = K̃⁻¹ S[:, src:src+3] with the SuperLU factors in ``law`` (P_r K̃ P_c = LU).
 
     printed_mass: reproduce the printed (4.70)–(4.72), û = M⁻¹ K̃⁻¹ M Ũ (wrong for unequal masses)."""
-    Lp, Li, Lv, Ld = law[7], law[8], law[9], law[10]
-    Up, Ui, Uv, Ud = law[11], law[12], law[13], law[14]
+    Lp, Li, Lv, Ld_inv = law[7], law[8], law[9], law[10]
+    Up, Ui, Uv, Ud_inv = law[11], law[12], law[13], law[14]
     perm_r, perm_c, w = law[15], law[16], law[17]
     n = w.shape[0]
-    for k in range(n):  # y = P_r b
+    for k in range(np.uint64(0), np.uint64(n)):  # y = P_r b
         s = P[k, L.P_M] if printed_mass else 1.0
+        r = np.uint64(perm_r[k])
         for c in range(3):
-            w[perm_r[k], c] = s * S[k, src + c]
-    for r in range(n):  # forward: L z = y
-        _substitute(Lp, Li, Lv, Ld, w, r)
-    for r in range(n - 1, -1, -1):  # backward: U v = z
-        _substitute(Up, Ui, Uv, Ud, w, r)
-    for k in range(n):  # x = v[perm_c]
+            w[r, c] = s * S[k, src + c]
+    un = np.uint64(n)
+    for r in range(np.uint64(0), un):  # forward: L z = y
+        _substitute(Lp, Li, Lv, Ld_inv, w, r)
+    for r in range(np.uint64(0), un):  # backward: U v = z
+        _substitute(Up, Ui, Uv, Ud_inv, w, un - np.uint64(1) - r)
+    for k in range(np.uint64(0), np.uint64(n)):  # x = v[perm_c]
         s = 1.0 / P[k, L.P_M] if printed_mass else 1.0
+        r = np.uint64(perm_c[k])
         for c in range(3):
-            S[k, dst + c] = s * w[perm_c[k], c]
+            S[k, dst + c] = s * w[r, c]
 
 
 @njit

@@ -287,6 +287,8 @@ def simulate(
     Xn = np.empty_like(X) if fast or coupled_fast else X  # the SIMD paths' second state buffer
     pf = simd.shape_vectors(shapes, t0, ws) if fast or coupled_fast else np.empty(0)
     C = np.empty(n * simd_coupled.NC if coupled_fast else 0)  # the coupled SIMD path's carry rows
+    # and its agent blocks on numba's threads (law[0][2], coupling/pack.py; BLOCK_MIN agents at least)
+    blocks = max(1, min(int(law[0][2]), n // simd_coupled.BLOCK_MIN))
     general_at = -1  # a step that the agent-SIMD path stopped at: the general loop takes it
     step = first - 1
     while step < last:
@@ -314,7 +316,9 @@ def simulate(
         if coupled_fast and step != general_at and step % record_every != 0 and step != nsteps:
             # unrecorded steps of a coupled law: the agent-SIMD stages (bit-identical, sim/simd_coupled.py)
             stop = min(last, (step // record_every + 1) * record_every)
-            reached = simd_coupled.advance(law_code, law, X, Xn, P, form, pf, t0, dt, step, stop, ws, S, C)
+            reached = simd_coupled.advance(
+                law_code, law, X, Xn, P, form, pf, t0, dt, step, stop, ws, S, C, blocks
+            )
             if reached < stop:
                 general_at = reached
             step = reached - 1

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections import Counter
 
+import numba
 import numpy as np
 
 from .._jit import announce_if_cold, njit
@@ -347,6 +348,8 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     args = (LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
             cfg.control == "continuous", cfg.record_every, REC_S_COLS)  # fmt: skip
     threads = agent_threads(n, scenario.law == "none")
+    if scenario.law != "none":  # the coupled SIMD path's agent blocks, on numba's threads
+        law[0][2] = min(numba.config.NUMBA_NUM_THREADS, agent_threads(n, True))
     done = None
     if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
         done = simulate_in_blocks(threads, simulate, lambda lo, hi: law_tuple(scenario, lo, hi), args,

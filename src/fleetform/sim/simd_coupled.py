@@ -32,7 +32,9 @@ with every option off, p = 1, constant shapes, no disturbance, ``hold = 1``) and
 
 from __future__ import annotations
 
+import numba
 import numpy as np
+from numba import prange
 
 from .._jit import njit
 from ..control.coupling import LAW_CONSENSUS, LAW_THESIS, _csr_row_apply, _sigma_order, solve_factored
@@ -40,6 +42,7 @@ from ..control.quadrotor import saturated_pd
 from ..geometry.vec import store3
 from ..reference.formation import formation_frame_jets
 from ..vehicles import layout as L
+from .blocks import BLOCK_MIN
 from .simd import (
     U1,
     U2,
@@ -62,7 +65,13 @@ from .simd import (
     uniform_fleet,
 )
 
-__all__ = ["NC", "advance", "eligible"]
+__all__ = ["BLOCK_MIN", "NC", "advance", "advance_blocks", "eligible"]
+
+# numba issue #8578 (open): a cached function that calls a parallel one (simulate calls advance)
+# does not start numba's thread pool when it is loaded from the cache, and its first parallel
+# region then crashes the process (a segmentation fault). Asking for the thread count starts the
+# pool, which costs a few milliseconds at import.
+numba.get_num_threads()
 
 #: the carry row of one agent: R_r (9), ω_r, ω̇_r (3 each) from stage 0; h, f, a from stage 1; ḣ
 C_RR, C_OMR, C_OMDR, C_H, C_F, C_A, C_HD = 0, 9, 12, 15, 18, 19, 22
@@ -100,9 +109,11 @@ def _shape(pf, i):
 
 
 @njit  # each stage is its own function: its agent loop is the one LLVM vectorizes
-def stage0(src, pf, Sf, Cf, fr, Pt, lo, hi):
+def stage0(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 0 of agents lo … hi − 1 (unsigned): ρ_e, ν_e into S, R_r, ω_r, ω̇_r into C. Returns
     True if any agent's reference is singular (f_r ≤ 0 or f_r,3 near −1)."""
+    fr = _frame(rfj, Rfj, wfj)
+    Pt = _params(P[0])
     bad = False
     for i in range(lo, hi):
         o = UNX * i
@@ -121,8 +132,10 @@ def stage0(src, pf, Sf, Cf, fr, Pt, lo, hi):
 
 
 @njit
-def stage1(src, pf, Sf, Cf, fr, Pt, lo, hi):
+def stage1(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 1 of agents lo … hi − 1 from û in S: ρ̇_e, ν̇_e into S, h, f, a into C."""
+    fr = _frame(rfj, Rfj, wfj)
+    Pt = _params(P[0])
     for i in range(lo, hi):
         os_ = UNS * i
         rho_rdd = _reference_position(fr[0][2], fr[1][2], _shape(pf, i))
@@ -139,8 +152,10 @@ def stage1(src, pf, Sf, Cf, fr, Pt, lo, hi):
 
 
 @njit
-def stage2(src, pf, Sf, Cf, fr, Pt, lo, hi):
+def stage2(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 2 of agents lo … hi − 1 from û, û̇ in S: ρ̈_e, ν̈_e into S, ḣ into C."""
+    fr = _frame(rfj, Rfj, wfj)
+    Pt = _params(P[0])
     for i in range(lo, hi):
         o = UNX * i
         os_ = UNS * i
@@ -159,9 +174,11 @@ def stage2(src, pf, Sf, Cf, fr, Pt, lo, hi):
 
 
 @njit
-def stage3(src, dst, pf, Sf, Cf, fr, Pt, dt, lo, hi):
+def stage3(src, dst, pf, Sf, Cf, rfj, Rfj, wfj, P, dt, lo, hi):
     """The final sweep of agents lo … hi − 1 from û, û̇, û̈ in S and the RK4 step with (f, τ) held,
     from ``src`` into ``dst``. Returns True if any agent faults or its new state is not finite."""
+    fr = _frame(rfj, Rfj, wfj)
+    Pt = _params(P[0])
     bad = False
     for i in range(lo, hi):
         o = UNX * i
@@ -186,10 +203,10 @@ def stage3(src, dst, pf, Sf, Cf, fr, Pt, dt, lo, hi):
 
 
 @njit(inline="always")
-def _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, order, n):
-    """D[i, dcol:dcol+3] = the order-th derivative of −k_ρ σ(x_i) − K_ν σ(y_i) (p = 1) for every
-    agent, x and y the jets in S's columns cx, cy (:func:`fleetform.control.quadrotor.saturated_pd`)."""
-    for i in range(np.uint64(0), n):
+def _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, order, lo, hi):
+    """D[i, dcol:dcol+3] = the order-th derivative of −k_ρ σ(x_i) − K_ν σ(y_i) (p = 1) for agents
+    lo … hi − 1, x and y the jets in S's columns cx, cy (:func:`fleetform.control.quadrotor.saturated_pd`)."""
+    for i in range(lo, hi):
         o = UNS * i
         u = saturated_pd(
             Pt[2], Pt[7], 1.0,
@@ -201,49 +218,49 @@ def _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, order, n):
 
 
 @njit
-def pd_rows0(Sf, Df, dstride, dcol, Pt, cx, cy, n):
+def pd_rows0(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi):
     """:func:`_pd_rows` of order 0 (one function per order: the order is a constant in its loop)."""
-    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 0, n)
+    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 0, lo, hi)
 
 
 @njit
-def pd_rows1(Sf, Df, dstride, dcol, Pt, cx, cy, n):
+def pd_rows1(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi):
     """:func:`_pd_rows` of order 1."""
-    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 1, n)
+    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 1, lo, hi)
 
 
 @njit
-def pd_rows2(Sf, Df, dstride, dcol, Pt, cx, cy, n):
+def pd_rows2(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi):
     """:func:`_pd_rows` of order 2."""
-    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 2, n)
+    _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, 2, lo, hi)
 
 
 @njit(inline="always")
-def _pd_all(Sf, Df, dstride, dcol, Pt, cx, cy, order, n):
+def _pd_all(Sf, Df, dstride, dcol, Pt, cx, cy, order, lo, hi):
     if order == 0:
-        pd_rows0(Sf, Df, dstride, dcol, Pt, cx, cy, n)
+        pd_rows0(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi)
     elif order == 1:
-        pd_rows1(Sf, Df, dstride, dcol, Pt, cx, cy, n)
+        pd_rows1(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi)
     else:
-        pd_rows2(Sf, Df, dstride, dcol, Pt, cx, cy, n)
+        pd_rows2(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi)
 
 
 @njit
-def thesis_law(law, S, Sf, P, Pt, order):
-    """:func:`fleetform.control.coupling.law_thesis`: ρ̃^(k) = K̃_ρ ρ_e^(k), ν̃^(k) = K̃_ν ν_e^(k)
-    (4.62), Ũ^(k) (4.66) and û^(k) = K̃_ν⁻¹ Ũ^(k) ((4.70)–(4.73) corrected)."""
-    n = S.shape[0]
+def thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, order, lo, hi):
+    """Agents lo … hi − 1 of :func:`fleetform.control.coupling.law_thesis` before the solve:
+    ρ̃^(k) = [K̃_ρ ρ_e^(k)]_i, ν̃^(k) = [K̃_ν ν_e^(k)]_i (4.62) (sums over neighbours) and Ũ_i^(k) (4.66)."""
     o3 = 3 * order
-    for i in range(n):  # the generalized coordinates: sums over neighbours
-        store3(S[i], L.S_GEN + o3, _csr_row_apply(law[1], law[2], law[3], S, i, L.S_RHO_E + o3))
-        store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(law[4], law[5], law[6], S, i, L.S_NU_E + o3))
-    _pd_all(Sf, Sf, UNS, L.S_UT + o3, Pt, L.S_GEN, L.S_GEN + 9, order, np.uint64(n))
-    solve_factored(law, S, L.S_UT + o3, L.S_U + o3, P, law[0][1] != 0.0)
+    for u in range(lo, hi):
+        i = np.int64(u)
+        store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
+        store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
+    _pd_all(Sf, Sf, UNS, L.S_UT + o3, _params(P[0]), L.S_GEN, L.S_GEN + 9, order, lo, hi)
 
 
 @njit
 def edge_list(ptr, idx, val):
-    """The undirected edges (i < j) of a symmetric CSR matrix in its row order: (i, j, k̃_ij)."""
+    """The undirected edges (i < j) of a symmetric CSR matrix in its row order, (lo, hi, k̃), and
+    each agent's incident edges in that order, (start (n + 1), edge, agent is the edge's lo)."""
     n = ptr.shape[0] - 1
     m = 0
     for i in range(n):
@@ -253,6 +270,7 @@ def edge_list(ptr, idx, val):
     lo = np.empty(m, dtype=np.uint64)
     hi = np.empty(m, dtype=np.uint64)
     k = np.empty(m)
+    count = np.zeros(n + 1, dtype=np.int64)
     e = 0
     for i in range(n):
         for q in range(ptr[i], ptr[i + 1]):
@@ -260,8 +278,24 @@ def edge_list(ptr, idx, val):
                 lo[e] = i
                 hi[e] = idx[q]
                 k[e] = val[q]
+                count[i + 1] += 1
+                count[idx[q] + 1] += 1
                 e += 1
-    return lo, hi, k
+    start = np.cumsum(count).astype(np.uint64)  # an agent's incidences: start[a] … start[a + 1] − 1
+    fill = start[:-1].copy()
+    inc = np.empty(2 * m, dtype=np.uint64)
+    at_lo = np.empty(2 * m, dtype=np.bool_)
+    one = np.uint64(1)
+    for e in range(m):  # in edge order: an agent's edges to lower agents first, then to higher ones
+        i = lo[e]
+        inc[fill[i]] = e
+        at_lo[fill[i]] = True
+        fill[i] = fill[i] + one
+        j = hi[e]
+        inc[fill[j]] = e
+        at_lo[fill[j]] = False
+        fill[j] = fill[j] + one
+    return lo, hi, k, start, inc, at_lo
 
 
 @njit(inline="always")
@@ -270,11 +304,11 @@ def _diff3(Sf, oi, oj):
 
 
 @njit(inline="always")
-def _edge_sigma(Sf, lo, hi, col, order, Ef):
-    """E[e] = σ^(order)(x_i − x_j) (p = 1) of every edge e = (i, j), x the jet in S's column col."""
-    for e in range(np.uint64(0), np.uint64(lo.shape[0])):
-        oi = _col(UNS * lo[e], col)
-        oj = _col(UNS * hi[e], col)
+def _edge_sigma(Sf, elo, ehi, col, order, Ef, lo, hi):
+    """E[e] = σ^(order)(x_i − x_j) (p = 1) of edges e = (i, j) lo … hi − 1, x the jet in S's column col."""
+    for e in range(lo, hi):
+        oi = _col(UNS * elo[e], col)
+        oj = _col(UNS * ehi[e], col)
         s = _sigma_order(
             _diff3(Sf, oi, oj), _diff3(Sf, oi + U3, oj + U3), _diff3(Sf, oi + U6, oj + U6), 1.0, order
         )
@@ -282,99 +316,215 @@ def _edge_sigma(Sf, lo, hi, col, order, Ef):
 
 
 @njit
-def edge_sigma0(Sf, lo, hi, col, Ef):
+def edge_sigma0(Sf, elo, ehi, col, Ef, lo, hi):
     """:func:`_edge_sigma` of order 0."""
-    _edge_sigma(Sf, lo, hi, col, 0, Ef)
+    _edge_sigma(Sf, elo, ehi, col, 0, Ef, lo, hi)
 
 
 @njit
-def edge_sigma1(Sf, lo, hi, col, Ef):
+def edge_sigma1(Sf, elo, ehi, col, Ef, lo, hi):
     """:func:`_edge_sigma` of order 1."""
-    _edge_sigma(Sf, lo, hi, col, 1, Ef)
+    _edge_sigma(Sf, elo, ehi, col, 1, Ef, lo, hi)
 
 
 @njit
-def edge_sigma2(Sf, lo, hi, col, Ef):
+def edge_sigma2(Sf, elo, ehi, col, Ef, lo, hi):
     """:func:`_edge_sigma` of order 2."""
-    _edge_sigma(Sf, lo, hi, col, 2, Ef)
+    _edge_sigma(Sf, elo, ehi, col, 2, Ef, lo, hi)
 
 
 @njit(inline="always")
-def _edges(Sf, edges, col, order, Ef, w):
-    """w[i] −= k̃_ij E[e], w[j] += k̃_ij E[e] for every edge e = (i, j) in order: the consensus sum
-    of :func:`fleetform.control.coupling._edge_terms`."""
-    lo, hi, k = edges
+def _edge_sigmas(Sf, elo, ehi, col, order, Ef, lo, hi):
     if order == 0:
-        edge_sigma0(Sf, lo, hi, col, Ef)
+        edge_sigma0(Sf, elo, ehi, col, Ef, lo, hi)
     elif order == 1:
-        edge_sigma1(Sf, lo, hi, col, Ef)
+        edge_sigma1(Sf, elo, ehi, col, Ef, lo, hi)
     else:
-        edge_sigma2(Sf, lo, hi, col, Ef)
-    for e in range(lo.shape[0]):
-        i = lo[e]
-        j = hi[e]
-        for c in range(3):
-            w[i, c] -= k[e] * Ef[3 * e + c]
-            w[j, c] += k[e] * Ef[3 * e + c]
+        edge_sigma2(Sf, elo, ehi, col, Ef, lo, hi)
 
 
 @njit
-def consensus_law(S, Sf, Pt, order, edges_r, edges_n, Ef, w):
-    """:func:`fleetform.control.coupling.law_consensus`: the own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i),
-    then − Σ_j k̃_ρ,ij σ(ρ_i − ρ_j) and − Σ_j k̃_ν,ij σ(ν_i − ν_j); û = u."""
-    n = S.shape[0]
-    o3 = 3 * order
-    _pd_all(Sf, w.reshape(3 * n), U3, 0, Pt, L.S_RHO_E, L.S_NU_E, order, np.uint64(n))
-    _edges(Sf, edges_r, L.S_RHO_E, order, Ef, w)
-    _edges(Sf, edges_n, L.S_NU_E, order, Ef, w)
-    for i in range(n):
-        for c in range(3):
-            S[i, L.S_UT + o3 + c] = w[i, c]
-            S[i, L.S_U + o3 + c] = w[i, c]
+def consensus_terms(Sf, P, order, lo_r, hi_r, lo_n, hi_n, Er, En, wf, lo, hi, elo_r, ehi_r, elo_n, ehi_n):
+    """The consensus law's independent parts: the own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i) of agents
+    lo … hi − 1 into w, σ(ρ_i − ρ_j) of the position edges elo_r … ehi_r − 1 (ends lo_r, hi_r)
+    into E_ρ and σ(ν_i − ν_j) of the velocity edges elo_n … ehi_n − 1 into E_ν (order-th derivatives)."""
+    _pd_all(Sf, wf, U3, 0, _params(P[0]), L.S_RHO_E, L.S_NU_E, order, lo, hi)
+    _edge_sigmas(Sf, lo_r, hi_r, L.S_RHO_E, order, Er, elo_r, ehi_r)
+    _edge_sigmas(Sf, lo_n, hi_n, L.S_NU_E, order, En, elo_n, ehi_n)
 
 
 @njit(inline="always")
-def _law(law_code, law, S, Sf, P, Pt, order, edges_r, edges_n, Ef):
-    if law_code == LAW_THESIS:
-        thesis_law(law, S, Sf, P, Pt, order)
+def _incident(k, start, inc, at_lo, E, a, x):
+    """x − Σ k̃ E[e] over agent a's incident edges e = (a, j), + k̃ E[e] over e = (j, a), in edge
+    order (:func:`edge_list`): agent a's share of :func:`fleetform.control.coupling._edge_terms`,
+    term by term."""
+    x0, x1, x2 = x
+    for q in range(start[a], start[a + np.uint64(1)]):
+        e = inc[q]
+        o = U3 * e
+        ke = k[e]
+        if at_lo[q]:
+            x0 -= ke * E[o]
+            x1 -= ke * E[o + U1]
+            x2 -= ke * E[o + U2]
+        else:
+            x0 += ke * E[o]
+            x1 += ke * E[o + U1]
+            x2 += ke * E[o + U2]
+    return (x0, x1, x2)
+
+
+@njit
+def consensus_sum(Sf, order, k_r, start_r, inc_r, at_lo_r, k_n, start_n, inc_n, at_lo_n, Er, En, wf, lo, hi):
+    """û^(k) = u^(k) of agents lo … hi − 1: the own terms, then the position edges' terms, then the
+    velocity edges' (the general loop's order of additions for every agent), into S's Ũ and û."""
+    o3 = 3 * order
+    for a in range(lo, hi):
+        u = _get3(wf, U3 * a)
+        u = _incident(k_r, start_r, inc_r, at_lo_r, Er, a, u)
+        u = _incident(k_n, start_n, inc_n, at_lo_n, En, a, u)
+        os_ = UNS * a
+        _put3(Sf, _col(os_, L.S_UT + o3), u)
+        _put3(Sf, _col(os_, L.S_U + o3), u)
+
+
+@njit(inline="always")
+def _bounds(m, nb):
+    """nb + 1 block boundaries of m items (unsigned)."""
+    b = np.empty(nb + 1, dtype=np.uint64)
+    for k in range(nb + 1):
+        b[k] = np.uint64((m * k) // nb)
+    return b
+
+
+@njit(inline="always")
+def _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb, lo_r, hi_r, lo_n,
+               hi_n, Er, En, wf):  # fmt: skip
+    """Block k's share of the law's terms of one order (thesis: ρ̃, ν̃ and Ũ; consensus: the own
+    terms and the edges' σ). Arrays one by one: a parallel region takes no tuple of arrays."""
+    if thesis:
+        thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, order, ab[k], ab[k + 1])
     else:
-        consensus_law(S, Sf, Pt, order, edges_r, edges_n, Ef, law[17])
+        consensus_terms(Sf, P, order, lo_r, hi_r, lo_n, hi_n, Er, En, wf, ab[k], ab[k + 1],
+                        rb[k], rb[k + 1], vb[k], vb[k + 1])  # fmt: skip
+
+
+@njit(inline="always")
+def _after_law(k, thesis, order, src, dst, pf, Sf, C, rfj, Rfj, wfj, P, dt, ab, k_r, st_r, inc_r, al_r, k_n,
+               st_n, inc_n, al_n, Er, En, wf):  # fmt: skip
+    """Block k after the law of one order (consensus: its sums first): stage order + 1. Returns
+    stage 3's flag (False after stages 1 and 2)."""
+    lo, hi = ab[k], ab[k + 1]
+    if not thesis:
+        consensus_sum(Sf, order, k_r, st_r, inc_r, al_r, k_n, st_n, inc_n, al_n, Er, En, wf, lo, hi)
+    if order == 0:
+        stage1(src, pf, Sf, C, rfj, Rfj, wfj, P, lo, hi)
+    elif order == 1:
+        stage2(src, pf, Sf, C, rfj, Rfj, wfj, P, lo, hi)
+    else:
+        return stage3(src, dst, pf, Sf, C, rfj, Rfj, wfj, P, dt, lo, hi)
+    return False
 
 
 @njit(nogil=True)
-def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C):
+def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks):
     """Steps ``first`` … ``stop`` − 1 of an :func:`eligible` run under law ``law_code`` (``law``:
     :func:`fleetform.coupling.pack.pack_law`) from t0 with the state X at step ``first`` (modified
     in place), stopping early at a step where the general loop would stop. Returns the step that X
     is at. Xn: scratch of X's shape; ``pf``: :func:`fleetform.sim.simd.shape_vectors`; ``ws``: the
-    general loop's workspace; S: its scratch rows (n × NS, overwritten); C: the carry (n·NC)."""
+    general loop's workspace; S: its scratch rows (n × NS, overwritten); C: the carry (n·NC).
+
+    ``blocks``: the agents (and edges) are cut into this many contiguous blocks, which run side by
+    side on numba's threads in every stage (:func:`advance_blocks`; one block: no parallel region,
+    each of which costs ≈ 2 µs); each agent's arithmetic is the same whatever its block, so the
+    result does not depend on it. Per step: stage 0 | the law's terms | (consensus: the sums;
+    thesis: the solve) and stage 1 | … | stage 3."""
+    if blocks > 1:
+        return advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks)
     n = X.shape[0]
-    hi = np.uint64(n)
-    lo = np.uint64(0)
-    Pt = _params(P[0])
     a = X.reshape(n * L.NX)
     b = Xn.reshape(n * L.NX)
     Sf = S.reshape(n * L.NS)
+    wf = law[17].reshape(3 * n)
+    thesis = law_code == LAW_THESIS
+    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
+    # consensus: the edges (ends, weights) and each agent's incidences
+    lo_r, hi_r, k_r, st_r, inc_r, al_r = edge_list(Kr_p, Kr_i, Kr_v)
+    lo_n, hi_n, k_n, st_n, inc_n, al_n = edge_list(Kn_p, Kn_i, Kn_v)
+    Er = np.empty(3 * lo_r.shape[0])
+    En = np.empty(3 * lo_n.shape[0])
+    ab = _bounds(n, 1)
+    rb = _bounds(lo_r.shape[0], 1)
+    vb = _bounds(lo_n.shape[0], 1)
     rho_f_par, psi_par, axis = form
     rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
-    edges_r = edge_list(law[1], law[2], law[3])  # consensus: the edges and their weights
-    edges_n = edge_list(law[4], law[5], law[6])
-    Ef = np.empty(3 * max(edges_r[0].shape[0], edges_n[0].shape[0]))
     step = first
     while step < stop:
         formation_frame_jets(
             rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
         )
-        fr = _frame(rho_f_jet, Rf_jet, wf_jet)
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
-        if stage0(src, pf, Sf, C, fr, Pt, lo, hi):
+        if stage0(src, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P, ab[0], ab[1]):
             break
-        _law(law_code, law, S, Sf, P, Pt, 0, edges_r, edges_n, Ef)
-        stage1(src, pf, Sf, C, fr, Pt, lo, hi)
-        _law(law_code, law, S, Sf, P, Pt, 1, edges_r, edges_n, Ef)
-        stage2(src, pf, Sf, C, fr, Pt, lo, hi)
-        _law(law_code, law, S, Sf, P, Pt, 2, edges_r, edges_n, Ef)
-        if stage3(src, dst, pf, Sf, C, fr, Pt, dt, lo, hi):
+        bad = False
+        for order in range(3):
+            _law_terms(0, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb,
+                       lo_r, hi_r, lo_n, hi_n, Er, En, wf)  # fmt: skip
+            if thesis:  # û = K̃_ν⁻¹ Ũ
+                solve_factored(law, S, L.S_UT + 3 * order, L.S_U + 3 * order, P, law[0][1] != 0.0)
+            bad = _after_law(0, thesis, order, src, dst, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P, dt, ab,
+                             k_r, st_r, inc_r, al_r, k_n, st_n, inc_n, al_n, Er, En, wf)  # fmt: skip
+        if bad:
+            break
+        step += 1
+    if (step - first) % 2 == 1:  # the state is in b
+        a[:] = b
+    return step
+
+
+@njit(nogil=True, parallel=True)
+def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks):
+    """:func:`advance` in ``blocks`` ≥ 2 agent blocks side by side on numba's threads: every stage
+    is one parallel region over the blocks (the solve of the thesis law runs between them). The
+    regions take their arrays one by one: a parallel region takes no tuple of arrays."""
+    n = X.shape[0]
+    nb = blocks
+    a = X.reshape(n * L.NX)
+    b = Xn.reshape(n * L.NX)
+    Sf = S.reshape(n * L.NS)
+    wf = law[17].reshape(3 * n)
+    thesis = law_code == LAW_THESIS
+    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
+    lo_r, hi_r, k_r, st_r, inc_r, al_r = edge_list(Kr_p, Kr_i, Kr_v)
+    lo_n, hi_n, k_n, st_n, inc_n, al_n = edge_list(Kn_p, Kn_i, Kn_v)
+    Er = np.empty(3 * lo_r.shape[0])
+    En = np.empty(3 * lo_n.shape[0])
+    ab = _bounds(n, nb)
+    rb = _bounds(lo_r.shape[0], nb)
+    vb = _bounds(lo_n.shape[0], nb)
+    rho_f_par, psi_par, axis = form
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
+    flags = np.zeros(nb, dtype=np.bool_)
+    step = first
+    while step < stop:
+        formation_frame_jets(
+            rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
+        )
+        src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
+        for k in prange(nb):
+            flags[k] = stage0(src, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P, ab[k], ab[k + 1])
+        if flags.any():
+            break
+        for order in range(3):
+            for k in prange(nb):
+                _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb,
+                           lo_r, hi_r, lo_n, hi_n, Er, En, wf)  # fmt: skip
+            if thesis:  # û = K̃_ν⁻¹ Ũ, one solve for the fleet
+                solve_factored(law, S, L.S_UT + 3 * order, L.S_U + 3 * order, P, law[0][1] != 0.0)
+            for k in prange(nb):
+                flags[k] = _after_law(k, thesis, order, src, dst, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P,
+                                      dt, ab, k_r, st_r, inc_r, al_r, k_n, st_n, inc_n, al_n, Er, En, wf)  # fmt: skip
+        if flags.any():
             break
         step += 1
     if (step - first) % 2 == 1:  # the state is in b
