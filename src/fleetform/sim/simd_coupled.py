@@ -40,9 +40,9 @@ from .._jit import njit
 from ..control.coupling import LAW_CONSENSUS, LAW_THESIS, _csr_row_apply, _sigma_order, solve_factored
 from ..control.quadrotor import saturated_pd
 from ..geometry.vec import store3
-from ..reference.formation import formation_frame_jets
 from ..vehicles import layout as L
 from .blocks import BLOCK_MIN
+from .frame import frame_at
 from .simd import (
     U1,
     U2,
@@ -108,12 +108,17 @@ def _shape(pf, i):
     return (pf[q], pf[q + U1], pf[q + U2])
 
 
+@njit(inline="always")
+def _inputs(rfj, Rfj, wfj, P):
+    """The frame jets (:func:`fleetform.sim.simd._frame`) and the shared parameters as tuples."""
+    return _frame(rfj, Rfj, wfj), _params(P[0])
+
+
 @njit  # each stage is its own function: its agent loop is the one LLVM vectorizes
 def stage0(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 0 of agents lo … hi − 1 (unsigned): ρ_e, ν_e into S, R_r, ω_r, ω̇_r into C. Returns
     True if any agent's reference is singular (f_r ≤ 0 or f_r,3 near −1)."""
-    fr = _frame(rfj, Rfj, wfj)
-    Pt = _params(P[0])
+    fr, Pt = _inputs(rfj, Rfj, wfj, P)
     bad = False
     for i in range(lo, hi):
         o = UNX * i
@@ -134,8 +139,7 @@ def stage0(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
 @njit
 def stage1(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 1 of agents lo … hi − 1 from û in S: ρ̇_e, ν̇_e into S, h, f, a into C."""
-    fr = _frame(rfj, Rfj, wfj)
-    Pt = _params(P[0])
+    fr, Pt = _inputs(rfj, Rfj, wfj, P)
     for i in range(lo, hi):
         os_ = UNS * i
         rho_rdd = _reference_position(fr[0][2], fr[1][2], _shape(pf, i))
@@ -154,8 +158,7 @@ def stage1(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
 @njit
 def stage2(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     """Sweep 2 of agents lo … hi − 1 from û, û̇ in S: ρ̈_e, ν̈_e into S, ḣ into C."""
-    fr = _frame(rfj, Rfj, wfj)
-    Pt = _params(P[0])
+    fr, Pt = _inputs(rfj, Rfj, wfj, P)
     for i in range(lo, hi):
         o = UNX * i
         os_ = UNS * i
@@ -177,8 +180,7 @@ def stage2(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
 def stage3(src, dst, pf, Sf, Cf, rfj, Rfj, wfj, P, dt, lo, hi):
     """The final sweep of agents lo … hi − 1 from û, û̇, û̈ in S and the RK4 step with (f, τ) held,
     from ``src`` into ``dst``. Returns True if any agent faults or its new state is not finite."""
-    fr = _frame(rfj, Rfj, wfj)
-    Pt = _params(P[0])
+    fr, Pt = _inputs(rfj, Rfj, wfj, P)
     bad = False
     for i in range(lo, hi):
         o = UNX * i
@@ -398,6 +400,22 @@ def _bounds(m, nb):
 
 
 @njit(inline="always")
+def _prepare(X, Xn, S, law, nb):
+    """What :func:`advance` works on: the flat views of X, Xn, S and the law's work rows; the edges
+    (ends, weights) and each agent's incidences of both matrices (:func:`edge_list`); buffers for
+    the edges' σ; the boundaries of nb blocks of agents and of each matrix's edges."""
+    n = X.shape[0]
+    edges_r = edge_list(law[1], law[2], law[3])
+    edges_n = edge_list(law[4], law[5], law[6])
+    m_r = edges_r[0].shape[0]
+    m_n = edges_n[0].shape[0]
+    return (
+        X.reshape(n * L.NX), Xn.reshape(n * L.NX), S.reshape(n * L.NS), law[17].reshape(3 * n),
+        edges_r, edges_n, np.empty(3 * m_r), np.empty(3 * m_n), _bounds(n, nb), _bounds(m_r, nb), _bounds(m_n, nb),
+    )  # fmt: skip
+
+
+@njit(inline="always")
 def _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb, lo_r, hi_r, lo_n,
                hi_n, Er, En, wf):  # fmt: skip
     """Block k's share of the law's terms of one order (thesis: ρ̃, ν̃ and Ũ; consensus: the own
@@ -440,29 +458,18 @@ def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, bl
     result does not depend on it. Per step: stage 0 | the law's terms | (consensus: the sums;
     thesis: the solve) and stage 1 | … | stage 3."""
     if blocks > 1:
-        return advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks)
-    n = X.shape[0]
-    a = X.reshape(n * L.NX)
-    b = Xn.reshape(n * L.NX)
-    Sf = S.reshape(n * L.NS)
-    wf = law[17].reshape(3 * n)
+        step = advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks)
+        if (step - first) % 2 == 1:  # the state is in Xn. Copied here: in the parallel function numba's
+            X[:] = Xn  # dead-code pass dropped the copy into a view of X (X stayed a step behind)
+        return step
+    a, b, Sf, wf, edges_r, edges_n, Er, En, ab, rb, vb = _prepare(X, Xn, S, law, 1)
     thesis = law_code == LAW_THESIS
     Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
-    # consensus: the edges (ends, weights) and each agent's incidences
-    lo_r, hi_r, k_r, st_r, inc_r, al_r = edge_list(Kr_p, Kr_i, Kr_v)
-    lo_n, hi_n, k_n, st_n, inc_n, al_n = edge_list(Kn_p, Kn_i, Kn_v)
-    Er = np.empty(3 * lo_r.shape[0])
-    En = np.empty(3 * lo_n.shape[0])
-    ab = _bounds(n, 1)
-    rb = _bounds(lo_r.shape[0], 1)
-    vb = _bounds(lo_n.shape[0], 1)
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
+    lo_r, hi_r, k_r, st_r, inc_r, al_r = edges_r
+    lo_n, hi_n, k_n, st_n, inc_n, al_n = edges_n
     step = first
     while step < stop:
-        formation_frame_jets(
-            rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
-        )
+        rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t0 + step * dt)
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
         if stage0(src, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P, ab[0], ab[1]):
             break
@@ -484,32 +491,20 @@ def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, bl
 
 @njit(nogil=True, parallel=True)
 def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks):
-    """:func:`advance` in ``blocks`` ≥ 2 agent blocks side by side on numba's threads: every stage
+    """:func:`advance` in ``blocks`` ≥ 2 agent blocks side by side on numba's threads (called by it,
+    which copies the state back from Xn after an odd number of steps): every stage
     is one parallel region over the blocks (the solve of the thesis law runs between them). The
     regions take their arrays one by one: a parallel region takes no tuple of arrays."""
-    n = X.shape[0]
     nb = blocks
-    a = X.reshape(n * L.NX)
-    b = Xn.reshape(n * L.NX)
-    Sf = S.reshape(n * L.NS)
-    wf = law[17].reshape(3 * n)
+    a, b, Sf, wf, edges_r, edges_n, Er, En, ab, rb, vb = _prepare(X, Xn, S, law, nb)
     thesis = law_code == LAW_THESIS
     Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
-    lo_r, hi_r, k_r, st_r, inc_r, al_r = edge_list(Kr_p, Kr_i, Kr_v)
-    lo_n, hi_n, k_n, st_n, inc_n, al_n = edge_list(Kn_p, Kn_i, Kn_v)
-    Er = np.empty(3 * lo_r.shape[0])
-    En = np.empty(3 * lo_n.shape[0])
-    ab = _bounds(n, nb)
-    rb = _bounds(lo_r.shape[0], nb)
-    vb = _bounds(lo_n.shape[0], nb)
-    rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
+    lo_r, hi_r, k_r, st_r, inc_r, al_r = edges_r  # one by one: a parallel region takes no tuples
+    lo_n, hi_n, k_n, st_n, inc_n, al_n = edges_n
     flags = np.zeros(nb, dtype=np.bool_)
     step = first
     while step < stop:
-        formation_frame_jets(
-            rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
-        )
+        rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t0 + step * dt)
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
         for k in prange(nb):
             flags[k] = stage0(src, pf, Sf, C, rho_f_jet, Rf_jet, wf_jet, P, ab[k], ab[k + 1])
@@ -527,6 +522,4 @@ def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S
         if flags.any():
             break
         step += 1
-    if (step - first) % 2 == 1:  # the state is in b
-        a[:] = b
-    return step
+    return step  # the state is in Xn if step − first is odd (advance copies it)
