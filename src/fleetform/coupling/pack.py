@@ -15,8 +15,8 @@ instead of 2361); on a 32 × 31 grid 123 instead of 225 rows, with 11 296 entrie
 17 729. Each row is then multiplied by the reciprocal of its pivot, computed once here, instead of
 divided by the pivot (four divisions a row were the backward solve's time); x·(1/d) and x/d differ
 by at most one unit in the last place. Together, at n = 1000 on the ring, the solve went from 21
-to ≈ 12 ns per agent, and results differ from those of COLAMD with division in the rounding only:
-the thesis studies of Section 4.3 by at most 1.1·10⁻¹⁴ m in ρ over 30 s (docs/design.md).
+to ≈ 10 ns per agent, and results differ from those of COLAMD with division in the rounding only:
+the thesis studies of Section 4.3 by at most 8.4·10⁻¹⁵ m in ρ over 30 s (docs/design.md).
 
 The law tuple (all members always present, so the compiled loop has one signature and is cached):
 

@@ -30,7 +30,9 @@ BLOCK_MIN = 64
 
 
 def agent_threads(n: int, uncoupled: bool) -> int:
-    """Threads for a run of n agents: 1 when coupled, else min(CPUs, n // BLOCK_MIN), at least 1.
+    """Python threads for a run of n agents: 1 when coupled, else min(CPUs, n // BLOCK_MIN), at
+    least 1. (A coupled run's SIMD path cuts its agents into ``agent_threads(n, True)`` blocks on
+    numba's threads instead: sim/run.py, sim/simd_coupled.py.)
     A ``FLEETFORM_THREADS`` that is not a positive integer is refused (ParameterError), coupled or not."""
     env = os.environ.get("FLEETFORM_THREADS", "").strip()
     if env and not (env.isdigit() and int(env) > 0):
