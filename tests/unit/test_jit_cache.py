@@ -28,8 +28,8 @@ cases = [("single", thesis_single(duration=0.05, record_every=5, check_samples=1
          ("simd", bench_scenario(37, 30)),  # the agent-SIMD path: scalar code when compiled, vector when loaded
          # the coupled SIMD path in two agent blocks on numba's threads: a cached function calling a
          # parallel one crashed when loaded from the cache (numba #8578, sim/simd_coupled.py)
-         ("blocks_thesis", bench_scenario(131, 20, law="thesis", graph="grid")),
-         ("blocks_consensus", bench_scenario(131, 20, law="consensus"))]
+         ("blocks_thesis", bench_scenario(131, 20, law="thesis")),
+         ("blocks_consensus", bench_scenario(131, 20, law="consensus", graph="grid"))]
 arrays = {}
 for key, sc in cases:
     r = run(sc)
