@@ -3,8 +3,8 @@
 The thesis law solves K̃_ν û = Ũ (three times per control evaluation: for Ũ, Ũ̇, Ũ̈, each with
 three components). K̃ is constant, symmetric and in general indefinite (both thesis studies have
 negative eigenvalues), so it is factored once with SuperLU (scipy.sparse.linalg.splu, partial
-pivoting, minimum degree ordering on the structure of K̃ + K̃ᵀ): P_r K̃ P_c = L U. The compiled law then does two sparse triangular
-solves per right-hand side, O(nnz(L) + nnz(U)) — for a ring or a grid O(n), never the O(n²) of a
+pivoting, minimum degree ordering on the structure of K̃ + K̃ᵀ): P_r K̃ P_c = L U. The compiled
+law then does two sparse triangular solves per right-hand side, O(nnz(L) + nnz(U)) — for a ring or a grid O(n), never the O(n²) of a
 dense K̃⁻¹ (which is dense on a connected graph, docs/thesis-errata.md).
 
 Why minimum degree (``MMD_AT_PLUS_A``) and not COLAMD: a triangular solve is a chain of rows, each
@@ -13,9 +13,9 @@ height), not by the flops. K̃ is structurally symmetric, the case this ordering
 the 1000-agent ring COLAMD's chains are 681 rows long, minimum degree's 10 (2996 entries in L
 instead of 2361); on a 32 × 31 grid 123 instead of 225 rows, with 11 296 entries instead of
 17 729. Each row is then multiplied by the reciprocal of its pivot, computed once here, instead of
-divided by the pivot (four divisions a row were the backward solve's time); x·(1/d) and x/d differ
-by at most one unit in the last place. Together, at n = 1000 on the ring, the solve went from 21
-to ≈ 10 ns per agent, and results differ from those of COLAMD with division in the rounding only:
+divided by the pivot; x·(1/d) and x/d differ by at most one unit in the last place. Together
+with unsigned indices in the compiled rows, at n = 1000 on the ring, the solve went from 21 to
+≈ 10 ns per agent, and results differ from those of COLAMD with division in the rounding only:
 the thesis studies of Section 4.3 by at most 8.4·10⁻¹⁵ m in ρ over 30 s (docs/design.md).
 
 The law tuple (all members always present, so the compiled loop has one signature and is cached):

@@ -40,13 +40,12 @@ from ..control.quadrotor import (
     desired_direction,
     error_accelerations,
     error_rates,
-    pd_combine,
     position_errors,
+    saturated_pd,
     thrust_vector_acc_over_m,
     thrust_vector_over_m,
     thrust_vector_rate_over_m,
 )
-from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.so3 import (
     attitude_error_potential,
     minimal_tilt,
@@ -216,25 +215,11 @@ def _final(u, ud, udd, rho_r4, R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt):
 
 
 @njit(inline="always")
-def _uncoupled_law(rho_e, nu_e, Pt):
-    """(4.11) with p = 1: û = −k_ρ σ(ρ_e) − K_ν σ(ν_e)."""
-    return scale(1.0, pd_combine(Pt[2], Pt[7], sigma(rho_e, 1.0), sigma(nu_e, 1.0)))
-
-
-@njit(inline="always")
-def _uncoupled_law_rate(rho_e, nu_e, rho_ed, nu_ed, Pt):
-    """The first derivative of (4.11) along ρ̇_e, ν̇_e."""
-    _, sxd, _ = sigma_jet(rho_e, rho_ed, rho_ed, 1.0)
-    _, syd, _ = sigma_jet(nu_e, nu_ed, nu_ed, 1.0)
-    return scale(1.0, pd_combine(Pt[2], Pt[7], sxd, syd))
-
-
-@njit(inline="always")
-def _uncoupled_law_acc(rho_e, nu_e, rho_ed, nu_ed, rho_edd, nu_edd, Pt):
-    """The second derivative of (4.11)."""
-    _, _, sxdd = sigma_jet(rho_e, rho_ed, rho_edd, 1.0)
-    _, _, sydd = sigma_jet(nu_e, nu_ed, nu_edd, 1.0)
-    return scale(1.0, pd_combine(Pt[2], Pt[7], sxdd, sydd))
+def _shared_pd(x, xd, xdd, y, yd, ydd, Pt, order):
+    """The order-th derivative of −k_ρ σ(x) − K_ν σ(y) with p = 1 and the shared gains
+    (:func:`fleetform.control.quadrotor.saturated_pd`): the law (4.11) on the errors, (4.66) on
+    the generalized coordinates, and the consensus law's own terms."""
+    return saturated_pd(Pt[2], Pt[7], 1.0, x, xd, xdd, y, yd, ydd, order)
 
 
 @njit(inline="always")
@@ -243,11 +228,11 @@ def _controller(rho, nu, R, om, p, fr, Pt):
     sweep of ``control/quadrotor.py`` with every option off): (f, τ, ω_eᵀK_ωω_e, fault flag)."""
     jets, ref, bad0, rho_e, nu_e = _sweep0(rho, nu, R, p, fr, Pt)
     R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r = ref
-    u = _uncoupled_law(rho_e, nu_e, Pt)  # (4.11)
+    u = _shared_pd(rho_e, rho_e, rho_e, nu_e, nu_e, nu_e, Pt, 0)  # (4.11)
     h, f, a, rho_ed, nu_ed = _sweep1(u, jets[2], R, rho_e, nu_e, fr, Pt)
-    ud = _uncoupled_law_rate(rho_e, nu_e, rho_ed, nu_ed, Pt)
+    ud = _shared_pd(rho_e, rho_ed, rho_ed, nu_e, nu_ed, nu_ed, Pt, 1)
     hd, fd, rho_edd, nu_edd = _sweep2(u, ud, jets[3], R, om, h, f, a, rho_e, nu_e, rho_ed, nu_ed, fr, Pt)
-    udd = _uncoupled_law_acc(rho_e, nu_e, rho_ed, nu_ed, rho_edd, nu_edd, Pt)
+    udd = _shared_pd(rho_e, rho_ed, rho_edd, nu_e, nu_ed, nu_edd, Pt, 2)
     fF, tau, diss, bad, diag = _final(u, ud, udd, jets[4], R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt)
     fd_, om_d, omd_d, R_e, om_e, V = diag
     s_row = (

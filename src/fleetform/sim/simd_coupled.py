@@ -38,7 +38,6 @@ from numba import prange
 
 from .._jit import njit
 from ..control.coupling import LAW_CONSENSUS, LAW_THESIS, _csr_row_apply, _sigma_order, solve_factored
-from ..control.quadrotor import saturated_pd
 from ..geometry.vec import store3
 from ..vehicles import layout as L
 from .blocks import BLOCK_MIN
@@ -58,6 +57,7 @@ from .simd import (
     _put3,
     _put9,
     _reference_position,
+    _shared_pd,
     _store,
     _sweep0,
     _sweep1,
@@ -65,7 +65,7 @@ from .simd import (
     uniform_fleet,
 )
 
-__all__ = ["BLOCK_MIN", "NC", "advance", "advance_blocks", "eligible"]
+__all__ = ["BLOCK_MIN", "NC", "advance", "advance_blocks", "advance_one_block", "eligible"]
 
 # numba issue #8578 (open): a cached function that calls a parallel one (simulate calls advance)
 # does not start numba's thread pool when it is loaded from the cache, and its first parallel
@@ -210,11 +210,10 @@ def _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, order, lo, hi):
     lo … hi − 1, x and y the jets in S's columns cx, cy (:func:`fleetform.control.quadrotor.saturated_pd`)."""
     for i in range(lo, hi):
         o = UNS * i
-        u = saturated_pd(
-            Pt[2], Pt[7], 1.0,
+        u = _shared_pd(
             _get3(Sf, _col(o, cx)), _get3(Sf, _col(o, cx + 3)), _get3(Sf, _col(o, cx + 6)),
             _get3(Sf, _col(o, cy)), _get3(Sf, _col(o, cy + 3)), _get3(Sf, _col(o, cy + 6)),
-            order,
+            Pt, order,
         )  # fmt: skip
         _put3(Df, _col(dstride * i, dcol), u)
 
@@ -459,9 +458,17 @@ def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, bl
     thesis: the solve) and stage 1 | … | stage 3."""
     if blocks > 1:
         step = advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks)
-        if (step - first) % 2 == 1:  # the state is in Xn. Copied here: in the parallel function numba's
-            X[:] = Xn  # dead-code pass dropped the copy into a view of X (X stayed a step behind)
-        return step
+    else:
+        step = advance_one_block(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C)
+    if (step - first) % 2 == 1:  # the state is in Xn. Copied here: in the parallel function numba's
+        X[:] = Xn  # dead-code pass dropped the copy into a view of X (X stayed a step behind)
+    return step
+
+
+@njit
+def advance_one_block(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C):
+    """:func:`advance` in one block, without parallel regions; returns the step reached, the state
+    in Xn if step − first is odd (advance copies it)."""
     a, b, Sf, wf, edges_r, edges_n, Er, En, ab, rb, vb = _prepare(X, Xn, S, law, 1)
     thesis = law_code == LAW_THESIS
     Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
@@ -484,15 +491,13 @@ def advance(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, bl
         if bad:
             break
         step += 1
-    if (step - first) % 2 == 1:  # the state is in b
-        a[:] = b
     return step
 
 
 @njit(nogil=True, parallel=True)
 def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S, C, blocks):
-    """:func:`advance` in ``blocks`` ≥ 2 agent blocks side by side on numba's threads (called by it,
-    which copies the state back from Xn after an odd number of steps): every stage
+    """:func:`advance` in ``blocks`` ≥ 2 agent blocks side by side on numba's threads (it returns the
+    step reached, the state in Xn if step − first is odd; advance copies it): every stage
     is one parallel region over the blocks (the solve of the thesis law runs between them). The
     regions take their arrays one by one: a parallel region takes no tuple of arrays."""
     nb = blocks
@@ -522,4 +527,4 @@ def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S
         if flags.any():
             break
         step += 1
-    return step  # the state is in Xn if step − first is odd (advance copies it)
+    return step
