@@ -29,7 +29,7 @@ from .._jit import njit
 from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.vec import load3, load9, store3
 from ..vehicles import layout as L
-from .quadrotor import saturated_pd
+from .quadrotor import runtime_order, saturated_pd_at
 
 LAW_NONE = 0
 LAW_THESIS = 1
@@ -108,11 +108,11 @@ def _thesis_agent(law, P, S, order, i):
     store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
     store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
     row = S[i]
-    Ut = saturated_pd(
+    Ut = saturated_pd_at(
         P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
         load3(row, L.S_GEN), load3(row, L.S_GEN + 3), load3(row, L.S_GEN + 6),
         load3(row, L.S_GEN + 9), load3(row, L.S_GEN + 12), load3(row, L.S_GEN + 15),
-        order,
+        runtime_order(order),
     )  # fmt: skip
     store3(row, L.S_UT + o3, Ut)
 
@@ -121,11 +121,11 @@ def _thesis_agent(law, P, S, order, i):
 def _consensus_own(P, S, order, i, w):
     """w[i] = the agent's own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i), order-th derivative."""
     row = S[i]
-    u = saturated_pd(
+    u = saturated_pd_at(
         P[i, L.P_KRHO], load9(P[i], L.P_KNU), P[i, L.P_PSAT],
         load3(row, L.S_RHO_E), load3(row, L.S_RHO_E + 3), load3(row, L.S_RHO_E + 6),
         load3(row, L.S_NU_E), load3(row, L.S_NU_E + 3), load3(row, L.S_NU_E + 6),
-        order,
+        runtime_order(order),
     )  # fmt: skip
     for c in range(3):
         w[i, c] = u[c]
@@ -163,6 +163,12 @@ def _sigma_order(x, xd, xdd, p, order):
     return s1 if order == 1 else s2
 
 
+@njit  # called, not inlined: the general loop's edge terms share one compiled copy (compile time)
+def sigma_order_at(x, xd, xdd, p, order):
+    """:func:`_sigma_order` with the order a run-time value (:func:`runtime_order`)."""
+    return _sigma_order(x, xd, xdd, p, order)
+
+
 @njit(inline="always")
 def _diff3(S, i, j, col):
     return (S[i, col] - S[j, col], S[i, col + 1] - S[j, col + 1], S[i, col + 2] - S[j, col + 2])
@@ -177,12 +183,12 @@ def _edge_terms(ptr, idx, val, S, P, col, order, w):
             j = idx[q]
             if j <= i:
                 continue
-            s = _sigma_order(
+            s = sigma_order_at(
                 _diff3(S, i, j, col),
                 _diff3(S, i, j, col + 3),
                 _diff3(S, i, j, col + 6),
                 P[i, L.P_PSAT],
-                order,
+                runtime_order(order),
             )
             k = val[q]
             for c in range(3):

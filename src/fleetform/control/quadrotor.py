@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import njit
 from ..geometry.saturation import sigma, sigma_jet
 from ..geometry.so3 import (
@@ -390,6 +392,28 @@ def saturated_pd(k_rho, K_nu, p, x, xd, xdd, y, yd, ydd, order):
     return pd_combine(k_rho, K_nu, sx, sy)
 
 
+@njit  # called, not inlined: the general loop's laws share one compiled copy (compile time)
+def saturated_pd_at(k_rho, K_nu, p, x, xd, xdd, y, yd, ydd, order):
+    """:func:`saturated_pd` with the order a run-time value (:func:`runtime_order`): one compiled
+    copy for every law and order of the general loop instead of one per caller and order (numba
+    specializes a literal order). The same values: order 1 and 2 both take theirs from one
+    σ-jet, as :func:`saturated_pd` does for each."""
+    if order == 0:
+        return pd_combine(k_rho, K_nu, sigma(x, p), sigma(y, p))
+    _, x1, x2 = sigma_jet(x, xd, xdd, p)
+    _, y1, y2 = sigma_jet(y, yd, ydd, p)
+    if order == 1:
+        return pd_combine(k_rho, K_nu, x1, y1)
+    return pd_combine(k_rho, K_nu, x2, y2)
+
+
+@njit(inline="always")
+def runtime_order(order):
+    """A derivative order as a run-time int64: a literal argument compiles its callee once per
+    value (numba types constants as literals)."""
+    return np.int64(order)
+
+
 @njit(inline="always")
 def pd_combine(k_rho, K_nu, sx, sy):
     """−k_ρ sx − K_ν sy: (4.11) (or one of its derivatives) from σ(ρ_e) and σ(ν_e) (or theirs)."""
@@ -400,7 +424,7 @@ def pd_combine(k_rho, K_nu, sx, sy):
 def law_uncoupled(i, P, S, order):
     """Single-agent law (4.11): û^(order) = d^order/dt^order [−k_ρ σ(ρ_e) − K_ν σ(ν_e)]."""
     row = S[i]
-    u = saturated_pd(
+    u = saturated_pd_at(
         P[i, L.P_KRHO],
         load9(P[i], L.P_KNU),
         P[i, L.P_PSAT],
@@ -410,6 +434,6 @@ def law_uncoupled(i, P, S, order):
         load3(row, L.S_NU_E),
         load3(row, L.S_NU_E + 3),
         load3(row, L.S_NU_E + 6),
-        order,
+        runtime_order(order),
     )
     store3(row, L.S_U + 3 * order, u)

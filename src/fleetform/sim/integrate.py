@@ -168,7 +168,7 @@ def _disturbance(dist, i, t):
     return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
 
 
-@njit(inline="always")
+@njit  # called, not inlined: rk4_agent's four stages share one compiled copy (compile time)
 def _agent_derivative(x, P_i, f, tau, F_ext, tau_ext, a, dx):
     """(4.1) for one agent's row (the dissipation rate from its diagnostics ``a``) and the optional
     appended state blocks when the state has them: the rotors with the mixer, the on-board

@@ -103,6 +103,13 @@ def _col(o, col):
 
 
 @njit(inline="always")
+def _u(c):
+    """A column as an unsigned run-time value: a literal int argument would compile its callee
+    once per value (numba types constants as literals), and unsigned + signed is a float."""
+    return np.uint64(c)
+
+
+@njit(inline="always")
 def _shape(pf, i):
     q = U3 * i
     return (pf[q], pf[q + U1], pf[q + U2])
@@ -207,15 +214,17 @@ def stage3(src, dst, pf, Sf, Cf, rfj, Rfj, wfj, P, dt, lo, hi):
 @njit(inline="always")
 def _pd_rows(Sf, Df, dstride, dcol, Pt, cx, cy, order, lo, hi):
     """D[i, dcol:dcol+3] = the order-th derivative of −k_ρ σ(x_i) − K_ν σ(y_i) (p = 1) for agents
-    lo … hi − 1, x and y the jets in S's columns cx, cy (:func:`fleetform.control.quadrotor.saturated_pd`)."""
+    lo … hi − 1, x and y the jets in S's columns cx, cy (:func:`fleetform.control.quadrotor.saturated_pd`).
+    dstride, dcol, cx, cy: unsigned (:func:`_u`), so that each pd_rows compiles once for both laws."""
     for i in range(lo, hi):
-        o = UNS * i
+        ox = UNS * i + cx
+        oy = UNS * i + cy
         u = _shared_pd(
-            _get3(Sf, _col(o, cx)), _get3(Sf, _col(o, cx + 3)), _get3(Sf, _col(o, cx + 6)),
-            _get3(Sf, _col(o, cy)), _get3(Sf, _col(o, cy + 3)), _get3(Sf, _col(o, cy + 6)),
+            _get3(Sf, ox), _get3(Sf, ox + U3), _get3(Sf, ox + U6),
+            _get3(Sf, oy), _get3(Sf, oy + U3), _get3(Sf, oy + U6),
             Pt, order,
         )  # fmt: skip
-        _put3(Df, _col(dstride * i, dcol), u)
+        _put3(Df, dstride * i + dcol, u)
 
 
 @njit
@@ -255,7 +264,7 @@ def thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, order, lo, hi):
         i = np.int64(u)
         store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
         store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
-    _pd_all(Sf, Sf, UNS, L.S_UT + o3, _params(P[0]), L.S_GEN, L.S_GEN + 9, order, lo, hi)
+    _pd_all(Sf, Sf, UNS, _u(L.S_UT + o3), _params(P[0]), _u(L.S_GEN), _u(L.S_GEN + 9), order, lo, hi)
 
 
 @njit
@@ -349,7 +358,7 @@ def consensus_terms(Sf, P, order, lo_r, hi_r, lo_n, hi_n, Er, En, wf, lo, hi, el
     """The consensus law's independent parts: the own terms −k_ρ σ(ρ_i) − K_ν σ(ν_i) of agents
     lo … hi − 1 into w, σ(ρ_i − ρ_j) of the position edges elo_r … ehi_r − 1 (ends lo_r, hi_r)
     into E_ρ and σ(ν_i − ν_j) of the velocity edges elo_n … ehi_n − 1 into E_ν (order-th derivatives)."""
-    _pd_all(Sf, wf, U3, 0, _params(P[0]), L.S_RHO_E, L.S_NU_E, order, lo, hi)
+    _pd_all(Sf, wf, U3, _u(0), _params(P[0]), _u(L.S_RHO_E), _u(L.S_NU_E), order, lo, hi)
     _edge_sigmas(Sf, lo_r, hi_r, L.S_RHO_E, order, Er, elo_r, ehi_r)
     _edge_sigmas(Sf, lo_n, hi_n, L.S_NU_E, order, En, elo_n, ehi_n)
 
