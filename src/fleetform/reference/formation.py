@@ -17,7 +17,7 @@ import numpy as np
 from .._jit import njit
 from ..geometry.so3 import exp_so3
 from ..geometry.vec import load3, load9, matvec, skew
-from .signals import signal_jet
+from .signals import signal_jet_inline
 
 #: binomial coefficients C(k, j) for k, j ≤ 5
 BINOM = np.array([[1, 0, 0, 0, 0, 0],
@@ -27,7 +27,8 @@ BINOM = np.array([[1, 0, 0, 0, 0, 0],
                   [1, 4, 6, 4, 1, 0],
                   [1, 5, 10, 10, 5, 1]], dtype=np.float64)  # fmt: skip
 
-#: number of derivative rows kept for positions (value … 4th derivative)
+#: number of derivative rows kept for positions (value … 4th derivative); formation_frame_jets
+#: writes its rows one by one for this value
 NPOS = 5
 
 
@@ -83,24 +84,36 @@ def formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet
     psi_jet (NPOS, 1), Rf_jet (NPOS, 9) = R_f … R_f⁽⁴⁾, wf_jet (NPOS−1, 3) = ω_f … ω_f⁽³⁾
     (rad/s, in F) and W_jet (NPOS−1, 9) = S(ω_f) … S(ω_f⁽³⁾).
     """
-    signal_jet(rho_f_par, t, NPOS - 1, rho_f_jet)
-    signal_jet(psi_par, t, NPOS - 1, psi_jet)
+    # the orders are constants, each call inlined and its loops unrolled (at n = 1 the frame is
+    # most of a step of the agent-SIMD path); the same operations in the same order as loops
+    signal_jet_inline(rho_f_par, t, NPOS - 1, rho_f_jet)
+    signal_jet_inline(psi_par, t, NPOS - 1, psi_jet)
     a = (axis[0], axis[1], axis[2])
     psi = psi_jet[0, 0]
     R0 = exp_so3((psi * a[0], psi * a[1], psi * a[2]))
     for e in range(9):
         Rf_jet[0, e] = R0[e]
-    for k in range(NPOS - 1):
-        w = psi_jet[k + 1, 0]
-        wf_jet[k, 0] = w * a[0]
-        wf_jet[k, 1] = w * a[1]
-        wf_jet[k, 2] = w * a[2]
-        S = skew((wf_jet[k, 0], wf_jet[k, 1], wf_jet[k, 2]))
-        for e in range(9):
-            W_jet[k, e] = S[e]
-    for k in range(NPOS - 1):
-        # R_f^(k+1) = d^k/dt^k (R_f S(ω_f))
-        leibniz_matmat(Rf_jet, W_jet, k, Rf_jet[k + 1])
+    _omega_row(psi_jet, a, 0, wf_jet, W_jet)
+    _omega_row(psi_jet, a, 1, wf_jet, W_jet)
+    _omega_row(psi_jet, a, 2, wf_jet, W_jet)
+    _omega_row(psi_jet, a, 3, wf_jet, W_jet)
+    # R_f^(k+1) = d^k/dt^k (R_f S(ω_f)), k = 0 … NPOS − 2
+    leibniz_matmat(Rf_jet, W_jet, 0, Rf_jet[1])
+    leibniz_matmat(Rf_jet, W_jet, 1, Rf_jet[2])
+    leibniz_matmat(Rf_jet, W_jet, 2, Rf_jet[3])
+    leibniz_matmat(Rf_jet, W_jet, 3, Rf_jet[4])
+
+
+@njit(inline="always")
+def _omega_row(psi_jet, a, k, wf_jet, W_jet):
+    """Row k of the ω_f and S(ω_f) jets: ω_f^(k) = ψ^(k+1) a."""
+    w = psi_jet[k + 1, 0]
+    wf_jet[k, 0] = w * a[0]
+    wf_jet[k, 1] = w * a[1]
+    wf_jet[k, 2] = w * a[2]
+    S = skew((wf_jet[k, 0], wf_jet[k, 1], wf_jet[k, 2]))
+    for e in range(9):
+        W_jet[k, e] = S[e]
 
 
 @njit

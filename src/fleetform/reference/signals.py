@@ -183,6 +183,14 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
     Allocates nothing. The sinusoid uses a w^j sin(w t + φ + jπ/2), with the phase shift taken
     exactly by cycling through sin, cos, −sin, −cos.
     """
+    signal_jet_inline(params, t, order, out)
+
+
+@njit(inline="always")
+def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray) -> None:
+    """:func:`signal_jet` inlined into its caller: with a constant ``order`` LLVM unrolls the loop
+    over the derivatives and picks each one's sin/cos term at compile time (the formation frame,
+    evaluated once per step). The same operations in the same order."""
     m = params.shape[0]
     if params.shape[1] != NPAR:
         raise ParameterError("signal_jet: params must have shape (m, NPAR=17)")
