@@ -10,9 +10,8 @@ from __future__ import annotations
 
 from .._jit import njit
 from ..control.coupling import coupled_law
-from ..control.quadrotor import final_sweep, law_uncoupled, sweep0, sweep1, sweep2
-from ..vehicles import layout as L
-from .integrate import frame_at
+from ..control.quadrotor import law_uncoupled
+from .integrate import PART_FINAL, PART_SWEEP1, PART_SWEEP2, agent_after_reference, agent_reference, frame_at
 
 
 @njit
@@ -28,25 +27,26 @@ def _law(law_code, law, P, S, order):
 def stage(k, law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """Stage k of the controller at time t: 0, 1, 2 (sweep k of every agent, then the law's û^(k))
     or 3 (the final sweeps). Returns (fault code, agent)."""
+    # the sweeps through the general loop's compiled per-agent functions (integrate.py), not inlined
+    # here again: the safety filter's compile shares them
     rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = X.shape[0]
     if k == 0:
         for i in range(n):
-            code = sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+            code = agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A)  # sets A_STATUS
             if code != 0:
-                A[i, L.A_STATUS] = code
                 return code, i
     elif k == 1:
         for i in range(n):
-            sweep1(i, X, P, Rf_jet, wf_jet, S)
+            agent_after_reference(PART_SWEEP1, i, X, P, Rf_jet, wf_jet, S, U, A)
     elif k == 2:
         for i in range(n):
-            sweep2(i, X, P, Rf_jet, wf_jet, S)
+            agent_after_reference(PART_SWEEP2, i, X, P, Rf_jet, wf_jet, S, U, A)
     else:
         first = 0
         agent = -1
         for i in range(n):
-            code = final_sweep(i, X, P, Rf_jet, S, U, A)
+            code = agent_after_reference(PART_FINAL, i, X, P, Rf_jet, wf_jet, S, U, A)
             if code != 0 and first == 0:
                 first = code
                 agent = i
