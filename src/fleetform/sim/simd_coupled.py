@@ -49,6 +49,7 @@ from .simd import (
     U6,
     UNS,
     UNX,
+    _at,
     _final,
     _frame,
     _integrate,
@@ -98,11 +99,6 @@ def _get9(Xf, o):
 
 
 @njit(inline="always")
-def _col(o, col):
-    return o + np.uint64(col)
-
-
-@njit(inline="always")
 def _u(c):
     """A column as an unsigned run-time value: a literal int argument would compile its callee
     once per value (numba types constants as literals), and unsigned + signed is a float."""
@@ -130,15 +126,15 @@ def stage0(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
     for i in range(lo, hi):
         o = UNX * i
         _, ref, b, rho_e, nu_e = _sweep0(
-            _get3(src, o), _get3(src, _col(o, L.NU)), _get9(src, _col(o, L.ROT)), _shape(pf, i), fr, Pt
+            _get3(src, o), _get3(src, _at(o, L.NU)), _get9(src, _at(o, L.ROT)), _shape(pf, i), fr, Pt
         )
         os_ = UNS * i
-        _put3(Sf, _col(os_, L.S_RHO_E), rho_e)
-        _put3(Sf, _col(os_, L.S_NU_E), nu_e)
+        _put3(Sf, _at(os_, L.S_RHO_E), rho_e)
+        _put3(Sf, _at(os_, L.S_NU_E), nu_e)
         oc = UNC * i
-        _put9(Cf, _col(oc, C_RR), ref[0])
-        _put3(Cf, _col(oc, C_OMR), ref[1])
-        _put3(Cf, _col(oc, C_OMDR), ref[2])
+        _put9(Cf, _at(oc, C_RR), ref[0])
+        _put3(Cf, _at(oc, C_OMR), ref[1])
+        _put3(Cf, _at(oc, C_OMDR), ref[2])
         bad = bad | b
     return bad
 
@@ -151,15 +147,15 @@ def stage1(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
         os_ = UNS * i
         rho_rdd = _reference_position(fr[0][2], fr[1][2], _shape(pf, i))
         h, f, a, rho_ed, nu_ed = _sweep1(
-            _get3(Sf, _col(os_, L.S_U)), rho_rdd, _get9(src, _col(UNX * i, L.ROT)),
-            _get3(Sf, _col(os_, L.S_RHO_E)), _get3(Sf, _col(os_, L.S_NU_E)), fr, Pt,
+            _get3(Sf, _at(os_, L.S_U)), rho_rdd, _get9(src, _at(UNX * i, L.ROT)),
+            _get3(Sf, _at(os_, L.S_RHO_E)), _get3(Sf, _at(os_, L.S_NU_E)), fr, Pt,
         )  # fmt: skip
-        _put3(Sf, _col(os_, L.S_RHO_E + 3), rho_ed)
-        _put3(Sf, _col(os_, L.S_NU_E + 3), nu_ed)
+        _put3(Sf, _at(os_, L.S_RHO_E + 3), rho_ed)
+        _put3(Sf, _at(os_, L.S_NU_E + 3), nu_ed)
         oc = UNC * i
-        _put3(Cf, _col(oc, C_H), h)
-        Cf[_col(oc, C_F)] = f
-        _put3(Cf, _col(oc, C_A), a)
+        _put3(Cf, _at(oc, C_H), h)
+        Cf[_at(oc, C_F)] = f
+        _put3(Cf, _at(oc, C_A), a)
 
 
 @njit
@@ -172,15 +168,15 @@ def stage2(src, pf, Sf, Cf, rfj, Rfj, wfj, P, lo, hi):
         oc = UNC * i
         rho_rddd = _reference_position(fr[0][3], fr[1][3], _shape(pf, i))
         hd, _, rho_edd, nu_edd = _sweep2(
-            _get3(Sf, _col(os_, L.S_U)), _get3(Sf, _col(os_, L.S_U + 3)), rho_rddd,
-            _get9(src, _col(o, L.ROT)), _get3(src, _col(o, L.OMEGA)),
-            _get3(Cf, _col(oc, C_H)), Cf[_col(oc, C_F)], _get3(Cf, _col(oc, C_A)),
-            _get3(Sf, _col(os_, L.S_RHO_E)), _get3(Sf, _col(os_, L.S_NU_E)),
-            _get3(Sf, _col(os_, L.S_RHO_E + 3)), _get3(Sf, _col(os_, L.S_NU_E + 3)), fr, Pt,
+            _get3(Sf, _at(os_, L.S_U)), _get3(Sf, _at(os_, L.S_U + 3)), rho_rddd,
+            _get9(src, _at(o, L.ROT)), _get3(src, _at(o, L.OMEGA)),
+            _get3(Cf, _at(oc, C_H)), Cf[_at(oc, C_F)], _get3(Cf, _at(oc, C_A)),
+            _get3(Sf, _at(os_, L.S_RHO_E)), _get3(Sf, _at(os_, L.S_NU_E)),
+            _get3(Sf, _at(os_, L.S_RHO_E + 3)), _get3(Sf, _at(os_, L.S_NU_E + 3)), fr, Pt,
         )  # fmt: skip
-        _put3(Sf, _col(os_, L.S_RHO_E + 6), rho_edd)
-        _put3(Sf, _col(os_, L.S_NU_E + 6), nu_edd)
-        _put3(Cf, _col(oc, C_HD), hd)
+        _put3(Sf, _at(os_, L.S_RHO_E + 6), rho_edd)
+        _put3(Sf, _at(os_, L.S_NU_E + 6), nu_edd)
+        _put3(Cf, _at(oc, C_HD), hd)
 
 
 @njit
@@ -196,10 +192,10 @@ def stage3(src, dst, pf, Sf, Cf, rfj, Rfj, wfj, P, dt, lo, hi):
         x = _load(src, o)
         rho_r4 = _reference_position(fr[0][4], fr[1][4], _shape(pf, i))
         f, tau, diss, b, _ = _final(
-            _get3(Sf, _col(os_, L.S_U)), _get3(Sf, _col(os_, L.S_U + 3)), _get3(Sf, _col(os_, L.S_U + 6)),
+            _get3(Sf, _at(os_, L.S_U)), _get3(Sf, _at(os_, L.S_U + 3)), _get3(Sf, _at(os_, L.S_U + 6)),
             rho_r4, x[6:15], x[15:18],
-            _get9(Cf, _col(oc, C_RR)), _get3(Cf, _col(oc, C_OMR)), _get3(Cf, _col(oc, C_OMDR)),
-            _get3(Cf, _col(oc, C_H)), _get3(Cf, _col(oc, C_HD)), _get3(Sf, _col(os_, L.S_RHO_E)), fr, Pt,
+            _get9(Cf, _at(oc, C_RR)), _get3(Cf, _at(oc, C_OMR)), _get3(Cf, _at(oc, C_OMDR)),
+            _get3(Cf, _at(oc, C_H)), _get3(Cf, _at(oc, C_HD)), _get3(Sf, _at(os_, L.S_RHO_E)), fr, Pt,
         )  # fmt: skip
         y, s = _integrate(x, f, tau, diss, Pt, dt)
         _store(dst, o, y)
@@ -317,8 +313,8 @@ def _diff3(Sf, oi, oj):
 def _edge_sigma(Sf, elo, ehi, col, order, Ef, lo, hi):
     """E[e] = σ^(order)(x_i − x_j) (p = 1) of edges e = (i, j) lo … hi − 1, x the jet in S's column col."""
     for e in range(lo, hi):
-        oi = _col(UNS * elo[e], col)
-        oj = _col(UNS * ehi[e], col)
+        oi = _at(UNS * elo[e], col)
+        oj = _at(UNS * ehi[e], col)
         s = _sigma_order(
             _diff3(Sf, oi, oj), _diff3(Sf, oi + U3, oj + U3), _diff3(Sf, oi + U6, oj + U6), 1.0, order
         )
@@ -394,8 +390,8 @@ def consensus_sum(Sf, order, k_r, start_r, inc_r, at_lo_r, k_n, start_n, inc_n, 
         u = _incident(k_r, start_r, inc_r, at_lo_r, Er, a, u)
         u = _incident(k_n, start_n, inc_n, at_lo_n, En, a, u)
         os_ = UNS * a
-        _put3(Sf, _col(os_, L.S_UT + o3), u)
-        _put3(Sf, _col(os_, L.S_U + o3), u)
+        _put3(Sf, _at(os_, L.S_UT + o3), u)
+        _put3(Sf, _at(os_, L.S_U + o3), u)
 
 
 @njit(inline="always")
