@@ -37,7 +37,10 @@ _llvm.set_option("", "-vectorize-scev-check-threshold=1000")
 
 import numba  # noqa: E402
 
-__all__ = ["announce_if_cold", "cache_is_cold", "njit", "package_stamp"]
+__all__ = ["announce_if_cold", "cache_is_cold", "first_calls", "njit", "overload_counts", "package_stamp"]
+
+#: every dispatcher made by :func:`njit`, for :func:`overload_counts`
+_DISPATCHERS: list = []
 
 COMPILING_MESSAGE = "compiling (first run only)…"
 
@@ -69,6 +72,8 @@ def package_stamp(root: str) -> str:
 def _stamped(dispatcher):
     """Key ``dispatcher``'s cache entries to :func:`package_stamp` of its top-level package as well
     as to its own file (numba's stamp), so an edited helper in another module recompiles."""
+    if hasattr(dispatcher, "overloads"):
+        _DISPATCHERS.append(dispatcher)
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     stamp = getattr(cache_file, "_source_stamp", None)
     if stamp is None:  # no cache: NUMBA_DISABLE_JIT (a plain function), or cache=False
@@ -96,6 +101,18 @@ def cache_is_cold(*dispatchers) -> bool:
         if not index:
             return True
     return False
+
+
+def overload_counts() -> dict[str, int]:
+    """{module.qualname: number of compiled signatures} of every :func:`njit` function imported so far
+    (compiled in this process or loaded from the cache). Empty with the JIT off."""
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.overloads) for d in _DISPATCHERS}
+
+
+def first_calls(before: dict[str, int]) -> list[str]:
+    """The functions that gained a compiled signature since ``before`` (an :func:`overload_counts`):
+    in a real-time loop each is a stall (a compile takes seconds, a cache load tens of ms)."""
+    return sorted(k for k, c in overload_counts().items() if c > before.get(k, 0))
 
 
 _announced = False

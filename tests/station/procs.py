@@ -37,3 +37,13 @@ def killed_after(procs):
         for p in procs:
             p.kill()
             p.wait()
+
+
+def nothing_compiled_in_flight(stats) -> None:
+    """No numba function compiled (or loaded from the cache) inside a real-time loop, the
+    station's or a vehicle's: each is a stall (a cold ESKF compile on the first detection held
+    the station 4-5 s and its vehicles' watchdogs landed them)."""
+    if "station" in stats:  # absent: a station killed (SIGKILL) before it wrote its record
+        assert stats["station"]["compiled_in_flight"] == [], stats["station"]
+    for nm, v in stats["vehicles"].items():
+        assert v["compiled_in_flight"] == [], (nm, v)

@@ -21,7 +21,7 @@ import time
 import numpy as np
 import pytest
 from ports import free_base
-from procs import killed_after, started
+from procs import killed_after, nothing_compiled_in_flight, started
 
 from fleetform.api import load
 from fleetform.scenarios.files import save
@@ -45,7 +45,9 @@ def _scenario(duration: float, port: int, **net):
 def _flight(tmp_path, sc, kills=()):
     out = tmp_path / "flight"
     code = fly_mod.fly(sc, out, kills=kills)
-    return code, SimResult.from_netcdf(out / "result.nc"), json.loads((out / "flight.json").read_text())
+    stats = json.loads((out / "flight.json").read_text())
+    nothing_compiled_in_flight(stats)
+    return code, SimResult.from_netcdf(out / "result.nc"), stats
 
 
 def _rho(res):

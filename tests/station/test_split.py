@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 from ports import free_base
+from procs import nothing_compiled_in_flight
 
 from fleetform.api import load
 from fleetform.sim.result import SimResult
@@ -27,6 +28,7 @@ def flown(tmp_path, sc):
     code = fly_mod.fly(sc, out)
     stats = json.loads((out / "flight.json").read_text())
     assert code == 0, stats
+    nothing_compiled_in_flight(stats)
     return SimResult.from_netcdf(out / "result.nc"), stats
 
 

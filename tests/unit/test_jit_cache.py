@@ -112,3 +112,24 @@ def test_an_edited_helper_recompiles_its_callers(tmp_path):
     stamped, stamped_hit, plain, plain_hit = call(5.0)  # the helper edited
     assert (stamped, stamped_hit) == (6.0, False)  # recompiled with the new helper
     assert (plain, plain_hit) == (2.0, True), "numba now tracks helpers; fleetform._jit._stamped may go"
+
+
+def test_first_calls_name_what_a_loop_compiled():
+    """overload_counts/first_calls (the station's and vehicles' in-flight watch): a function's first
+    call in the process is reported, a second call with the same types is not, new types are."""
+    from fleetform._jit import first_calls, njit, overload_counts
+
+    @njit(cache=False)
+    def twice(x):
+        return 2 * x
+
+    name = f"{twice.py_func.__module__}.{twice.py_func.__qualname__}"
+    before = overload_counts()
+    assert before[name] == 0 and first_calls(before) == []
+    twice(1.0)
+    assert first_calls(before) == [name]
+    again = overload_counts()
+    twice(2.0)
+    assert first_calls(again) == []
+    twice(np.arange(3))
+    assert first_calls(again) == [name]

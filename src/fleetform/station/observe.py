@@ -12,6 +12,12 @@ hold of the IMU, as the filter does between samples). Detections are identified 
 ``last_seen`` (n,) is the latest capture time the observer applied per agent (inside its χ² gate):
 the station's localization-lost watch, so an estimate that lost its agent, whose detections all
 fall outside the gate, makes the station hold and land instead of flying on.
+
+Nothing is compiled or imported mid-flight: the constructor rehearses a scratch copy of itself
+(same configuration, same identification rule) through IMU samples, a late detection (the
+roll-back and the compiled re-propagation of the ESKF) and an estimate, before the station says
+it is ready. On a cold numba cache that compile took 4–5 s on the first detection; the station
+missed every control instant meanwhile, the vehicles' watchdogs held and landed them.
 """
 
 from __future__ import annotations
@@ -60,7 +66,7 @@ def check_timeouts(scenario, net) -> None:
 
 
 class StationObserver:
-    def __init__(self, scenario, tick: float, X0: np.ndarray):
+    def __init__(self, scenario, tick: float, X0: np.ndarray, rehearse: bool = True):
         from ..estimation.observer import Observer, ObserverConfig
         from ..sim.measured import _identifier
 
@@ -82,6 +88,28 @@ class StationObserver:
         self.last_seen = np.zeros(n)
         self.applied = 0
         self.imu_count = 0
+        if rehearse:
+            StationObserver(scenario, tick, X0, rehearse=False)._rehearsal(X0)
+
+    def _rehearsal(self, X0: np.ndarray) -> None:
+        """Run this (scratch) observer through every path a flight takes, on the initial state held
+        still: IMU samples of 4 ticks, one detection per agent captured between ticks 1 and 2
+        (delayed: roll-back and re-propagation), one captured at tick 4 (on arrival), estimates."""
+        n, tick = self.n, self.tick
+        R0 = X0[:, L.ROT : L.ROT + 9].reshape(n, 3, 3)
+        yaw = np.arctan2(R0[:, 1, 0], R0[:, 0, 0])
+        rho0 = X0[:, L.RHO : L.RHO + 3]
+        ids = np.arange(n)
+        for j in range(1, 5):
+            for i in range(n):
+                self.take_imu(i, j * tick, *self.held[i])
+            if j == 2:
+                self.take_detection(Detections(np.full(n, 1.5 * tick), np.full(n, 2 * tick), rho0, yaw, ids))
+            self.advance(j * tick)
+        self.take_detection(Detections(np.full(n, 4 * tick), np.full(n, 4 * tick), rho0, yaw, ids))
+        self.advance(4 * tick)
+        self.estimate(3.5 * tick, ids)
+        self.estimate(4.5 * tick, ids)
 
     def take_imu(self, i: int, t: float, gyro, accel) -> None:
         j = int(round(t / self.tick))

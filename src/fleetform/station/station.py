@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from .._jit import first_calls, overload_counts
 from ..control.controller import Controller, FleetState
 from ..errors import ControllerFault, ParameterError
 from ..reference.external import ExternalReference
@@ -199,6 +200,7 @@ class Station:
         fresh = np.zeros((K + 1, n), dtype=bool)
         commanding, fault, k = True, None, 0
         last_status = last_announce = 0.0
+        compiled = overload_counts()  # what the flight loop then compiles or loads is a stall
         try:
             for k in range(K + 1):
                 tk = k * self.T
@@ -269,6 +271,10 @@ class Station:
         finally:
             if status:
                 print(file=sys.stderr)
+            in_flight = first_calls(compiled)
+            if in_flight:
+                print(f"station: compiled during the flight (a stall each): {', '.join(in_flight)}",
+                      file=sys.stderr, flush=True)  # fmt: skip
             c = self.end.receiver.counts
             if record_path is not None:
                 save_record(
@@ -281,7 +287,7 @@ class Station:
                     loc_events=np.array([e[1] for e in self.loc_events], dtype=str),
                     detections=np.array(0 if self.observer is None else self.observer.applied),
                     imu_samples=np.array(0 if self.observer is None else self.observer.imu_count),
-                    cycles=np.array(k + 1),
+                    cycles=np.array(k + 1), compiled_in_flight=np.array(in_flight, dtype=str),
                 )  # fmt: skip
             self.end.close()
         return 1 if fault else 0

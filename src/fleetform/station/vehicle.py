@@ -37,6 +37,7 @@ import time
 
 import numpy as np
 
+from .._jit import first_calls, overload_counts
 from ..control.controller import Controller, FleetState
 from ..control.onboard import onboard_attitude
 from ..coupling.graph import Coupling
@@ -140,14 +141,20 @@ class Vehicle:
                 self.sender.pack(msg)
 
         check_rate("control_rate", self.T, measure(period, 50))
+        # the watchdog's hold and landing controller, compiled (or loaded) now, not when the link is
+        # lost (docs/station.md, "Nothing compiles in flight")
+        s0 = FleetState.from_packed(self.X)
+        failsafe_controller(scenario, self.i, s0.rho[0], s0.R[0], 0.0, self.net.descent_rate).update(0.0, Xt)
         self.imu = None
         if scenario.sensing is not None:
             from ..sensing.imu import Imu
+            from ..sim.measured import _specific_force
 
             cfg = scenario.sensing
             imu_cfg = dataclasses.replace(cfg.imu, rate_hz=1.0 / self.tick)
             self.imu = Imu(imu_cfg, 1, np.random.default_rng([cfg.seed, vid]))
             self.to_locate = ("127.0.0.1", ports.locate)
+            _specific_force(0.0, self.X, self.P, self.U, self.dist)  # its dynamics, compiled now
 
     def sense(self, t: float) -> None:
         """At the end of a tick: the IMU sample to the station, the truth to the localization."""
@@ -261,6 +268,7 @@ class Vehicle:
             self.handle(self.end.poll(), 0.0, time.monotonic())
 
         start = wait_start(now_start, idle)
+        compiled = overload_counts()  # what the flight loop then compiles or loads is a stall
         last_cmd = start
         nrec = nticks // self.ticks + 1
         rec_t, rec_X, rec_U = np.zeros(nrec), np.zeros((nrec, L.NX)), np.zeros((nrec, L.NU_OUT))
@@ -274,6 +282,7 @@ class Vehicle:
                 events_t=np.array([e[0] for e in self.events]), events=np.array([e[1] for e in self.events]),
                 late=self.late, commands=self.commands, count_names=np.array(list(self.end.receiver.counts)),
                 counts=np.array(list(self.end.receiver.counts.values())),
+                compiled_in_flight=np.array(first_calls(compiled), dtype=str),
             )  # fmt: skip
 
         try:
