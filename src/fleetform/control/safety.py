@@ -296,7 +296,7 @@ class SafetyQP:
 
         A = sp.csc_matrix(np.vstack([G, cuts]))
         ub = np.concatenate([w, cw])
-        m = osqp.OSQP()
+        m = osqp.OSQP(algebra="builtin")  # named: else each QP probes (imports) cuda and mkl first
         m.setup(P=sp.identity(x0.size, format="csc"), q=-x0, A=A, l=np.full(ub.size, -np.inf), u=ub,
                 verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=True, max_iter=200000)  # fmt: skip
         r = m.solve(raise_error=False)  # the status is read below (an infeasible QP is a diagnosis)
