@@ -385,13 +385,15 @@ def simulate(
 
 
 @njit
-def _reference_inputs(t, P, form, shapes, ws, S, U):
+def _reference_inputs(t, P, form, shapes, ws, S, U, A):
     """U = (f_r, τ_r) of every agent at time t (the flatness feed-forward, (4.42), (4.50))."""
     rho_f_jet, Rf_jet, wf_jet, p_jet = frame_at(form, ws, t)
     n = P.shape[0]
     X = np.zeros((n, L.NX))
     for i in range(n):
-        sweep0(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S)
+        # sweep 0 through the general loop's compiled agent_reference, not inlined a second time
+        # (this function then compiled in ≈ 40 s on its own)
+        agent_reference(i, t, X, P, shapes, rho_f_jet, Rf_jet, p_jet, S, A)
         U[i, 0] = S[i, L.S_F_R]
         for k in range(3):
             U[i, 1 + k] = S[i, L.S_TAU_R + k]
@@ -420,13 +422,13 @@ def open_loop_reference(X, P, form, shapes, t0, dt, nsteps):
             for i in range(n):
                 for j in range(nx):
                     Xs[i, j] = X[i, j] + (c[s] * dt * ks[s - 1, i, j] if s > 0 else 0.0)
-            _reference_inputs(t + c[s] * dt, P, form, shapes, ws, S, U)
+            _reference_inputs(t + c[s] * dt, P, form, shapes, ws, S, U, A)
             _derivative_all(t + c[s] * dt, Xs, P, U, A, dist, ks[s])
         for i in range(n):
             for j in range(nx):
                 X[i, j] += dt / 6.0 * (ks[0, i, j] + 2.0 * ks[1, i, j] + 2.0 * ks[2, i, j] + ks[3, i, j])
             store9(X[i], L.ROT, orthonormalize(load9(X[i], L.ROT)))
-        _reference_inputs(t + dt, P, form, shapes, ws, S, U)
+        _reference_inputs(t + dt, P, form, shapes, ws, S, U, A)
         for i in range(n):
             e = 0.0
             for k in range(3):
