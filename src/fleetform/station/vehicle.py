@@ -144,7 +144,11 @@ class Vehicle:
         # the watchdog's hold and landing controller, compiled (or loaded) now, not when the link is
         # lost (docs/station.md, "Nothing compiles in flight")
         s0 = FleetState.from_packed(self.X)
-        failsafe_controller(scenario, self.i, s0.rho[0], s0.R[0], 0.0, self.net.descent_rate).update(0.0, Xt)
+        landing = failsafe_controller(scenario, self.i, s0.rho[0], s0.R[0], 0.0, self.net.descent_rate)
+        try:
+            landing.update(0.0, Xt)
+        except ControllerFault:  # compiled all the same; the watchdog handles a fault in flight
+            pass
         self.imu = None
         if scenario.sensing is not None:
             from ..sensing.imu import Imu
