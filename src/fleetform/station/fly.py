@@ -275,7 +275,7 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
             "events": [[float(a), str(b)] for a, b in zip(r["events_t"], r["events"], strict=True)],
             "commands": int(r["commands"]), "late_commands": int(r["late"]),
             "counts": dict(zip(r["count_names"].tolist(), r["counts"].tolist(), strict=True)),
-            "compiled_in_flight": r["compiled_in_flight"].tolist() if "compiled_in_flight" in r else [],
+            "compiled_in_flight": r["compiled_in_flight"].tolist(),
         }  # fmt: skip
     ctrl = Controller.from_scenario(scenario)
     S = np.zeros((K + 1, n, REC_S_COLS.size))
@@ -316,7 +316,7 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
             ],
             "detections_applied": int(r["detections"]),
             "imu_samples": int(r["imu_samples"]),
-            "compiled_in_flight": r["compiled_in_flight"].tolist() if "compiled_in_flight" in r else [],
+            "compiled_in_flight": r["compiled_in_flight"].tolist(),
         }
     lp = out / "records" / "locate.npz"
     if lp.exists():
