@@ -12,7 +12,15 @@ import numpy as np
 import pytest
 
 from conftest import omega_d_defects
-from fleetform.control.safety import FilterInfeasible, SafetyQP, pair_clearance
+from fleetform.control.safety import (
+    FilterInfeasible,
+    SafetyQP,
+    pair_clearance,
+    rows_apply,
+    rows_gram,
+    rows_matrix,
+    rows_transpose,
+)
 from fleetform.errors import ParameterError
 from fleetform.reference import signals as sig
 from fleetform.scenarios.robust import BRISK_GAINS, SWAP_SAFETY, robust_swap
@@ -169,6 +177,41 @@ def test_qp_without_solution_names_the_pair():
     # with ū = 0.15 m/s² (0.3 > 0.24 together) the same pair is kept apart: its row holds
     x = SafetyQP(cfg, np.array([0.15, 0.15]), ["a", "b"]).solve(1.5, np.zeros((2, 3)), Rf, rho, rr)
     assert x[0, 0] - x[1, 0] <= -0.239 and np.all(np.linalg.norm(x, axis=1) <= 0.15 * (1 + 1e-6))
+
+
+def _dense(I, J, V, n):
+    """The rows as the dense (m, 3n) matrix: +V at agent I, −V at agent J (J < 0: none)."""
+    G = np.zeros((I.size, n, 3))
+    G[np.arange(I.size), I] += V
+    two = J >= 0
+    G[np.arange(I.size)[two], J[two]] -= V[two]
+    return G.reshape(I.size, 3 * n)
+
+
+def test_rows_by_structure_are_the_dense_products():
+    """The filter keeps its rows by structure (agents I, J and vectors V) instead of the dense G:
+    G x, Gᵀλ and G Hᵀ equal the dense products to rounding, on random pair and cut rows sharing
+    agents (a chain, a star, a cut on a paired agent, a zero entry), and the QP's CSC matrix is the
+    dense one's, entry for entry (so OSQP sees the same problem)."""
+    rng = np.random.default_rng(11)
+    n = 9
+    I = np.array([0, 1, 2, 0, 5, 1, 8, 3])
+    J = np.array([1, 2, 3, 4, 6, -1, -1, -1])  # the last three rows are thrust cuts
+    V, H = rng.normal(size=(2, I.size, 3))
+    V[2, 1] = 0.0
+    G, GH = _dense(I, J, V, n), _dense(I, J, H, n)
+    x = rng.normal(size=(n, 3))
+    lam = rng.normal(size=I.size)
+    assert np.abs(rows_apply(I, J, V, x) - G @ x.ravel()).max() < 1e-14
+    assert np.abs(rows_transpose(I, J, V, lam, n).ravel() - G.T @ lam).max() < 1e-14
+    assert np.abs(rows_gram(I, J, V, H) - G @ GH.T).max() < 1e-14
+    assert np.abs(rows_gram(I, J, V, H)).min() == 0.0  # rows on disjoint agents: exactly zero
+    import scipy.sparse as sp
+
+    A, B = rows_matrix(I, J, V, n), sp.csc_matrix(G)
+    assert A.shape == B.shape
+    for part in ("indptr", "indices", "data"):
+        assert np.array_equal(getattr(A, part), getattr(B, part)), part
 
 
 @pytest.mark.parametrize(

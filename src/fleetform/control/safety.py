@@ -127,9 +127,65 @@ def _pairs(rho, horizon):
     return i[keep], j[keep]
 
 
+#: the rows of the QP are kept by their structure (issue 11: the dense (m, 3n) matrices made the
+#: filter O(m·n) per step in Python, most of a 100-pair run): a row r has +v_r at agent I[r] and
+#: −v_r at agent J[r] (a pair row, a_ijᵀ(û_i − û_j)), or only +v_r at I[r] with J[r] = −1 (a thrust
+#: cut n_iᵀû_i). The products below are those of the dense G with its zero columns left out.
+
+
+def rows_apply(I, J, V, x):
+    """G x (m,) for the rows (I, J, V) (I, J (m,) agent indices, J < 0: none; V (m, 3)) and the
+    stacked inputs x (n, 3)."""
+    out = np.einsum("ma,ma->m", V, x[I])
+    two = J >= 0
+    out[two] -= np.einsum("ma,ma->m", V[two], x[J[two]])
+    return out
+
+
+def rows_transpose(I, J, V, lam, n):
+    """Gᵀλ as (n, 3) for the rows (I, J, V) and multipliers λ (m,)."""
+    out = np.zeros((n, 3))
+    lv = lam[:, None] * V
+    np.add.at(out, I, lv)
+    two = J >= 0
+    np.add.at(out, J[two], -lv[two])
+    return out
+
+
+def rows_gram(I, J, V, H):
+    """G Hᵀ (m, m) for two row sets on the same agents (rows ±V and ±H at I, J): the 3-vector
+    products V_p·H_q counted +1 where both rows have their + (or both their −) entry at one
+    agent and −1 where one has its + and the other its − entry there."""
+    two = J >= 0
+    C = (I[:, None] == I[None, :]).astype(float)
+    C -= (I[:, None] == J[None, :]) & two[None, :]
+    C -= (J[:, None] == I[None, :]) & two[:, None]
+    C += (J[:, None] == J[None, :]) & two[:, None] & two[None, :]
+    return C * np.einsum("pa,qa->pq", V, H)
+
+
+def rows_matrix(I, J, V, n):
+    """The rows as a scipy CSC matrix (m, 3n), explicit zeros left out (the QP's constraint
+    matrix: the same entries in the same order as from the dense rows)."""
+    import scipy.sparse as sp  # on use: scenarios import this module, `check` needs no scipy
+
+    m = I.size
+    two = J >= 0
+    rows = np.concatenate([np.repeat(np.arange(m), 3), np.repeat(np.arange(m)[two], 3)])
+    cols = np.concatenate(
+        [(3 * I[:, None] + np.arange(3)).ravel(), (3 * J[two][:, None] + np.arange(3)).ravel()]
+    )
+    vals = np.concatenate([V.ravel(), -V[two].ravel()])
+    A = sp.coo_matrix((vals, (rows, cols)), shape=(m, 3 * n)).tocsc()
+    A.eliminate_zeros()
+    A.sort_indices()
+    return A
+
+
 class SafetyQP:
     """The filter of one run: :meth:`solve` at order 0 fixes the active set and λ, :meth:`rate`
-    gives û'^(1), û'^(2) for that active set. Arrays: û jets (n, 3) in F; ρ jets (n, 3) in I."""
+    gives û'^(1), û'^(2) for that active set. Arrays: û jets (n, 3) in F; ρ jets (n, 3) in I.
+    The rows are kept by their structure (:func:`rows_apply` …): agents I, J and vectors V."""
 
     def __init__(self, cfg: SafetyFilter, ubar: np.ndarray, names: list[str]):
         self.cfg = cfg
@@ -143,6 +199,7 @@ class SafetyQP:
         self.set_index = np.zeros(self.n)
         self._rows_of = [frozenset()] * self.n
         self._switches = np.zeros(self.n)
+        self._touched: set[int] = set()  # the agents with active rows at the last solve
 
     # --- rows of the pair constraints and their jets --------------------------------------------
     def _pair_rows(self, Rf, rho, rho_r, k):
@@ -175,18 +232,13 @@ class SafetyQP:
                         + 2 * c.k0 * (qd(d[1], d[1]) + qd(d[0], d[2])))  # fmt: skip
         return a, beta
 
-    def _G(self, a, pairs=None):
-        """Dense rows (m, 3n) of the pair constraints from the per-pair vectors a (m, 3) of the
-        kept pairs; only the rows of ``pairs`` (indices into the kept pairs) when given."""
-        pi, pj = self.pi, self.pj
-        if pairs is not None:
-            a, pi, pj = a[pairs], pi[pairs], pj[pairs]
-        m = a.shape[0]
-        G = np.zeros((m, self.n, 3))
-        rows = np.arange(m)
-        G[rows, pi] = a
-        G[rows, pj] = -a
-        return G.reshape(m, 3 * self.n)
+    def _rows(self, a, pairs, cuts, k=0):
+        """(I, J, V) of the pair rows ``pairs`` (indices into the kept pairs) with the vectors a
+        (kept pairs, 3) followed by the thrust cuts ``cuts`` (indices into this solve's cuts): their
+        vectors n_i at order k = 0, held constant (zero derivatives) at k ≥ 1."""
+        I = np.concatenate([self.pi[pairs], self.cut_agent[cuts]])
+        J = np.concatenate([self.pj[pairs], np.full(len(cuts), -1)])
+        return I, J, np.vstack([a[pairs], self.cut_vec[cuts] * (k == 0)])
 
     # --- order 0: the QP ------------------------------------------------------------------------
     def solve(self, t, u, Rf, rho, rho_r):
@@ -194,80 +246,78 @@ class SafetyQP:
         self.pi, self.pj = _pairs(rho[0], self.cfg.horizon)
         self._check_outside(t, rho[0])
         a, beta = self._pair_rows(Rf, rho, rho_r, 0)
-        G = self._G(a[0])
+        kept = np.arange(self.pi.size)
         w = beta[0]
-        x0 = u.ravel()
-        cuts = np.zeros((0, 3 * self.n))
+        self.cut_agent, self.cut_vec = np.zeros(0, dtype=int), np.zeros((0, 3))
         cw = np.zeros(0)
-        x, y = x0, np.zeros(G.shape[0])
-        if G.shape[0] and np.any(G @ x0 > w):
-            x, y = self._qp(x0, G, w, cuts, cw, t)
+        x, y = u, np.zeros(kept.size)
+        if kept.size and np.any(rows_apply(self.pi, self.pj, a[0], u) > w):
+            x, y = self._qp(u, self._rows(a[0], kept, []), w, t)
         for _ in range(5):  # thrust bound by cutting planes at the violating points
-            xi = x.reshape(self.n, 3)
-            nrm = np.linalg.norm(xi, axis=1)
+            nrm = np.linalg.norm(x, axis=1)
             bad = np.nonzero(nrm > self.ubar * (1.0 + 1e-6))[0]
             if not bad.size:
                 break
-            for b in bad:
-                row = np.zeros(3 * self.n)
-                row[3 * b : 3 * b + 3] = xi[b] / nrm[b]
-                cuts = np.vstack([cuts, row])
-                cw = np.append(cw, self.ubar[b])
-            x, y = self._qp(x0, G, w, cuts, cw, t)
+            self.cut_agent = np.concatenate([self.cut_agent, bad])
+            self.cut_vec = np.vstack([self.cut_vec, x[bad] / nrm[bad, None]])
+            cw = np.concatenate([cw, self.ubar[bad]])
+            x, y = self._qp(u, self._rows(a[0], kept, np.arange(cw.size)), np.concatenate([w, cw]), t)
         else:
-            b = int(np.argmax(np.linalg.norm(x.reshape(self.n, 3), axis=1) / self.ubar))
+            b = int(np.argmax(np.linalg.norm(x, axis=1) / self.ubar))
             raise FilterInfeasible((self.names[b], self.names[b]), t,
                                    f"safety filter: the thrust bound of agent '{self.names[b]}' cannot be kept at t = {t:.4g} s")  # fmt: skip
-        Gall = np.vstack([G, cuts])
+        I, J, V = self._rows(a[0], kept, np.arange(cw.size))
         wall = np.concatenate([w, cw])
         tol = 1e-6 * (1.0 + np.abs(wall))
-        viol = Gall @ x - wall
+        viol = rows_apply(I, J, V, x) - wall
         if viol.size and np.max(viol - tol) > 0.0:
             p = int(np.argmax(viol - tol))
-            pair = (self.names[self.pi[p]], self.names[self.pj[p]]) if p < G.shape[0] else None
+            pair = (self.names[self.pi[p]], self.names[self.pj[p]]) if p < kept.size else None
             raise FilterInfeasible(pair, t, f"safety filter: QP infeasible at t = {t:.4g} s for the pair {pair} "
                                    f"(constraint violated by {viol[p]:.3g})")  # fmt: skip
         # active set: the rows with a positive multiplier (OSQP's dual); the returned point is the
         # exact KKT point of that set (OSQP's answer polished) when it still meets every row
         act = np.nonzero(y > self.cfg.active_tol)[0]
         lam = np.zeros(0)
+        self.active = np.zeros(self.n, dtype=bool)
         if act.size:
-            Ga = Gall[act]
-            lam = np.linalg.lstsq(Ga @ Ga.T, Ga @ x0 - wall[act], rcond=None)[0]
-            xk = x0 - Ga.T @ lam
-            if np.all(lam > 0.0) and np.all(Gall @ xk - wall <= tol):
+            Ia, Ja, Va = I[act], J[act], V[act]
+            lam = np.linalg.lstsq(
+                rows_gram(Ia, Ja, Va, Va), rows_apply(Ia, Ja, Va, u) - wall[act], rcond=None
+            )[0]
+            xk = u - rows_transpose(Ia, Ja, Va, lam, self.n)
+            if np.all(lam > 0.0) and np.all(rows_apply(I, J, V, xk) - wall <= tol):
                 x = xk
             else:
                 lam = y[act]
-        self.act_pairs = act[act < G.shape[0]]
-        self.act_cuts = act[act >= G.shape[0]] - G.shape[0]
-        self.cuts = cuts
+            nz = np.any(Va != 0.0, axis=1)  # the agents with a nonzero entry in an active row
+            self.active[Ia[nz]] = True
+            self.active[Ja[nz & (Ja >= 0)]] = True
+        self.act_pairs = act[act < kept.size]
+        self.act_cuts = act[act >= kept.size] - kept.size
         self.lam = lam
-        self.active = np.zeros(self.n, dtype=bool)
-        rows = Gall[act]
-        if rows.size:
-            self.active = np.abs(rows.reshape(len(act), self.n, 3)).sum(axis=(0, 2)) > 0
         self._index_active_sets()
-        return x.reshape(self.n, 3)
+        return x
 
     def _index_active_sets(self):
         """Update :attr:`set_index` from the active pair rows and thrust cuts of this solve.
 
         A switch can leave every agent active (four active pairs becoming two), so the activity
         alone does not show it; the index does (ω_d jumps there: λ̇ is discontinuous)."""
-        rows_of = [set() for _ in range(self.n)]
+        rows_of: dict[int, set] = {}
         for p in self.act_pairs:
             key = ("pair", int(self.pi[p]), int(self.pj[p]))
-            rows_of[self.pi[p]].add(key)
-            rows_of[self.pj[p]].add(key)
-        for b in self._cut_agent():
-            rows_of[b].add(("cut", int(b)))
-        for i in range(self.n):
-            rows = frozenset(rows_of[i])
+            rows_of.setdefault(int(self.pi[p]), set()).add(key)
+            rows_of.setdefault(int(self.pj[p]), set()).add(key)
+        for b in self.cut_agent[self.act_cuts]:
+            rows_of.setdefault(int(b), set()).add(("cut", int(b)))
+        for i in set(rows_of) | self._touched:  # every other agent had and has no active row
+            rows = frozenset(rows_of.get(i, ()))
             if rows != self._rows_of[i]:
                 self._switches[i] += 1.0
                 self._rows_of[i] = rows
             self.set_index[i] = self._switches[i] if rows else 0.0
+        self._touched = set(rows_of)
 
     def _check_outside(self, t, rho):
         """Raise FilterInfeasible if a kept pair is inside a protected region (B = dᵀQd − 1 < 0).
@@ -290,53 +340,59 @@ class SafetyQP:
                                    "cannot be kept apart within the thrust bound (it closed in faster than the "
                                    "barrier condition can brake)")  # fmt: skip
 
-    def _qp(self, x0, G, w, cuts, cw, t):
+    def _qp(self, u, rows, ub, t):
+        """OSQP on min ½‖x − u‖² s.t. G x ≤ ub for the rows (I, J, V); returns (x (n, 3), y)."""
         import osqp
         import scipy.sparse as sp  # on use: scenarios import this module, `check` needs no scipy
 
-        A = sp.csc_matrix(np.vstack([G, cuts]))
-        ub = np.concatenate([w, cw])
+        x0 = u.ravel()
         m = osqp.OSQP(algebra="builtin")  # named: else each QP probes (imports) cuda and mkl first
-        m.setup(P=sp.identity(x0.size, format="csc"), q=-x0, A=A, l=np.full(ub.size, -np.inf), u=ub,
-                verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=True, max_iter=200000)  # fmt: skip
+        m.setup(P=sp.identity(x0.size, format="csc"), q=-x0, A=rows_matrix(*rows, self.n), l=np.full(ub.size, -np.inf),
+                u=ub, verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=True, max_iter=200000)  # fmt: skip
         r = m.solve(raise_error=False)  # the status is read below (an infeasible QP is a diagnosis)
         status = str(r.info.status)
         if any(w in status for w in ("infeasible", "invalid", "non-convex")) or not np.all(np.isfinite(r.x)):
             # primal/dual infeasible (or inaccurate), non-convex, invalid: no usable point; a point
             # from a run out of iterations is used if it meets the rows (checked by the caller)
             # name the pair whose row the nominal input violates most (a cut row names no pair)
-            p = int(np.argmax(G @ x0 - w)) if G.shape[0] else -1
+            K = self.pi.size
+            p = int(np.argmax(rows_apply(*(r_[:K] for r_ in rows), u) - ub[:K])) if K else -1
             pair = (self.names[self.pi[p]], self.names[self.pj[p]]) if p >= 0 else None
             raise FilterInfeasible(
                 pair, t, f"safety filter: QP {r.info.status} at t = {t:.4g} s, pair {pair}"
             )
-        return np.asarray(r.x), np.asarray(r.y)
+        return np.asarray(r.x).reshape(self.n, 3), np.asarray(r.y)
 
     # --- orders 1 and 2: the KKT jets ------------------------------------------------------------
-    def rate(self, order, u_jet, Rf, rho, rho_r, lam_dot=None):
+    def rate(self, order, u_jet, Rf, rho, rho_r):
         """û'^(order) (n, 3) for the active set fixed by :meth:`solve` (order 1 or 2).
 
-        u_jet: (û, û̇[, û̈]) stacked (n, 3) each; rho: actual (ρ, ρ̇, ρ̈[, ρ⃛])."""
+        u_jet: (û, û̇[, û̈]) (n, 3) each; rho: actual (ρ, ρ̇, ρ̈[, ρ⃛])."""
         if not self.lam.size:
             return u_jet[order]
         a, beta = self._pair_rows(Rf, rho, rho_r, order)
-        ap = self.act_pairs
-        G = [np.vstack([self._G(ak, ap), self.cuts[self.act_cuts] * (k == 0)]) for k, ak in enumerate(a)]
-        w = [np.concatenate([bk[ap], self.ubar[self._cut_agent()] * (k == 0)]) for k, bk in enumerate(beta)]
-        x = [uk.ravel() for uk in u_jet]
-        lam = self.lam
-        M = G[0] @ G[0].T
-        Md = G[1] @ G[0].T + G[0] @ G[1].T
-        lam1 = np.linalg.solve(M, G[1] @ x[0] + G[0] @ x[1] - w[1] - Md @ lam)
+        ap, ac = self.act_pairs, self.act_cuts
+        rows = [self._rows(ak, ap, ac, k) for k, ak in enumerate(a)]  # G, Ġ, G̈ (same I, J)
+        I, J = rows[0][0], rows[0][1]
+        V = [r[2] for r in rows]
+        w = [np.concatenate([bk[ap], self.ubar[self.cut_agent[ac]] * (k == 0)]) for k, bk in enumerate(beta)]
+        x, lam, n = u_jet, self.lam, self.n
+
+        def G(k, y):  # G^(k) y
+            return rows_apply(I, J, V[k], y)
+
+        def GT(k, mult):  # G^(k)ᵀ mult, (n, 3)
+            return rows_transpose(I, J, V[k], mult, n)
+
+        def GG(k, l):  # G^(k) G^(l)ᵀ
+            return rows_gram(I, J, V[k], V[l])
+
+        M = GG(0, 0)
+        Md = GG(1, 0) + GG(0, 1)
+        lam1 = np.linalg.solve(M, G(1, x[0]) + G(0, x[1]) - w[1] - Md @ lam)
         if order == 1:
             self.lam1 = lam1
-            return (x[1] - G[1].T @ lam - G[0].T @ lam1).reshape(self.n, 3)
-        Mdd = G[2] @ G[0].T + 2 * G[1] @ G[1].T + G[0] @ G[2].T
-        lam2 = np.linalg.solve(
-            M, G[2] @ x[0] + 2 * G[1] @ x[1] + G[0] @ x[2] - w[2] - Mdd @ lam - 2 * Md @ lam1
-        )
-        return (x[2] - G[2].T @ lam - 2 * G[1].T @ lam1 - G[0].T @ lam2).reshape(self.n, 3)
-
-    def _cut_agent(self):
-        rows = self.cuts[self.act_cuts]
-        return np.array([int(np.nonzero(r)[0][0] // 3) for r in rows], dtype=int)
+            return x[1] - GT(1, lam) - GT(0, lam1)
+        Mdd = GG(2, 0) + 2 * GG(1, 1) + GG(0, 2)
+        lam2 = np.linalg.solve(M, G(2, x[0]) + 2 * G(1, x[1]) + G(0, x[2]) - w[2] - Mdd @ lam - 2 * Md @ lam1)
+        return x[2] - GT(2, lam) - 2 * GT(1, lam1) - GT(0, lam2)

@@ -1,10 +1,11 @@
 """A run with the safety filter (:mod:`fleetform.control.safety`): the controller is evaluated in
 stages (:mod:`fleetform.sim.staged`) and the filter replaces û, û̇, û̈ of every agent between them;
-the RK4 step and the records use the compiled functions of :mod:`fleetform.sim.integrate`.
+the RK4 step (agent by agent, inputs held) and the records use the compiled functions of :mod:`fleetform.sim.integrate`.
 
 Cost: one Python-level controller evaluation per control period (zero-order hold only) with an
-OSQP solve when some pair constraint would be violated, instead of the compiled loop; roughly
-0.2–1 ms per step for a handful of agents against microseconds. The default path is untouched.
+OSQP solve when some pair constraint would be violated, instead of the compiled loop; a few ms per
+step for a handful of agents (docs/robust.md, "Cost") against microseconds. The default path is
+untouched.
 """
 
 from __future__ import annotations
@@ -12,9 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.safety import FilterInfeasible
-from ..geometry.so3 import orthonormalize
 from ..vehicles import layout as L
-from .integrate import _derivative_all, _record, make_workspace
+from .integrate import _record, make_workspace, rk4_fleet
 from .staged import stage
 
 
@@ -64,6 +64,8 @@ def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, h
     U = np.zeros((n, L.NU_OUT))
     A = np.zeros((n, L.NA))
     ks = [np.empty((n, nx)) for _ in range(4)]
+    Xs = np.empty((n, nx))
+    ok = np.ones(n, dtype=np.bool_)
     nrec = 0
     for step in range(nsteps + 1):
         t = step * dt
@@ -82,14 +84,7 @@ def simulate_filtered(qp, law_code, X, P, form, shapes, law, dist, dt, nsteps, h
             nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
         if step == nsteps:
             break
-        c = (0.0, 0.5, 0.5, 1.0)
-        for s in range(4):
-            Xs = X + c[s] * dt * ks[s - 1] if s else X
-            _derivative_all(t + c[s] * dt, Xs, P, U, A, dist, ks[s])
-        X += dt / 6.0 * (ks[0] + 2.0 * ks[1] + 2.0 * ks[2] + ks[3])
-        for i in range(n):
-            X[i, L.ROT : L.ROT + 9] = orthonormalize(tuple(X[i, L.ROT : L.ROT + 9]))
-        if not np.all(np.isfinite(X)):
-            bad = int(np.nonzero(~np.all(np.isfinite(X), axis=1))[0][0])
+        bad = rk4_fleet(t, dt, X, P, U, A, dist, *ks, Xs, ok)  # the compiled loop's RK4 step
+        if bad >= 0:
             return step + 1, L.FAULT_NAN, bad, t + dt, nrec, None
     return nsteps, 0, -1, nsteps * dt, nrec, None
