@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import sys
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -11,6 +13,15 @@ from fleetform.reference import signals as sig
 from fleetform.scenarios.thesis import thesis_formation, thesis_gains
 from fleetform.sim.model import Agent, InitialState, Integration, Scenario
 from fleetform.vehicles.params import QuadrotorGains, QuadrotorParams
+
+# The suite starts many Python processes that import fleetform (flights on loopback, CLI
+# runs, Ctrl-C at random moments, Dask workers). Where the environment sets PYTHONDONTWRITEBYTECODE,
+# none of them found fleetform's bytecode and each compiled its ~120 modules from source again:
+# ≈ 0.2 s per process on a 2-vCPU VM (median of 8 imports of the CLI, the station, the vehicle and
+# the run: 0.99 s with bytecode, 1.16 s without). The suite writes it (into the ignored __pycache__
+# folders, where numba's cache already lives), for its own processes and the ones it starts.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
 
 
 def random_spd(rng: np.random.Generator, lo: float = 0.5, hi: float = 1.5) -> np.ndarray:
