@@ -1,6 +1,6 @@
-"""The fixed layout of every run's figures (fleetform.viz.plots.fixed_layout): rendered, no text
-leaves the figure, crosses another axes or runs into the suptitle — for a plain run, a faulted run
-(a two-line title) and a fleet (a legend, many lines)."""
+"""The fixed layout of every run's figures (fleetform.viz.plots.fixed_layout), a fleet's Figures
+4.3–4.7 included: rendered, no text leaves the figure, crosses another axes or runs into the
+suptitle — for a plain run, a faulted run (a two-line title) and a fleet (a legend, many lines)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,10 @@ import pytest
 
 from fleetform.scenarios import registry
 from fleetform.sim.run import run
-from fleetform.viz import plots
+from fleetform.viz import fleet, plots
+
+#: the fleet figures that _figures drew (their sizes are their own)
+fleet_figs: list = []
 
 
 def _figures(result):
@@ -27,6 +30,16 @@ def _figures(result):
         plots.plot_paths(result, "unused")
     finally:
         plots.save_figure = saved
+    if len(result.scenario.agents) > 1:  # a fleet's Figures 4.3–4.7, fixed as well
+        for make in (
+            fleet.error_magnitudes_figure,
+            fleet.fleet_paths_figure,
+            fleet.tracking_vs_coupling_figure,
+        ):
+            fig = make(result)
+            fig.canvas.draw()
+            figs.append(fig)
+            fleet_figs.append(fig)
     return figs
 
 
@@ -70,4 +83,7 @@ def test_the_panels_keep_most_of_the_figure(result):
     for fig in _figures(result):
         area = sum(a.get_position().width * a.get_position().height for a in fig.axes)
         assert area > (0.6 if fig.axes[0].name == "3d" else 0.55), area
-        assert np.isclose(fig.get_size_inches()[0], 10.0 if fig.axes[0].name != "3d" else 8.0)
+        if (
+            fig.get_suptitle().split(":")[1].strip().startswith(("errors", "paths"))
+        ):  # plot_errors, plot_paths
+            assert np.isclose(fig.get_size_inches()[0], 10.0 if fig.axes[0].name != "3d" else 8.0)

@@ -42,12 +42,15 @@ from .decimate import envelope, path
 from .plots import (
     DEFAULT_FORMATS,
     LEGEND_MAX_AGENTS,
+    SUPTITLE_LINE_IN,
     agent_colors,
     agent_names,
     enu,
     figure_title,
+    fixed_layout,
     formation_centre,
     save_figure,
+    title_lines,
 )
 
 __all__ = [
@@ -88,7 +91,10 @@ def _stem(path) -> Path:
 
 
 def _new_figure(figsize) -> Figure:
-    fig = Figure(figsize=figsize, layout="constrained")
+    """A figure without a layout engine: each figure places its panels with :func:`fixed_layout`
+    (margins in inches, widened to the measured y axes), which costs a fraction of the constrained
+    layout's two passes over every text (tests/viz/test_layout.py checks the result)."""
+    fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig
 
@@ -184,6 +190,9 @@ def error_magnitudes_figure(result) -> Figure:
         ax.set_xlabel("t (s)")
     _agent_legend(axes[0], names)
     fig.suptitle(figure_title(result, "error magnitudes (cf. thesis Fig. 4.3)"))
+    # axes titles (10 pt) over each row; y labels and tick labels left of each column
+    fixed_layout(fig, left=0.75, right=0.15, bottom=0.5, top=0.32 + SUPTITLE_LINE_IN * title_lines(fig),
+                 col_gap=0.75, row_gap=0.36, measure_y=True)  # fmt: skip
     return fig
 
 
@@ -300,7 +309,15 @@ def fleet_paths_figure(result, snapshots: int = 4) -> Figure:
     _equal_box(ax, [rho, rho_r] + ([centre] if centre is not None else []))
     ax.legend(handles=handles, loc="upper left", fontsize=8)
     fig.suptitle(
-        figure_title(result, "spatial paths (NED as east, north, up; cf. thesis Figs 4.4, 4.6, 4.7)")
+        figure_title(
+            result,
+            "spatial paths (NED as east, north, up; cf. thesis Figs 4.4, 4.6, 4.7)",
+            fig.get_figwidth(),
+        )
+    )
+    # a 3D axes draws its labels inside its own box: only the suptitle needs room
+    fixed_layout(
+        fig, left=0.5, right=0.5, bottom=0.08, top=0.06 + SUPTITLE_LINE_IN * title_lines(fig), fit=True
     )
     return fig
 
@@ -353,6 +370,8 @@ def tracking_vs_coupling_figure(result) -> Figure:
         _mark_fault(ax, result)
     _agent_legend(axes[0], names)
     fig.suptitle(figure_title(result, "tracking and coupling errors (cf. thesis Fig. 4.5)"))
+    fixed_layout(fig, left=0.75, right=0.15, bottom=0.5, top=0.32 + SUPTITLE_LINE_IN * title_lines(fig),
+                 row_gap=0.4, measure_y=True)  # fmt: skip
     return fig
 
 
