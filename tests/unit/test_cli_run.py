@@ -454,32 +454,3 @@ def test_check_does_not_import_what_it_does_not_use():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "HEAVY []" in out.stdout, out.stdout
-
-
-def test_run_leaves_figures_and_result_file_to_the_processes_beside_it(tmp_path):
-    """Issue 11: `fleetform run` forks two processes at its start, which import matplotlib and
-    xarray while it simulates and then draw the figures and write result.nc: the run's own process
-    imports neither (nor pandas or h5netcdf), every file is there, and the result.nc that the
-    other process wrote reloads the run bit for bit (the same run repeated here)."""
-    import subprocess
-    import sys
-
-    from fleetform.api import load
-    from fleetform.sim.result import load_result
-
-    out = tmp_path / "out"
-    code = (
-        "import sys\nfrom fleetform import cli\ncli.without_dask()\n"
-        "rc = cli.main(['run', 'thesis-4.3-pair-k1', '--set', 'integration.duration=0.5', '--out', sys.argv[1], '-q'])\n"
-        "heavy = [m for m in ('matplotlib', 'xarray', 'pandas', 'h5netcdf') if m in sys.modules]\n"
-        "print('HEAVY', heavy)\nsys.exit(rc)\n"
-    )
-    p = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr
-    assert "HEAVY []" in p.stdout, p.stdout
-    assert {f.name for f in out.iterdir()} >= {"result.nc", "errors.png", "paths.png", "report.html"}
-    sc = load("thesis-4.3-pair-k1", ["integration.duration=0.5"])
-    mine, saved = run(sc), load_result(out / "result.nc")
-    for name in ("X", "U", "A", "S", "t"):
-        a, b = np.asarray(getattr(mine, name)), np.asarray(getattr(saved, name))
-        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64)), name

@@ -33,10 +33,8 @@ __all__ = [
     "naming_file",
     "one_line",
     "pdf_argument",
-    "result_process",
     "run_and_write",
     "set_argument",
-    "write_files",
 ]
 
 EXIT_OK = 0
@@ -211,34 +209,15 @@ def figure_process(pdf: bool = False):
     return Beside("fleetform.viz.warm:warm_up_pdf" if pdf else "fleetform.viz.warm:warm_up")
 
 
-def result_process():
-    """A second process beside the run (:class:`fleetform._beside.Beside`) that imports the netCDF
-    writer and the report's code (xarray, pandas, h5netcdf, matplotlib's colour maps: ≈ 1 s,
-    :func:`fleetform.viz.warm.warm_up_files`) while the run simulates, and then writes its
-    result.nc and report.html (:func:`write_files`), so that the run's own process imports none
-    of them."""
-    from .._beside import Beside
-
-    return Beside("fleetform.viz.warm:warm_up_files")
-
-
-def write_files(result, out: Path) -> tuple[Path, Path]:
-    """Write ``result``'s result.nc and report.html into ``out``; returns their paths."""
-    return result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
-
-
-def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None, writer=None):
+def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None):
     """Run ``sc`` and write result.nc and the figures (PNG; with ``pdf`` also PDF) into ``out``;
     returns (result, files).
 
     ``figures``: a :func:`figure_process` started earlier (``fleetform run`` forks it before it
-    loads the scenario, so that it is warm when the run ends); else one is started here.
-    ``writer``: a :func:`result_process` started as early, which writes result.nc and the report;
-    without one this process writes them (``fleetform demo``: one import of xarray for all its
-    studies). Either
-    way they are stopped before this returns. The folder is held for the whole run
-    (:func:`output_folder`). A faulted run is written as well (the partial result up to the
-    fault). Unless ``quiet``, a progress bar is shown on a terminal."""
+    loads the scenario, so that it is warm when the run ends); else one is started here. Either way
+    it is stopped before this returns. The folder is held for the whole run (:func:`output_folder`).
+    A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
+    progress bar is shown on a terminal."""
     import functools
 
     from ..sim.loop import run
@@ -254,16 +233,10 @@ def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures
             formats = figure_formats(pdf)
             getattr(result, "rho_f", None)  # ρ_f computed here (numba loaded) and pickled with the result
             figures.start(functools.partial(result.plot, formats=formats), out)  # drawn there meanwhile
-            if writer is not None:
-                writer.start(write_files, result, out)  # written there meanwhile
-                data, report = writer.join()
-            else:
-                data, report = write_files(result, out)
+            data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
             files = [data, *figures.join(), report]
         finally:
-            figures.stop()  # interrupted or failed: both processes are stopped before the folder is read
-            if writer is not None:
-                writer.stop()
+            figures.stop()  # interrupted or failed: the figure process is stopped before the folder is read
         return result, files
 
 

@@ -15,7 +15,6 @@ from .common import (
     load_scenario,
     naming_file,
     pdf_argument,
-    result_process,
     run_and_write,
     set_argument,
 )
@@ -57,19 +56,16 @@ def handler(args: argparse.Namespace) -> int:
     from ..scenarios.catalog import scenario_path
     from ..viz.summary import fault_text
 
-    # forked first, before this process imports the simulator: they are warm by the time the run
-    # ends, and draw the figures and write result.nc and the report side by side
+    # forked first, before this process imports the simulator: it is warm by the time the run ends
     figures = figure_process(args.pdf)
-    writer = result_process()
     try:
         sc = load_scenario(args.name, args.set)
         path = scenario_path(args.name)
         out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
         with naming_file(args.name):  # validation fails before anything is written
-            result, files = run_and_write(sc, out, args.quiet, pdf=args.pdf, figures=figures, writer=writer)
+            result, files = run_and_write(sc, out, args.quiet, pdf=args.pdf, figures=figures)
     finally:
-        figures.stop()  # a bad scenario: the waiting processes end
-        writer.stop()
+        figures.stop()  # a bad scenario: the waiting process ends
     try:
         if not args.quiet:
             print(summary(sc, result, files))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import io
 
-__all__ = ["warm_up", "warm_up_files", "warm_up_pdf"]
+__all__ = ["warm_up", "warm_up_pdf"]
 
 
 def warm_up(formats: tuple[str, ...] = ("png",)) -> None:
@@ -39,24 +39,3 @@ def warm_up(formats: tuple[str, ...] = ("png",)) -> None:
 def warm_up_pdf() -> None:
     """:func:`warm_up` for a run that writes PDFs too (its backend imported as well)."""
     warm_up(("png", "pdf"))
-
-
-def warm_up_files() -> None:
-    """A head start for the process that writes a run's result.nc and report.html
-    (:func:`fleetform.cli.common.result_process`): xarray (with pandas), h5netcdf and h5py imported
-    and a small dataset written into memory with the same engine and encoding (deflate after byte
-    shuffle), and the report's code imported (with matplotlib's colour maps). ≈ 1 s once per
-    process, most of it importing xarray and pandas, spent while the run's own process simulates."""
-    import numpy as np
-    import xarray as xr
-
-    from ..sim import dataset
-    from . import html  # noqa: F401 - the report (its agent colours come from matplotlib)
-
-    ds = xr.Dataset(
-        {"a": (("time", "agent"), np.zeros((3, 2))), "b": (("time",), np.zeros(3, dtype=np.float32))},
-        coords={"time": np.arange(3.0), "agent": ["p", "q"]},
-        attrs={"warm": 1},
-    )
-    enc = {k: {**dataset.COMPRESSION, "_FillValue": None} for k in ds.data_vars}
-    ds.to_netcdf(io.BytesIO(), engine="h5netcdf", encoding=enc)
