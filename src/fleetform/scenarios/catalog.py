@@ -16,7 +16,6 @@ from ..errors import ParameterError
 from ..sim.model import Scenario
 from ..unicycle.model import UnicycleScenario
 from . import registry
-from .files import SHIPPED_DIR, load, save
 
 __all__ = ["FILE_KINDS", "export", "resolve", "scenario_path", "shipped"]
 
@@ -39,12 +38,16 @@ def _file_scenarios() -> dict[str, Scenario | UnicycleScenario]:
 def shipped() -> dict[str, Path]:
     """Registry name → its shipped file (``scenarios/files/NAME.toml``), for the quadrotor and
     unicycle scenarios."""
+    from .files import SHIPPED_DIR
+
     return {name: SHIPPED_DIR / f"{name}.toml" for name in _file_scenarios()}
 
 
 def export(directory: str | os.PathLike) -> list[Path]:
     """Write every quadrotor and unicycle scenario of the registry to ``directory/NAME.toml``;
     returns the paths."""
+    from .files import save
+
     directory = Path(directory)
     return [save(sc, directory / f"{name}.toml") for name, sc in _file_scenarios().items()]
 
@@ -65,6 +68,8 @@ def resolve(name: str) -> Scenario | UnicycleScenario:
     """The scenario that a command-line argument names: a shipped one or a file (:func:`load`)."""
     path = scenario_path(name)
     if path is not None:
+        from .files import load  # on use: a shipped name needs neither the file reader nor its schema
+
         return load(path)
     try:
         return registry.get(name)
