@@ -1,6 +1,7 @@
 """``fleetform compile`` (the README's first command runs it): every part runs, each with a
-progress line, and afterwards the compiled loop and the checks are in numba's on-disk cache, so
-that a new process starts them without compiling."""
+progress line, and afterwards the compiled loop, the controller and the checks (compiled in two
+processes side by side) are in numba's on-disk cache, so that a new process starts them without
+compiling."""
 
 from __future__ import annotations
 
@@ -9,9 +10,9 @@ import sys
 
 PROBE = (
     "from fleetform._jit import cache_is_cold\n"
-    "from fleetform.sim.integrate import simulate\n"
+    "from fleetform.sim.integrate import control, simulate\n"
     "from fleetform.sim.run import reference_scan\n"
-    "print(cache_is_cold(simulate, reference_scan))\n"
+    "print(cache_is_cold(simulate, reference_scan, control))\n"
 )
 
 
@@ -22,6 +23,7 @@ def test_compile_fills_the_cache_with_a_line_per_part():
     lines = res.stderr.splitlines()
     done = [ln for ln in lines if ln.strip().startswith("[") and ln.rstrip().endswith(" s")]
     assert len(done) == 6, lines  # one finished line per part, with its time
+    assert any(ln.strip().startswith("checked: every part loads from the cache") for ln in lines), lines
     assert lines[-1].startswith("done in ")
     probe = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=600)
     assert probe.returncode == 0, probe.stderr
