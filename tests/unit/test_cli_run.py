@@ -454,3 +454,25 @@ def test_check_does_not_import_what_it_does_not_use():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "HEAVY []" in out.stdout, out.stdout
+
+
+def test_run_does_not_import_matplotlib_in_its_own_process(tmp_path):
+    """Issue 11: `fleetform run` draws its figures in the process it forks at the start; its own
+    process writes result.nc and the report, whose agent colours (up to 10 agents) come from
+    fleetform.viz.palette, so it never imports matplotlib (≈ 0.23 s), and every file is there."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    code = (
+        "import sys\nfrom fleetform import cli\ncli.without_dask()\n"
+        "rc = cli.main(['run', 'thesis-4.3-pair-k1', '--set', 'integration.duration=0.5', '--out', sys.argv[1], '-q'])\n"
+        "print('MPL', 'matplotlib' in sys.modules)\nsys.exit(rc)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "MPL False" in p.stdout, p.stdout
+    want = {"result.nc", "errors.png", "paths.png", "report.html"} | {
+        f"fleet-{k}.png" for k in ("error-magnitudes", "paths", "tracking-coupling")
+    }
+    assert {f.name for f in out.iterdir()} == want

@@ -74,3 +74,20 @@ def test_the_formation_centre_travels_with_the_result():
     np.testing.assert_array_equal(plots.formation_centre(back, np.asarray(back.t)), want)
     half = np.asarray(res.t)[::2]  # other times: evaluated there
     np.testing.assert_array_equal(plots.formation_centre(back, half), want[::2])
+
+
+def test_the_agents_tab10_colours_are_matplotlibs():
+    """fleetform.viz.palette keeps matplotlib's tab10 as hex (so the report needs no matplotlib for
+    up to 10 agents): the hex values are matplotlib's, the figures' RGBA colours are its colour map
+    exactly, and the report's colours are the figures' for every fleet size, viridis included."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    from fleetform.viz.palette import TAB10, TAB10_AGENTS
+    from fleetform.viz.report_data import _colors
+
+    cmap = colormaps["tab10"]
+    assert list(TAB10) == [to_hex(cmap(i)) for i in range(cmap.N)]
+    assert plots.agent_colors(TAB10_AGENTS) == [cmap(i) for i in range(TAB10_AGENTS)]
+    for n in (1, 2, 5, TAB10_AGENTS, TAB10_AGENTS + 1, 200):
+        assert _colors(n) == [to_hex(c) for c in plots.agent_colors(n)], n

@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 
 from .._atomic import atomic_path
 from .decimate import envelope, path
+from .palette import TAB10, TAB10_AGENTS
 
 __all__ = ["DEFAULT_FORMATS", "FORMATS", "check_formats", "fixed_layout", "plot_errors", "plot_paths"]
 
@@ -36,7 +37,7 @@ FORMATS = ("png", "pdf")
 #: what a run's figures are written as unless PDF is asked for
 DEFAULT_FORMATS = ("png",)
 #: above this many agents, lines are thin and unlabelled (one legend entry per kind)
-LEGEND_MAX_AGENTS = 10
+LEGEND_MAX_AGENTS = TAB10_AGENTS
 
 
 def agent_names(result) -> list[str]:
@@ -46,11 +47,13 @@ def agent_names(result) -> list[str]:
 
 
 def agent_colors(n: int):
+    """RGBA colours of n agents: tab10 (:data:`fleetform.viz.palette.TAB10`) up to
+    :data:`LEGEND_MAX_AGENTS`, else viridis sampled on [0, 0.9]."""
     from matplotlib import colormaps
+    from matplotlib.colors import to_rgba
 
     if n <= LEGEND_MAX_AGENTS:
-        cmap = colormaps["tab10"]
-        return [cmap(i % 10) for i in range(n)]
+        return [to_rgba(TAB10[i % len(TAB10)]) for i in range(n)]
     cmap = colormaps["viridis"]
     return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
 

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from ..geometry.rotations import angle_so3
+from .palette import TAB10, TAB10_AGENTS
 
 #: error panels: key, label (HTML text), unit
 ERROR_KEYS = ("rho_e", "nu_e", "att_err", "omega_e")
@@ -258,13 +259,13 @@ def _frame_indices(T: int, max_frames: int) -> np.ndarray:
 
 
 def _colors(n: int) -> list[str]:
-    """The agent colours of :mod:`fleetform.viz.plots` (tab10, viridis above 10 agents), as hex."""
+    """The agent colours of :mod:`fleetform.viz.plots` (tab10, viridis above 10 agents), as hex;
+    matplotlib is imported for viridis only (:mod:`fleetform.viz.palette`)."""
+    if n <= TAB10_AGENTS:
+        return list(TAB10[:n])
     from matplotlib import colormaps
     from matplotlib.colors import to_hex
 
-    if n <= 10:
-        cmap = colormaps["tab10"]
-        return [to_hex(cmap(i % 10)) for i in range(n)]
     cmap = colormaps["viridis"]
     return [to_hex(cmap(x)) for x in np.linspace(0.0, 0.9, n)]
 
