@@ -28,3 +28,18 @@ def test_compile_fills_the_cache_with_a_line_per_part():
     probe = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=600)
     assert probe.returncode == 0, probe.stderr
     assert probe.stdout.strip() == "False"  # a new process finds both in the cache
+
+
+def test_compile_without_fork_runs_every_part_in_one_process(monkeypatch, capsys):
+    """Where fork does not exist (Windows), --jobs 2 compiles in this process alone: every part
+    still runs with its line, and no second process or checking pass is started."""
+    import multiprocessing
+
+    from fleetform import cli
+
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    assert cli.main(["compile", "--jobs", "2"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    done = [ln for ln in lines if ln.strip().startswith("[") and ln.rstrip().endswith(" s")]
+    assert [ln.split("]")[0].strip() for ln in done] == [f"[{k}/6" for k in range(1, 7)]  # in order, here
+    assert not any("checked:" in ln for ln in lines)

@@ -108,10 +108,11 @@ def handler(args: argparse.Namespace) -> int:
     t_all = time.perf_counter()
     say("compiling fleetform's simulation code (once per install; later runs start at once)")
     total = 6
-    if args.jobs == 1:
+    import multiprocessing
+
+    if args.jobs == 1 or "fork" not in multiprocessing.get_all_start_methods():  # no fork: one process
         _run_parts(range(total), say, total)
     else:
-        import multiprocessing
         import subprocess
 
         # forked before this process compiles or loads anything: no numba state, no threads yet
