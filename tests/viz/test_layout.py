@@ -11,11 +11,10 @@ from fleetform.scenarios import registry
 from fleetform.sim.run import run
 from fleetform.viz import fleet, plots
 
-#: the fleet figures that _figures drew (their sizes are their own)
-fleet_figs: list = []
 
-
-def _figures(result):
+def _figures(result, fleet_figures: bool = True):
+    """The run's figures drawn as a save draws them: errors and paths, and for a fleet (unless
+    ``fleet_figures`` is false) Figures 4.3–4.7."""
     figs = []
 
     def keep(fig, stem, dpi=plots.PNG_DPI):
@@ -30,7 +29,7 @@ def _figures(result):
         plots.plot_paths(result, "unused")
     finally:
         plots.save_figure = saved
-    if len(result.scenario.agents) > 1:  # a fleet's Figures 4.3–4.7, fixed as well
+    if fleet_figures and len(result.scenario.agents) > 1:  # a fleet's Figures 4.3–4.7, fixed as well
         for make in (
             fleet.error_magnitudes_figure,
             fleet.fleet_paths_figure,
@@ -39,7 +38,6 @@ def _figures(result):
             fig = make(result)
             fig.canvas.draw()
             figs.append(fig)
-            fleet_figs.append(fig)
     return figs
 
 
@@ -83,7 +81,5 @@ def test_the_panels_keep_most_of_the_figure(result):
     for fig in _figures(result):
         area = sum(a.get_position().width * a.get_position().height for a in fig.axes)
         assert area > (0.6 if fig.axes[0].name == "3d" else 0.55), area
-        if (
-            fig.get_suptitle().split(":")[1].strip().startswith(("errors", "paths"))
-        ):  # plot_errors, plot_paths
-            assert np.isclose(fig.get_size_inches()[0], 10.0 if fig.axes[0].name != "3d" else 8.0)
+    for fig in _figures(result, fleet_figures=False):  # plot_errors, plot_paths: their widths
+        assert np.isclose(fig.get_size_inches()[0], 10.0 if fig.axes[0].name != "3d" else 8.0)
