@@ -88,7 +88,7 @@ def _run_parts(indices, say, total) -> None:
         say(f"  [{k + 1}/{total}] {label}: {time.perf_counter() - t0:.1f} s")
 
 
-def _beside(indices, quiet: bool) -> None:
+def _beside(indices, quiet: bool, total: int) -> None:
     """The forked process's parts (its exit code says whether they ran)."""
     import os
     import signal
@@ -96,7 +96,7 @@ def _beside(indices, quiet: bool) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops this process
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     try:
-        _run_parts(indices, say, 6)
+        _run_parts(indices, say, total)
     except Exception as exc:  # reported here in one line, and by the parent with the exit code
         print(f"error: compile: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         os._exit(1)
@@ -107,7 +107,7 @@ def handler(args: argparse.Namespace) -> int:
     say = (lambda *a: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     t_all = time.perf_counter()
     say("compiling fleetform's simulation code (once per install; later runs start at once)")
-    total = 6
+    total = len(_parts())
     import multiprocessing
 
     if args.jobs == 1 or "fork" not in multiprocessing.get_all_start_methods():  # no fork: one process
@@ -115,8 +115,8 @@ def handler(args: argparse.Namespace) -> int:
     else:
         import subprocess
 
-        # forked before this process compiles or loads anything: no numba state, no threads yet
-        child = multiprocessing.get_context("fork").Process(target=_beside, args=(BESIDE, args.quiet))
+        # forked before this process compiles or loads a compiled function: no threads yet
+        child = multiprocessing.get_context("fork").Process(target=_beside, args=(BESIDE, args.quiet, total))
         child.start()
         try:
             _run_parts([k for k in range(total) if k not in BESIDE], say, total)
