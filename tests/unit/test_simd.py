@@ -2,8 +2,9 @@
 faults, and taken only where it applies.
 
 The general loop is forced by a disturbance that is never on (the same arithmetic; the SIMD path
-refuses any disturbance); the SIMD path takes recorded steps (filling S, U and A as the general
-controller does) and unrecorded ones (state only), so the records are compared too.
+refuses any disturbance); the SIMD paths take the unrecorded steps (state only) and hand every
+recorded step to the general loop, so the records check that handing over, and the states after
+it.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def test_simd_path_is_bit_identical_to_the_general_loop(name):
     Xs, outs, _ = _simulate(sc, nsteps + 1, nsteps)  # the SIMD path, unrecorded but the first and last
     assert outg[:4] == outs[:4] and outg[1] == 0
     assert np.array_equal(Xg.view(np.int64), Xs.view(np.int64))  # every bit, signs of zeros too
-    # the SIMD path recording every step, and every 7th: the general loop's records at those steps
+    # recording every step (the general loop throughout) and every 7th (the SIMD path between the records)
     X1, out1, rec1 = _simulate(sc, 1, nsteps)
     assert out1 == outg and np.array_equal(X1, Xg)
     for full, mine in zip(recg, rec1, strict=True):

@@ -296,29 +296,16 @@ def simulate(
         t = t0 + step * dt
         if step == last and last != nsteps:
             break  # the next chunk starts here
-        if fast and step != general_at:  # the agent-SIMD path (bit-identical, sim/simd.py)
-            if step % record_every != 0 and step != nsteps:  # steps that are not recorded
-                stop = min(last, (step // record_every + 1) * record_every)
-                reached = simd.advance(X, Xn, P, form, pf, t0, dt, step, stop, ws)
-                if reached < stop:
-                    general_at = reached
-                step = reached - 1
-                continue
-            if simd.recorded_step(X, Xn, P, form, pf, t0, dt, step, ws, S, U, A):
-                nrec = _record(nrec, t, X, U, A, S, S_cols, Xrec, Urec, Arec, Srec, trec)
-                if step == nsteps:
-                    break
-                X[:] = Xn
-                continue
-            general_at = step  # a fault or a non-finite state: the general loop takes this step
-            step -= 1
-            continue
-        if coupled_fast and step != general_at and step % record_every != 0 and step != nsteps:
-            # unrecorded steps of a coupled law: the agent-SIMD stages (bit-identical, sim/simd_coupled.py)
+        if (fast or coupled_fast) and step != general_at and step % record_every != 0 and step != nsteps:
+            # unrecorded steps: the agent-SIMD paths (bit-identical, sim/simd.py and
+            # sim/simd_coupled.py); recorded ones and a step where any agent would fault: the general loop
             stop = min(last, (step // record_every + 1) * record_every)
-            reached = simd_coupled.advance(
-                law_code, law, X, Xn, P, form, pf, t0, dt, step, stop, ws, S, C, blocks
-            )
+            if fast:
+                reached = simd.advance(X, Xn, P, form, pf, t0, dt, step, stop, ws)
+            else:
+                reached = simd_coupled.advance(
+                    law_code, law, X, Xn, P, form, pf, t0, dt, step, stop, ws, S, C, blocks
+                )
             if reached < stop:
                 general_at = reached
             step = reached - 1

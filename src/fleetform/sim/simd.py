@@ -16,11 +16,11 @@ reduced to one flag per step.
 :func:`advance` integrates such a fleet for a range of unrecorded steps with exactly the
 operations of the general loop in the same order (the same inlined helpers of
 ``control/quadrotor.py``, ``reference``, ``geometry`` and ``vehicles/quadrotor.py``), so X is
-bit-identical (tested); :func:`recorded_step` takes one recorded step and also leaves in S, U
-and A what the general controller writes there, so the records are bit-identical too. Neither
-diagnoses: at a step where any agent would fault they stop, with X the state at that step, and
-the general loop takes that step (which then records the fault or the non-finite state exactly
-as before).
+bit-identical (tested). It does not diagnose: at a step where any agent would fault it stops,
+with X the state at that step, and the general loop takes that step (which then records the
+fault or the non-finite state exactly as before). The general loop also takes every recorded
+step, as it does for the coupled path (:mod:`fleetform.sim.simd_coupled`): a second, recording
+copy of this body cost 48 s of every cold compile and saved little (docs/design.md).
 
 Why by hand: LLVM vectorizes a loop only when its body is straight-line code over loads and
 stores it can analyse; numba gives it that for this body when the indices are unsigned (no
@@ -47,7 +47,6 @@ from ..control.quadrotor import (
     thrust_vector_rate_over_m,
 )
 from ..geometry.so3 import (
-    attitude_error_potential,
     minimal_tilt,
     minimal_tilt_acc,
     minimal_tilt_rate,
@@ -59,9 +58,8 @@ from ..reference.formation import formation_frame_jets
 from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
-from .frame import frame_at
 
-__all__ = ["advance", "eligible", "recorded_step", "shape_vectors", "uniform_fleet"]
+__all__ = ["advance", "eligible", "shape_vectors", "uniform_fleet"]
 
 _U = tuple(np.uint64(j) for j in range(L.NX))
 (U0, U1, U2, U3, U4, U5, U6, U7, U8, U9, U10, U11, U12, U13, U14, U15, U16, U17, U18) = _U
@@ -195,7 +193,7 @@ def _sweep2(u, ud, rho_rddd, R, om, h, f, a, rho_e, nu_e, rho_ed, nu_ed, fr, Pt)
 @njit(inline="always")
 def _final(u, ud, udd, rho_r4, R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt):
     """The final sweep (``final_sweep``): ḧ, the desired attitude with its exact ω_d, ω̇_d, the
-    torque (4.32) corrected. Returns (f, τ, ω_eᵀK_ωω_e, fault flag, (f_d, ω_d, ω̇_d, R_e, ω_e, V))."""
+    torque (4.32) corrected. Returns (f, τ, ω_eᵀK_ωω_e, fault flag)."""
     m, g, k_rho, kappa, ks, J, Jinv, K_nu, K_om, fmin, emax = Pt
     Rfj = fr[1]
     hdd = scale(m, thrust_vector_acc_over_m(rho_r4, Rfj[2], Rfj[1], Rfj[0], u, ud, udd))
@@ -209,9 +207,7 @@ def _final(u, ud, udd, rho_r4, R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt):
     diss = dot(om_e, matvec(K_om, om_e))
     bad = (not (fF > fmin)) | (1.0 + fd_[2] < FD3_EPS) | (not (norm(rho_e) < emax))
     bad = bad | (not np.isfinite(fF)) | (not np.isfinite(tau[0] + tau[1] + tau[2]))
-    # what the general sweeps leave in A (records only; dead code in the unrecorded loop)
-    V = 0.5 * dot(om_e, matvec(J, om_e)) + kappa * attitude_error_potential(R_e, ks[0], ks[1], ks[2])
-    return fF, tau, diss, bad, (fd_, om_d, omd_d, R_e, om_e, V)
+    return fF, tau, diss, bad
 
 
 @njit(inline="always")
@@ -227,28 +223,14 @@ def _controller(rho, nu, R, om, p, fr, Pt):
     """The corrected controller of one agent (sweep 0, law (4.11), sweeps 1, 2 and the final
     sweep of ``control/quadrotor.py`` with every option off): (f, τ, ω_eᵀK_ωω_e, fault flag)."""
     jets, ref, bad0, rho_e, nu_e = _sweep0(rho, nu, R, p, fr, Pt)
-    R_r, om_r, omd_r, nu_r, tau_r, f_r, fd_r, fdd_r = ref
+    R_r, om_r, omd_r = ref[0], ref[1], ref[2]
     u = _shared_pd(rho_e, rho_e, rho_e, nu_e, nu_e, nu_e, Pt, 0)  # (4.11)
     h, f, a, rho_ed, nu_ed = _sweep1(u, jets[2], R, rho_e, nu_e, fr, Pt)
     ud = _shared_pd(rho_e, rho_ed, rho_ed, nu_e, nu_ed, nu_ed, Pt, 1)
     hd, fd, rho_edd, nu_edd = _sweep2(u, ud, jets[3], R, om, h, f, a, rho_e, nu_e, rho_ed, nu_ed, fr, Pt)
     udd = _shared_pd(rho_e, rho_ed, rho_edd, nu_e, nu_ed, nu_edd, Pt, 2)
-    fF, tau, diss, bad, diag = _final(u, ud, udd, jets[4], R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt)
-    fd_, om_d, omd_d, R_e, om_e, V = diag
-    s_row = (
-        jets[0] + jets[1] + jets[2] + jets[3] + jets[4],
-        R_r,
-        om_r + omd_r + nu_r + tau_r,
-        (f_r, fd_r, fdd_r),
-        rho_e + rho_ed + rho_edd,
-        nu_e + nu_ed + nu_edd,
-        u + ud + udd,
-        h + hd,
-        (f, fd),
-        a,
-    )
-    a_row = fd_ + om_d + omd_d + R_e + om_e + (V, diss)
-    return fF, tau, diss, bad0 | bad, s_row, a_row
+    fF, tau, diss, bad = _final(u, ud, udd, jets[4], R, om, R_r, om_r, omd_r, h, hd, rho_e, fr, Pt)
+    return fF, tau, diss, bad0 | bad
 
 
 @njit(inline="always")
@@ -327,11 +309,11 @@ def _integrate(x, f, tau, diss, Pt, dt):
 @njit(inline="always")
 def _agent_step(x, p, fr, Pt, dt):
     """One closed-loop step of one agent: the controller at t, then :func:`_integrate`. Returns
-    (x at t + dt, flag, U row, S values, A values): the flag is set where the general loop would
-    stop (a controller fault at t, or a non-finite state at t + dt)."""
-    f, tau, diss, bad, s_row, a_row = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
+    (x at t + dt, flag): the flag is set where the general loop would stop (a controller fault at
+    t, or a non-finite state at t + dt)."""
+    f, tau, diss, bad = _controller(x[0:3], x[3:6], x[6:15], x[15:18], p, fr, Pt)
     y, s = _integrate(x, f, tau, diss, Pt, dt)
-    return y, bad | (not np.isfinite(s)), (f,) + tau, s_row, a_row
+    return y, bad | (not np.isfinite(s))
 
 
 @njit(inline="always")
@@ -373,26 +355,12 @@ def fleet_step(src, dst, pf, fr, Pt, dt, n):
     agents is the one LLVM vectorizes."""
     bad = False
     for i in range(np.uint64(0), np.uint64(n)):
-        b, _, _, _ = _agent_in_place(src, dst, pf, fr, Pt, dt, i)
+        o = UNX * i
+        q = U3 * i
+        y, b = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
+        _store(dst, o, y)
         bad = bad | b
     return bad
-
-
-@njit(inline="always")
-def _agent_in_place(src, dst, pf, fr, Pt, dt, i):
-    """:func:`_agent_step` of agent i (unsigned) from the flat arrays: its state from ``src``, the
-    new state into ``dst``; returns (flag, U row, S values, A values)."""
-    o = UNX * i
-    q = U3 * i
-    y, b, u_row, s_row, a_row = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
-    _store(dst, o, y)
-    return b, u_row, s_row, a_row
-
-
-@njit(inline="always")
-def _put2(Xf, o, v):
-    Xf[o] = v[0]
-    Xf[o + U1] = v[1]
 
 
 @njit(inline="always")
@@ -410,76 +378,11 @@ def _put9(Xf, o, v):
 
 
 UNS = np.uint64(L.NS)
-UNA = np.uint64(L.NA)
-UNU = np.uint64(L.NU_OUT)
 
 
 @njit(inline="always")
 def _at(o, col):
     return o + np.uint64(col)
-
-
-@njit
-def fleet_step_recorded(src, dst, pf, fr, Pt, dt, n, Sf, Uf, Af):
-    """:func:`fleet_step` that also leaves in the flat rows of S (n·NS), U (n·NU_OUT) and A (n·NA)
-    what the general loop's controller writes there (the values a record copies; the columns of
-    options that are off stay as they are: zero)."""
-    bad = False
-    for i in range(np.uint64(0), np.uint64(n)):
-        b, u_row, s_row, a_row = _agent_in_place(src, dst, pf, fr, Pt, dt, i)
-        bad = bad | b
-        jets, R_r, rates, f_r, errs, nu_errs, us, hs, fs, a = s_row
-        os_ = UNS * i
-        _put3(Sf, _at(os_, L.S_RHO_R + 0), jets[0:3])
-        _put3(Sf, _at(os_, L.S_RHO_R + 3), jets[3:6])
-        _put3(Sf, _at(os_, L.S_RHO_R + 6), jets[6:9])
-        _put3(Sf, _at(os_, L.S_RHO_R + 9), jets[9:12])
-        _put3(Sf, _at(os_, L.S_RHO_R + 12), jets[12:15])
-        _put9(Sf, _at(os_, L.S_R_R), R_r)
-        _put3(Sf, _at(os_, L.S_OM_R), rates[0:3])
-        _put3(Sf, _at(os_, L.S_OMD_R), rates[3:6])
-        _put3(Sf, _at(os_, L.S_NU_R), rates[6:9])
-        _put3(Sf, _at(os_, L.S_TAU_R), rates[9:12])
-        _put3(Sf, _at(os_, L.S_F_R), f_r)
-        _put3(Sf, _at(os_, L.S_RHO_E + 0), errs[0:3])
-        _put3(Sf, _at(os_, L.S_NU_E + 0), nu_errs[0:3])
-        _put3(Sf, _at(os_, L.S_U + 0), us[0:3])
-        _put3(Sf, _at(os_, L.S_RHO_E + 3), errs[3:6])
-        _put3(Sf, _at(os_, L.S_NU_E + 3), nu_errs[3:6])
-        _put3(Sf, _at(os_, L.S_U + 3), us[3:6])
-        _put3(Sf, _at(os_, L.S_RHO_E + 6), errs[6:9])
-        _put3(Sf, _at(os_, L.S_NU_E + 6), nu_errs[6:9])
-        _put3(Sf, _at(os_, L.S_U + 6), us[6:9])
-        _put3(Sf, _at(os_, L.S_H), hs[0:3])
-        _put3(Sf, _at(os_, L.S_H + 3), hs[3:6])
-        _put2(Sf, _at(os_, L.S_F), fs)
-        _put3(Sf, _at(os_, L.S_A), a)
-        _put2(Uf, UNU * i, u_row[0:2])
-        _put2(Uf, _at(UNU * i, 2), u_row[2:4])
-        oa = UNA * i
-        _put3(Af, _at(oa, L.A_FD), a_row[0:3])
-        _put3(Af, _at(oa, L.A_OMD), a_row[3:6])
-        _put3(Af, _at(oa, L.A_OMDD), a_row[6:9])
-        _put9(Af, _at(oa, L.A_RE), a_row[9:18])
-        _put3(Af, _at(oa, L.A_OME), a_row[18:21])
-        _put2(Af, _at(oa, L.A_VATT), a_row[21:23])  # V_att, ω_eᵀK_ωω_e (A_DISS = A_VATT + 1)
-        Af[_at(oa, L.A_STATUS)] = 0.0
-    return bad
-
-
-@njit
-def recorded_step(X, Xn, P, form, pf, t0, dt, step, ws, S, U, A):
-    """The controller of an :func:`eligible` run at ``step`` into S, U, A (as the general loop's
-    :func:`fleetform.sim.integrate.control` leaves them) and the state after that step into Xn;
-    returns False (and nothing is to be used) where the general loop would stop at this step.
-    ``pf``: :func:`shape_vectors`; ``ws``: the general loop's workspace."""
-    n = X.shape[0]
-    rho_f_jet, Rf_jet, wf_jet, _ = frame_at(form, ws, t0 + step * dt)
-    bad = fleet_step_recorded(
-        X.reshape(n * L.NX), Xn.reshape(n * L.NX), pf, _frame(rho_f_jet, Rf_jet, wf_jet), _params(P[0]), dt, n,
-        S.reshape(n * L.NS), U.reshape(n * L.NU_OUT), A.reshape(n * L.NA),
-    )  # fmt: skip
-    return not bad
 
 
 @njit

@@ -37,8 +37,7 @@ import numpy as np
 from numba import prange
 
 from .._jit import njit
-from ..control.coupling import LAW_CONSENSUS, LAW_THESIS, _csr_row_apply, _sigma_order, solve_factored
-from ..geometry.vec import store3
+from ..control.coupling import LAW_CONSENSUS, LAW_THESIS, _sigma_order, solve_factored
 from ..vehicles import layout as L
 from .blocks import BLOCK_MIN
 from .frame import frame_at
@@ -191,7 +190,7 @@ def stage3(src, dst, pf, Sf, Cf, rfj, Rfj, wfj, P, dt, lo, hi):
         oc = UNC * i
         x = _load(src, o)
         rho_r4 = _reference_position(fr[0][4], fr[1][4], _shape(pf, i))
-        f, tau, diss, b, _ = _final(
+        f, tau, diss, b = _final(
             _get3(Sf, _at(os_, L.S_U)), _get3(Sf, _at(os_, L.S_U + 3)), _get3(Sf, _at(os_, L.S_U + 6)),
             rho_r4, x[6:15], x[15:18],
             _get9(Cf, _at(oc, C_RR)), _get3(Cf, _at(oc, C_OMR)), _get3(Cf, _at(oc, C_OMDR)),
@@ -251,16 +250,47 @@ def _pd_all(Sf, Df, dstride, dcol, Pt, cx, cy, order, lo, hi):
         pd_rows2(Sf, Df, dstride, dcol, Pt, cx, cy, lo, hi)
 
 
+@njit(inline="always")
+def _csr_row(ptr, idx, val, Sf, i, col):
+    """Σ_j M_ij x_j for row i of the CSR matrix (ptr, idx, val), x the 3-vectors in S's column col,
+    from the flat S (unsigned ptr, idx, i, col: no negative-index wrap-around): the terms of
+    :func:`fleetform.control.coupling._csr_row_apply` in its order."""
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    for q in range(ptr[i], ptr[i + U1]):
+        o = UNS * idx[q] + col
+        w = val[q]
+        x += w * Sf[o]
+        y += w * Sf[o + U1]
+        z += w * Sf[o + U2]
+    return (x, y, z)
+
+
 @njit
-def thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, order, lo, hi):
+def thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, Sf, P, order, lo, hi):
     """Agents lo … hi − 1 of :func:`fleetform.control.coupling.law_thesis` before the solve:
-    ρ̃^(k) = [K̃_ρ ρ_e^(k)]_i, ν̃^(k) = [K̃_ν ν_e^(k)]_i (4.62) (sums over neighbours) and Ũ_i^(k) (4.66)."""
-    o3 = 3 * order
-    for u in range(lo, hi):
-        i = np.int64(u)
-        store3(S[i], L.S_GEN + o3, _csr_row_apply(Kr_p, Kr_i, Kr_v, S, i, L.S_RHO_E + o3))
-        store3(S[i], L.S_GEN + 9 + o3, _csr_row_apply(Kn_p, Kn_i, Kn_v, S, i, L.S_NU_E + o3))
-    _pd_all(Sf, Sf, UNS, _u(L.S_UT + o3), _params(P[0]), _u(L.S_GEN), _u(L.S_GEN + 9), order, lo, hi)
+    ρ̃^(k) = [K̃_ρ ρ_e^(k)]_i, ν̃^(k) = [K̃_ν ν_e^(k)]_i (4.62) (sums over neighbours; the CSR
+    arrays' ptr and idx unsigned, :func:`_unsigned_csr`) and Ũ_i^(k) (4.66)."""
+    o3 = np.uint64(3 * order)
+    c_r = _u(L.S_RHO_E) + o3
+    c_n = _u(L.S_NU_E) + o3
+    g_r = _u(L.S_GEN) + o3
+    g_n = _u(L.S_GEN + 9) + o3
+    for i in range(lo, hi):
+        os_ = UNS * i
+        _put3(Sf, os_ + g_r, _csr_row(Kr_p, Kr_i, Kr_v, Sf, i, c_r))
+        _put3(Sf, os_ + g_n, _csr_row(Kn_p, Kn_i, Kn_v, Sf, i, c_n))
+    _pd_all(Sf, Sf, UNS, _u(L.S_UT) + o3, _params(P[0]), _u(L.S_GEN), _u(L.S_GEN + 9), order, lo, hi)
+
+
+@njit(inline="always")
+def _unsigned_csr(law):
+    """K̃_ρ's and K̃_ν's CSR arrays (law[1:7]) with ptr and idx unsigned, for :func:`thesis_terms`."""
+    return (
+        law[1].astype(np.uint64), law[2].astype(np.uint64), law[3],
+        law[4].astype(np.uint64), law[5].astype(np.uint64), law[6],
+    )  # fmt: skip
 
 
 @njit
@@ -420,12 +450,12 @@ def _prepare(X, Xn, S, law, nb):
 
 
 @njit(inline="always")
-def _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb, lo_r, hi_r, lo_n,
+def _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, Sf, P, ab, rb, vb, lo_r, hi_r, lo_n,
                hi_n, Er, En, wf):  # fmt: skip
     """Block k's share of the law's terms of one order (thesis: ρ̃, ν̃ and Ũ; consensus: the own
     terms and the edges' σ). Arrays one by one: a parallel region takes no tuple of arrays."""
     if thesis:
-        thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, order, ab[k], ab[k + 1])
+        thesis_terms(Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, Sf, P, order, ab[k], ab[k + 1])
     else:
         consensus_terms(Sf, P, order, lo_r, hi_r, lo_n, hi_n, Er, En, wf, ab[k], ab[k + 1],
                         rb[k], rb[k + 1], vb[k], vb[k + 1])  # fmt: skip
@@ -476,7 +506,7 @@ def advance_one_block(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws
     in Xn if step − first is odd (advance copies it)."""
     a, b, Sf, wf, edges_r, edges_n, Er, En, ab, rb, vb = _prepare(X, Xn, S, law, 1)
     thesis = law_code == LAW_THESIS
-    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
+    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = _unsigned_csr(law)
     lo_r, hi_r, k_r, st_r, inc_r, al_r = edges_r
     lo_n, hi_n, k_n, st_n, inc_n, al_n = edges_n
     step = first
@@ -487,7 +517,7 @@ def advance_one_block(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws
             break
         bad = False
         for order in range(3):
-            _law_terms(0, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb,
+            _law_terms(0, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, Sf, P, ab, rb, vb,
                        lo_r, hi_r, lo_n, hi_n, Er, En, wf)  # fmt: skip
             if thesis:  # û = K̃_ν⁻¹ Ũ
                 solve_factored(law, S, L.S_UT + 3 * order, L.S_U + 3 * order, P, law[0][1] != 0.0)
@@ -508,7 +538,7 @@ def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S
     nb = blocks
     a, b, Sf, wf, edges_r, edges_n, Er, En, ab, rb, vb = _prepare(X, Xn, S, law, nb)
     thesis = law_code == LAW_THESIS
-    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = law[1], law[2], law[3], law[4], law[5], law[6]
+    Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v = _unsigned_csr(law)
     lo_r, hi_r, k_r, st_r, inc_r, al_r = edges_r  # one by one: a parallel region takes no tuples
     lo_n, hi_n, k_n, st_n, inc_n, al_n = edges_n
     flags = np.zeros(nb, dtype=np.bool_)
@@ -522,7 +552,7 @@ def advance_blocks(law_code, law, X, Xn, P, form, pf, t0, dt, first, stop, ws, S
             break
         for order in range(3):
             for k in prange(nb):
-                _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, S, Sf, P, ab, rb, vb,
+                _law_terms(k, thesis, order, Kr_p, Kr_i, Kr_v, Kn_p, Kn_i, Kn_v, Sf, P, ab, rb, vb,
                            lo_r, hi_r, lo_n, hi_n, Er, En, wf)  # fmt: skip
             if thesis:  # û = K̃_ν⁻¹ Ũ, one solve for the fleet
                 solve_factored(law, S, L.S_UT + 3 * order, L.S_U + 3 * order, P, law[0][1] != 0.0)
