@@ -41,10 +41,12 @@ def random_agents(
     shape=None,
     gains=None,
     inertia=(0.02, 0.05),
+    mass=None,
 ):
     """n agents with random attitudes (uniform on SO(3)), random J ≠ I and, if ``anisotropic``,
     random anisotropic K_ν and K_ω; position/velocity errors of the given scale; ``inertia``: the
-    range of J's eigenvalues (kg m²)."""
+    range of J's eigenvalues (kg m²); ``mass``: every agent's mass (kg) instead of a random one in
+    [0.8, 1.5] (drawn all the same, so the other draws do not change)."""
     agents = []
     Rs = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
     for i in range(n):
@@ -58,11 +60,12 @@ def random_agents(
             p=float(rng.choice([1.0, 1.5, 2.0])) if anisotropic else 1.0,
             agent=nm,
         )
+        m = float(rng.uniform(0.8, 1.5))  # drawn also where ``mass`` is given: the later draws stay
         agents.append(
             Agent(
                 name=nm,
                 params=QuadrotorParams(
-                    mass=float(rng.uniform(0.8, 1.5)),
+                    mass=m if mass is None else float(mass),
                     inertia=random_spd(rng, *inertia) if anisotropic else np.eye(3),
                     agent=nm,
                 ),  # fmt: skip
@@ -134,10 +137,15 @@ def assert_attitude_energy_balance(res) -> None:
 #: the test files that take longest (minutes on CI's 2-core machine: a cold numba compile in a
 #: subprocess, 100 filtered crossings, real processes, every shipped scenario with its figures),
 #: collected first so that the two xdist workers of the README's test command (one file at a time,
-#: ``--dist loadfile``) start them at once instead of finishing on one of them alone
+#: ``--dist loadfile``) start them at once instead of finishing on one of them alone. xdist gives
+#: a worker the next file once fewer than three of its tests are left: the 3rd file goes to the
+#: worker of the 1st when its cold compile (into a cache of its own) ends, about a minute before
+#: the 2nd has compiled the quadrotor loop into the suite's cache. So the 3rd needs only the
+#: unicycle code; a file on the quadrotor loop there would compile again what the 2nd is compiling.
 LONG_FILES = (
     "unit/test_jit_cache.py",
     "robust/test_safety.py",
+    "unicycle/test_unicycle_thesis34.py",
     "scenarios/test_shipped.py",
     "reliability/test_interrupts.py",
     "scenarios/test_single_agent.py",

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from fleetform import _atomic, cli
 
@@ -124,10 +125,26 @@ def _check_interrupted(p: subprocess.Popen, out: Path) -> str:
     return "early"
 
 
-def test_ctrl_c_at_seeded_random_moments_of_a_run(tmp_path):
+@pytest.fixture(scope="module")
+def run_seconds(tmp_path_factory) -> float:
+    """The wall time of one whole RUN from the same launcher, counted from its "ready" (it must
+    succeed): the span the tests below draw their moments from, so that each lands inside a run
+    (start-up, simulation, writing) on a fast machine and a slow one alike."""
+    out = tmp_path_factory.mktemp("whole") / "out"
+    p = _start([*RUN, "--out", str(out)])
+    t = time.perf_counter()
+    _, err = p.communicate(timeout=600)
+    span = time.perf_counter() - t
+    assert p.returncode == 0, err
+    assert _temporaries(out) == [] and (out / "result.nc").is_file()
+    return span
+
+
+def test_ctrl_c_at_seeded_random_moments_of_a_run(tmp_path, run_seconds):
     rng = np.random.default_rng(14)
     seen = []
-    for k, delay in enumerate([*rng.uniform(0.0, 3.0, 2), *rng.uniform(3.0, 25.0, 3)]):
+    early, late = rng.uniform(0.0, 0.3, 2), rng.uniform(0.3, 1.0, 3)  # fractions of a whole run
+    for k, delay in enumerate(run_seconds * np.concatenate([early, late])):
         out = tmp_path / f"run{k}"
         p = _start([*RUN, "--out", str(out)])
         time.sleep(delay)
@@ -136,7 +153,7 @@ def test_ctrl_c_at_seeded_random_moments_of_a_run(tmp_path):
     assert set(seen) - {"finished"}, seen  # at least one run was really interrupted
 
 
-def test_a_killed_run_leaves_temporaries_that_the_next_run_removes(tmp_path):
+def test_a_killed_run_leaves_temporaries_that_the_next_run_removes(tmp_path, run_seconds):
     out = tmp_path / "out"
     out.mkdir()
     stale = out / ".result.nc.k2x9_q1z.tmp"  # as atomic_path names them
@@ -145,7 +162,7 @@ def test_a_killed_run_leaves_temporaries_that_the_next_run_removes(tmp_path):
     other.write_text("mine", encoding="utf-8")
     rng = np.random.default_rng(15)
     p = _start([*RUN, "--out", str(out)])
-    time.sleep(rng.uniform(2.0, 20.0))
+    time.sleep(run_seconds * rng.uniform(0.2, 1.0))
     p.send_signal(signal.SIGKILL)
     p.communicate(timeout=60)
     p = subprocess.run(

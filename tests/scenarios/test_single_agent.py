@@ -104,14 +104,15 @@ def test_position_lyapunov_decreases_with_zero_attitude_error():
 
 def test_almost_global_convergence_from_200_attitudes():
     """200 seeded attitudes uniform on SO(3) (upside-down included), metres of position and velocity
-    error: every run converges."""
+    error: every run converges. (One fleet of independent agents with one mass: it takes the
+    agent-SIMD path, sim/simd.py, a fifth of the general loop's time.)"""
     rng = np.random.default_rng(2019)
     n = 200
     # an attitude loop that leaves the unstable equilibria (rotations by π) briskly: the escape rate
     # grows with κ·(k_s differences)/K_ω; with nearly equal k_s an upside-down start lingers for
     # seconds while full thrust pushes it down (the thesis's f = ‖h‖ ignores the attitude error)
     gains = QuadrotorGains(k_rho=1.0, K_nu=np.eye(3), kappa=5.0, k_s=(1.0, 2.0, 3.0), K_omega=3.0 * np.eye(3))
-    agents = random_agents(rng, n, anisotropic=False, pos_err=2.0, vel_err=1.0, gains=gains)
+    agents = random_agents(rng, n, anisotropic=False, pos_err=2.0, vel_err=1.0, gains=gains, mass=1.0)
     up_down = sum(a.initial.R[2, 2] < 0 for a in agents)
     # the slowest fall ~150 m while recovering from upside down; the saturated position loop
     # (‖u‖ < k_ρ + ‖K_ν‖) then needs ~100 s to come back
