@@ -59,6 +59,8 @@ def test_plot_report_export_from_a_saved_result(saved, tmp_path, capsys):
                 str(tmp_path / "figs"),
                 "--animate",
                 str(tmp_path / "a.gif"),
+                "--frames",
+                "12",  # of the 201 samples (a frame of the 3D scene takes ≈ 0.1 s)
                 "-q",
                 "--pdf",
             ]
@@ -67,7 +69,7 @@ def test_plot_report_export_from_a_saved_result(saved, tmp_path, capsys):
     )
     names = {p.name for p in (tmp_path / "figs").iterdir()}
     assert {"errors.png", "paths.pdf", "fleet-error-magnitudes.png", "fleet-tracking-coupling.pdf"} <= names
-    assert (tmp_path / "a.gif").stat().st_size > 1000
+    assert res.t.size == 201 and _frames(tmp_path / "a.gif") == 12
     assert cli.main(["report", str(out / "result.nc"), "--out", str(tmp_path / "r.html"), "-q"]) == 0
     html = (tmp_path / "r.html").read_text(encoding="utf-8")
     assert "fleetformReport" in html and "thesis-4.3-line5-complete-consensus" in html
@@ -110,12 +112,17 @@ def test_not_a_result_file_is_rejected(tmp_path, capsys):
     assert "not a fleetform result file" in capsys.readouterr().err
 
 
-def test_animation_with_unknown_suffix_fails_before_work(saved, tmp_path, capsys):
+@pytest.mark.parametrize(
+    "extra, message",
+    [(["a.avi"], "unknown suffix '.avi'"), (["a.gif", "--frames", "0"], "--frames: must be")],
+)
+def test_bad_animation_arguments_fail_before_work(saved, tmp_path, capsys, extra, message):
     _, out = saved
-    assert (
-        cli.main(["plot", str(out), "--out", str(tmp_path / "f"), "--animate", str(tmp_path / "a.avi")]) == 2
-    )
-    assert not (tmp_path / "f").exists()
+    argv = ["plot", str(out), "--out", str(tmp_path / "f"), "--animate", str(tmp_path / extra[0]), *extra[1:]]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "f").exists() and not (tmp_path / extra[0]).exists()
 
 
 # --- saved unicycle runs ------------------------------------------------------------------------

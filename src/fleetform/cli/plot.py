@@ -27,20 +27,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fps", type=float, default=20.0, help="animation frames per second (default: %(default)s)"
     )
+    p.add_argument(
+        "--frames", type=int, default=300, metavar="N",
+        help="most animation frames, at evenly spread samples, first and last included (default: %(default)s)",
+    )  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     pdf_argument(p)
 
 
 def handler(args: argparse.Namespace) -> int:
+    if args.animate and args.frames < 1:
+        from ..errors import ParameterError
+
+        raise ParameterError(f"--frames: must be a whole number of frames ≥ 1, got {args.frames}")
     path, result = load_result(args.result)
     out = Path(args.out) if args.out else path.parent
     if args.animate:
         from ..viz.animate import _check
 
-        _check(Path(args.animate), args.fps, 300)  # a bad suffix or a missing ffmpeg fails before any work
+        # a bad suffix, --fps or a missing ffmpeg fails before any work
+        _check(Path(args.animate), args.fps, args.frames)
     files = result.plot(out, formats=figure_formats(args.pdf))
     if args.animate:
-        files.append(result.animate(args.animate, fps=args.fps))
+        files.append(result.animate(args.animate, fps=args.fps, max_frames=args.frames))
     if not args.quiet:
         print(f"wrote {len(files)} files: " + ", ".join(str(f) for f in files))
     return EXIT_OK
