@@ -401,10 +401,12 @@ def test_demo_records_at_its_interval_unless_told(short_registry, tmp_path, caps
     page = (out / "report.html").read_text(encoding="utf-8")
     for name in short_registry:  # the top-level page links every study's own page
         assert f'href="{name}/report.html"' in page, name
-    assert cli.main(["demo", "--out", str(tmp_path / "own"), "--quiet", "--record-dt", "0"]) == 1
+    # the other two settings on the one study alone (its figures are what take the time)
+    monkeypatch.setattr(registry, "SCENARIOS", {NAME: short_registry[NAME]})
+    assert cli.main(["demo", "--out", str(tmp_path / "own"), "--quiet", "--record-dt", "0"]) == 0
     assert load_netcdf(tmp_path / "own" / NAME / "result.nc").attrs["record_every"] == 10
     argv = ["demo", "--out", str(tmp_path / "set"), "--quiet", "--set", "integration.record_every=20"]
-    assert cli.main(argv) == 1
+    assert cli.main(argv) == 0
     assert load_netcdf(tmp_path / "set" / NAME / "result.nc").attrs["record_every"] == 20
     capsys.readouterr()
     assert cli.main(["demo", "--out", str(tmp_path / "bad"), "--record-dt", "-1"]) == 2
