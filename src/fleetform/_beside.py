@@ -9,7 +9,9 @@ at 1 kHz is about 75 kB per simulated second), and only the return value (a list
 back. Forking at the start, before the run has started any thread, keeps the child free of other
 threads' locks.
 
-Ctrl-C and errors: the child ignores SIGINT (a terminal sends it to the whole process group; the
+A parent killed outright (SIGKILL) leaves no child behind: the child holds only its own ends of the
+pipes, so it sees the end of the work pipe and ends (or, busy with figures, ends when they are
+written). Ctrl-C and errors: the child ignores SIGINT (a terminal sends it to the whole process group; the
 parent handles it) and turns any exception into a message, never a traceback of its own.
 :meth:`Beside.stop` (called on the way out in every case) sends a child that still runs one
 SIGTERM, which it raises as KeyboardInterrupt, and waits for it: its atomic writes remove their
@@ -48,7 +50,10 @@ class Beside:
         ctx = multiprocessing.get_context("fork")
         self._recv, answer = ctx.Pipe(duplex=False)
         ask, self._send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(ask, answer, warm), daemon=True)
+        # the child closes its copies of the parent's ends: else, with the parent killed outright
+        # (SIGKILL), its own copy of the work pipe's write end kept it waiting for work for ever
+        parents = (self._recv, self._send)
+        self._proc = ctx.Process(target=_child, args=(ask, answer, warm, parents), daemon=True)
         self._proc.start()
         answer.close()
         ask.close()
@@ -109,13 +114,18 @@ def _stop_requested(signum, frame):
     raise KeyboardInterrupt
 
 
-def _child(ask, answer, warm) -> None:
+def _child(ask, answer, warm, parents) -> None:
     """The child's whole life; it ends with ``os._exit``, not through multiprocessing's exit path,
     which flushes sys.stdout and sys.stderr: a lock that another thread of the parent held at the
     fork (a thread writing to stderr, say) is held for ever in the child, and that flush waited on
     it until :meth:`Beside.stop` killed the child (tests/reliability/test_beside.py). The child
-    writes nothing to either stream; its answer has gone through the pipe by then."""
+    writes nothing to either stream; its answer has gone through the pipe by then.
+
+    ``parents``: the parent's ends of the two pipes, closed here first, so that the parent's death
+    is an end of file on the work pipe (the child then ends) and a broken answer pipe."""
     try:
+        for end in parents:
+            end.close()
         _serve(ask, answer, warm)
     finally:
         os._exit(0)

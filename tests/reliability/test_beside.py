@@ -4,6 +4,9 @@ process stopped half-way leaves no temporary file and no process behind."""
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -62,6 +65,44 @@ def test_stop_ends_a_running_child_and_its_temporary_is_removed(tmp_path):
     assert b._proc.exitcode is not None
     assert not (tmp_path / "slow.txt").exists()
     assert [p.name for p in tmp_path.iterdir() if _atomic.TEMPORARY.match(p.name)] == []
+
+
+# a parent that forks the figure process and is then killed outright, before or after it handed
+# over the work (SIGKILL: no stop() runs); it prints the child's pid first
+_KILLED_PARENT = """
+import os, signal, sys, time
+from fleetform._beside import Beside
+b = Beside(sys.argv[1] or None)
+if sys.argv[2] == "work":
+    b.start(time.sleep, 2.0)
+print(b._proc.pid, flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def _running(pid: int) -> bool:
+    """True while process pid exists and is not a zombie (an orphan that ended may wait unreaped)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize("warm, work", [("", "none"), ("fleetform.viz.warm:warm_up", "none"), ("", "work")])
+def test_a_parent_killed_outright_leaves_no_child_behind(warm, work):
+    """The child ends by itself: waiting for work it sees the end of the pipe, working it ends when
+    done. (It held the parent's end of the work pipe until session 13 and waited for ever, keeping
+    the parent's stderr open: a SIGKILLed ``fleetform run`` left a process behind.)"""
+    # capture_output: run() returns only once every holder of the pipes, the child too, has ended
+    p = subprocess.run([sys.executable, "-c", _KILLED_PARENT, warm, work], capture_output=True, text=True,
+                       timeout=60)  # fmt: skip
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    pid = int(p.stdout.split()[0])
+    deadline = time.monotonic() + 10
+    while _running(pid):
+        assert time.monotonic() < deadline, f"the figure process {pid} still runs"
+        time.sleep(0.05)
 
 
 def test_a_child_that_never_gets_work_ends_when_stopped():
