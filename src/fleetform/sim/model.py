@@ -54,6 +54,19 @@ class InitialState:
                 raise ParameterError(f"{_where(agent, 'initial.R')}: not a rotation matrix, got {R.tolist()}")
 
 
+def initial_rotations(initials) -> np.ndarray:
+    """R (n, 3, 3) of a sequence of InitialState: R where given, else R(φ, θ, ψ) (2.2) of every
+    other one in one vectorized call (the same numbers as :meth:`InitialState.rotation`, tested)."""
+    out = np.empty((len(initials), 3, 3))
+    by_rpy = [k for k, s in enumerate(initials) if s.R is None]
+    for k, s in enumerate(initials):
+        if s.R is not None:
+            out[k] = np.asarray(s.R, dtype=float)
+    if by_rpy:
+        out[by_rpy] = matrix_from_rpy(np.array([initials[k].rpy for k in by_rpy], dtype=float))
+    return out
+
+
 @dataclass(frozen=True)
 class Disturbance:
     """External force F (N, inertial I) and torque τ (N m, body) on one agent, active on

@@ -34,7 +34,7 @@ from .blocks import agent_threads, simulate_in_blocks
 from .filtered import simulate_filtered
 from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
 from .limits import MAX_COORDINATE, check_agent_count, check_integration_size
-from .model import Scenario
+from .model import Scenario, initial_rotations
 from .result import REC_S_COLS, SimResult
 
 #: float64 values recorded per agent and sample (X, U, A and the recorded S columns)
@@ -79,12 +79,15 @@ def pack(scenario: Scenario):
     X0 = np.zeros((n, state_width(a.robust for a in agents)))
     dist = np.zeros((n, 8))
     shapes = np.zeros((n, 3, NPAR))
+    # field by field over the fleet (at n = 1000 the per-agent loop took 45 ms, a fifth of a
+    # 1000-step bench run); R from roll-pitch-yaw in one call for every agent that gives rpy
+    if n:
+        X0[:, L.RHO : L.RHO + 3] = [a.initial.rho for a in agents]
+        X0[:, L.NU : L.NU + 3] = [a.initial.nu for a in agents]
+        X0[:, L.OMEGA : L.OMEGA + 3] = [a.initial.omega for a in agents]
+        X0[:, L.ROT : L.ROT + 9] = initial_rotations([a.initial for a in agents]).reshape(n, 9)
+        shapes[:] = [a.shape.params for a in agents]
     for i, a in enumerate(agents):
-        X0[i, L.RHO : L.RHO + 3] = a.initial.rho
-        X0[i, L.NU : L.NU + 3] = a.initial.nu
-        X0[i, L.ROT : L.ROT + 9] = a.initial.rotation().ravel()
-        X0[i, L.OMEGA : L.OMEGA + 3] = a.initial.omega
-        shapes[i] = a.shape.params
         if a.disturbance is not None:
             d = a.disturbance
             dist[i, 0:3] = d.force

@@ -133,19 +133,25 @@ def pack_parameters(
 
     printed: per-agent layout.PRINTED_* bit flags (negative-control tests only; default 0)."""
     n = len(params)
+    if len(gains) != n:
+        raise ValueError(f"pack_parameters: {n} parameter sets but {len(gains)} gain sets")
     P = np.zeros((n, L.NP))
-    for i, (q, k) in enumerate(zip(params, gains, strict=True)):
-        P[i, L.P_M] = q.mass
-        P[i, L.P_G] = q.g
-        P[i, L.P_KRHO] = k.k_rho
-        P[i, L.P_KAPPA] = k.kappa
-        P[i, L.P_PSAT] = k.p
-        P[i, L.P_KS : L.P_KS + 3] = k.k_s
-        P[i, L.P_J : L.P_J + 9] = q.inertia.ravel()
-        P[i, L.P_JINV : L.P_JINV + 9] = np.linalg.inv(q.inertia).ravel()
-        P[i, L.P_KNU : L.P_KNU + 9] = k.K_nu.ravel()
-        P[i, L.P_KOM : L.P_KOM + 9] = k.K_omega.ravel()
-        P[i, L.P_FMIN] = q.f_min
-        P[i, L.P_EMAX] = e_max
-        P[i, L.P_PRINTED] = 0 if printed is None else printed[i]
+    if n == 0:
+        return P
+    # column by column over the fleet (one Python loop per field, not per agent and field: at
+    # n = 1000 the per-agent version took 25 ms, a sixth of a 1000-step bench run)
+    J = np.array([q.inertia for q in params], dtype=float).reshape(n, 3, 3)
+    P[:, L.P_M] = [q.mass for q in params]
+    P[:, L.P_G] = [q.g for q in params]
+    P[:, L.P_KRHO] = [k.k_rho for k in gains]
+    P[:, L.P_KAPPA] = [k.kappa for k in gains]
+    P[:, L.P_PSAT] = [k.p for k in gains]
+    P[:, L.P_KS : L.P_KS + 3] = [k.k_s for k in gains]
+    P[:, L.P_J : L.P_J + 9] = J.reshape(n, 9)
+    P[:, L.P_JINV : L.P_JINV + 9] = np.linalg.inv(J).reshape(n, 9)  # LAPACK per matrix, as one by one
+    P[:, L.P_KNU : L.P_KNU + 9] = np.array([k.K_nu for k in gains], dtype=float).reshape(n, 9)
+    P[:, L.P_KOM : L.P_KOM + 9] = np.array([k.K_omega for k in gains], dtype=float).reshape(n, 9)
+    P[:, L.P_FMIN] = [q.f_min for q in params]
+    P[:, L.P_EMAX] = e_max
+    P[:, L.P_PRINTED] = 0 if printed is None else printed
     return P
