@@ -53,7 +53,7 @@ def agent_colors(n: int):
     from matplotlib.colors import to_rgba
 
     if n <= LEGEND_MAX_AGENTS:
-        return [to_rgba(TAB10[i % len(TAB10)]) for i in range(n)]
+        return [to_rgba(c) for c in TAB10[:n]]
     cmap = colormaps["viridis"]
     return [cmap(x) for x in np.linspace(0.0, 0.9, n)]
 
