@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import time
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from fleetform.reference import signals as sig
@@ -137,38 +139,129 @@ def assert_attitude_energy_balance(res) -> None:
 #: the test files that take longest (minutes on CI's 2-core machine: a cold numba compile in a
 #: subprocess, 100 filtered crossings, real processes, every shipped scenario with its figures),
 #: collected first so that the two xdist workers of the README's test command (one file at a time,
-#: ``--dist loadfile``) start them at once instead of finishing on one of them alone. xdist gives
-#: a worker the next file once fewer than three of its tests are left: the 3rd file goes to the
-#: worker of the 1st when its cold compile (into a cache of its own) ends, about a minute before
-#: the 2nd has compiled the quadrotor loop into the suite's cache. So the 3rd needs only the
-#: unicycle code; a file on the quadrotor loop there would compile again what the 2nd is compiling.
+#: ``--dist loadfile``) start them at once instead of finishing on one of them alone.
 LONG_FILES = (
     "unit/test_jit_cache.py",
     "robust/test_safety.py",
-    "unicycle/test_unicycle_thesis34.py",
     "scenarios/test_shipped.py",
     "reliability/test_interrupts.py",
     "scenarios/test_single_agent.py",
     "station/test_processes.py",
 )
 
+#: files that need none of the quadrotor loop's compiled code (neither ``run`` nor ``check`` nor the
+#: controller object, in the process or in one it starts: measured with wrappers that logged each
+#: call per test). On a fresh checkout the cold-cache test of ``unit/test_jit_cache.py`` compiles
+#: the loop into the suite's own cache (FILL_ENV); these files go right after it, to the other
+#: worker, which would otherwise compile the same loop at the same time (≈ 2 × 300 CPU-s on CI).
+#: The other files wait for that compile (:func:`_wait_for_the_cache_fill`). The longest first.
+INDEPENDENT_FILES = (
+    "unicycle/test_unicycle_thesis34.py",
+    "sensing/test_observer.py",
+    "unicycle/test_unicycle_faults.py",
+    "unicycle/test_unicycle_reload.py",
+    "unit/test_quick_exit.py",
+    "sensing/test_identify.py",
+    "unicycle/test_unicycle_control.py",
+    "reliability/test_self_contained.py",
+    "reliability/test_beside.py",
+    "test_lint.py",
+    "unit/test_rotations.py",
+    "unit/test_geometry_core.py",
+    "unit/test_signals.py",
+    "station/test_relay.py",
+    "station/test_protocol.py",
+    "station/test_port_layout.py",
+    "sensing/test_imu.py",
+    "sensing/test_localization.py",
+    "unicycle/test_unicycle_flatness.py",
+    "unicycle/test_unicycle_bad_input.py",
+    "unit/test_atomic.py",
+    "unit/test_coupling_graph.py",
+    "unit/test_set_literals.py",
+    "unit/test_scenario_sensing_tables.py",
+    "robust/test_recovery.py",
+    "viz/test_decimate.py",
+)
+
+#: set (by the controlling process, for the xdist workers it starts) to a folder of markers when
+#: the suite's numba cache had no quadrotor loop at the start: the cold-cache test then compiles it
+#: there (``filling`` while it does, ``filled`` once it has ended, also on failure)
+FILL_ENV = "FLEETFORM_TEST_CACHE_FILL"
+#: the longest wait for that compile (s): longer than it takes on CI, bounded if its worker died
+FILL_WAIT_S = 1500.0
+
+
+def _order() -> tuple[str, ...]:
+    """The files in the order they are handed out: the cold-cache test's file, the independent
+    files while it compiles, then the other long files."""
+    return (LONG_FILES[0], *INDEPENDENT_FILES, *LONG_FILES[1:])
+
 
 def pytest_configure(config):
-    """Under xdist, hand out the files in collection order (LONG_FILES first) instead of xdist's
+    """Under xdist, hand out the files in collection order (:func:`_order` first) instead of xdist's
     default of the files with the most tests first, which starts the one-test cold-compile file
-    last, so that one worker runs it alone at the end."""
+    last, so that one worker runs it alone at the end. In the controlling process: if the suite's
+    numba cache holds no quadrotor loop yet (a fresh checkout), set FILL_ENV for the workers."""
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False
+    if hasattr(config, "workerinput") or FILL_ENV in os.environ:
+        return
+    import tempfile
+
+    from fleetform._jit import cache_is_cold
+    from fleetform.sim.integrate import simulate
+    from fleetform.sim.run import reference_scan
+
+    if cache_is_cold(simulate, reference_scan):
+        os.environ[FILL_ENV] = tempfile.mkdtemp(prefix="fleetform-cache-fill-")
+
+
+def pytest_unconfigure(config):
+    folder = os.environ.get(FILL_ENV)
+    if (
+        folder
+        and not hasattr(config, "workerinput")
+        and os.path.basename(folder).startswith("fleetform-cache-fill-")
+    ):
+        import shutil
+
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+_waited = False
+
+
+@pytest.fixture(autouse=True)
+def _wait_for_the_cache_fill(request):
+    """Before this process's first test outside INDEPENDENT_FILES: if the cold-cache test is compiling
+    the quadrotor loop into the suite's cache (FILL_ENV, a fresh checkout), wait until it has ended,
+    so that this worker loads the loop instead of compiling it a second time beside it."""
+    global _waited
+    folder = os.environ.get(FILL_ENV)
+    if (
+        _waited
+        or not folder
+        or any(request.path.as_posix().endswith("tests/" + f) for f in INDEPENDENT_FILES)
+    ):
+        yield
+        return
+    _waited = True
+    filling, filled = os.path.join(folder, "filling"), os.path.join(folder, "filled")
+    t0 = time.monotonic()
+    while os.path.exists(filling) and not os.path.exists(filled) and time.monotonic() - t0 < FILL_WAIT_S:
+        time.sleep(0.5)
+    yield
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """Put the files of LONG_FILES first, in that order; every other test keeps its place."""
+    """Put the files of :func:`_order` first, in that order; every other test keeps its place."""
 
     def rank(item) -> int:
         path = item.path.as_posix()
-        for k, name in enumerate(LONG_FILES):
+        for k, name in enumerate(_order()):
             if path.endswith("tests/" + name):
                 return k
-        return len(LONG_FILES)
+        return len(_order())
 
     items.sort(key=rank)  # stable: the order inside each file and among the rest is unchanged

@@ -9,8 +9,11 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
+
+from conftest import FILL_ENV
 
 SCRIPT = """
 import sys, numpy as np
@@ -40,7 +43,9 @@ np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **array
 
 
 def _run(cache, out):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="2", FLEETFORM_THREADS="2")
+    env = dict(os.environ, NUMBA_NUM_THREADS="2", FLEETFORM_THREADS="2")
+    if cache is not None:  # None: the suite's own cache (empty on a fresh checkout)
+        env["NUMBA_CACHE_DIR"] = str(cache)
     env.pop("NUMBA_DISABLE_JIT", None)
     res = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, capture_output=True, text=True,
                          timeout=1800)  # fmt: skip
@@ -49,11 +54,23 @@ def _run(cache, out):
 
 
 def test_cold_and_warm_cache_give_identical_results(tmp_path):
-    cache = tmp_path / "numba-cache"
-    cache.mkdir()
-    cold = _run(cache, tmp_path / "cold.npz")
+    """In an empty cache of its own; or, where the suite's own cache had no quadrotor loop when the
+    suite started (a fresh checkout: tests/conftest.py sets FILL_ENV), in that cache, which this
+    test then fills for the rest of the suite (the other worker waits instead of compiling too)."""
+    fill = os.environ.get(FILL_ENV)
+    if fill:
+        cache = None
+        Path(fill, "filling").touch()
+    else:
+        cache = tmp_path / "numba-cache"
+        cache.mkdir()
+    try:
+        cold = _run(cache, tmp_path / "cold.npz")
+    finally:
+        if fill:
+            Path(fill, "filled").touch()
     assert bool(cold["cold"]) and not bool(cold["loaded"])  # compiled in the process
-    assert any(cache.rglob("*.nbi"))  # and written to the cache
+    assert cache is None or any(cache.rglob("*.nbi"))  # and written to the cache (the next run loads it)
     warm = _run(cache, tmp_path / "warm.npz")
     assert not bool(warm["cold"]) and bool(warm["loaded"])  # loaded from the cache
     keys = [k for k in cold.files if k not in ("cold", "loaded")]
