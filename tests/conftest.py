@@ -149,18 +149,17 @@ LONG_FILES = (
     "station/test_processes.py",
 )
 
-#: files that need none of the quadrotor loop's compiled code (neither ``run`` nor ``check`` nor the
-#: controller object, in the process or in one it starts: measured with wrappers that logged each
-#: call per test). On a fresh checkout the cold-cache test of ``unit/test_jit_cache.py`` compiles
-#: the loop into the suite's own cache (FILL_ENV); these files go right after it, to the other
-#: worker, which would otherwise compile the same loop at the same time (≈ 2 × 300 CPU-s on CI).
-#: The other files wait for that compile (:func:`_wait_for_the_cache_fill`). The longest first.
+#: files that need none of the quadrotor loop's compiled code: neither ``run`` nor ``check`` nor the
+#: controller object, in the process (measured with wrappers that logged each call per test) or in
+#: a process it starts (read). On a fresh checkout the cold-cache test of ``unit/test_jit_cache.py``
+#: compiles the loop into the suite's own cache (FILL_ENV); these files go right after it, to the
+#: other worker, which would otherwise compile the same loop at the same time (≈ 2 × 300 CPU-s on
+#: CI). The other files wait for that compile (:func:`_wait_for_the_cache_fill`). The longest first.
 INDEPENDENT_FILES = (
     "unicycle/test_unicycle_thesis34.py",
     "sensing/test_observer.py",
     "unicycle/test_unicycle_faults.py",
     "unicycle/test_unicycle_reload.py",
-    "unit/test_quick_exit.py",
     "sensing/test_identify.py",
     "unicycle/test_unicycle_control.py",
     "reliability/test_self_contained.py",
