@@ -2,7 +2,13 @@
 one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
 fleet large enough for the parallel path, the continuous mode, the agent-SIMD path (which
 the compiling process runs unvectorized and a loading one vectorized: docs/design.md) and the
-coupled SIMD path in agent blocks on numba's threads."""
+coupled SIMD path in agent blocks on numba's threads.
+
+On a machine whose cache is warm, the cold cache is an empty NUMBA_CACHE_DIR of this test's own
+and the first process compiles everything. On a fresh checkout (CI) it is the suite's own cache,
+still empty: the first process compiles the loop into it while a second one compiles the
+controller object's sweeps (which the loop then loads) and the other parts, as ``fleetform
+compile`` does, so that the suite compiles each once (tests/conftest.py, FILL_ENV)."""
 
 from __future__ import annotations
 
@@ -42,13 +48,27 @@ np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **array
 """
 
 
-def _run(cache, out):
+#: the parts of ``fleetform compile`` that the cases above do not reach (the controller object
+#: first: its sweeps are the loop's, which the cold process then loads, as in ``fleetform compile``)
+BESIDE = """
+from fleetform.cli.compile import _parts
+for label, fn in _parts():
+    if label.startswith(("controller object", "measured runs", "safety filter")):
+        fn()
+"""
+
+
+def _env(cache):
     env = dict(os.environ, NUMBA_NUM_THREADS="2", FLEETFORM_THREADS="2")
     if cache is not None:  # None: the suite's own cache (empty on a fresh checkout)
         env["NUMBA_CACHE_DIR"] = str(cache)
     env.pop("NUMBA_DISABLE_JIT", None)
-    res = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, capture_output=True, text=True,
-                         timeout=1800)  # fmt: skip
+    return env
+
+
+def _run(cache, out):
+    res = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=_env(cache), capture_output=True,
+                         text=True, timeout=1800)  # fmt: skip
     assert res.returncode == 0, res.stderr
     return np.load(out)
 
@@ -56,19 +76,31 @@ def _run(cache, out):
 def test_cold_and_warm_cache_give_identical_results(tmp_path):
     """In an empty cache of its own; or, where the suite's own cache had no quadrotor loop when the
     suite started (a fresh checkout: tests/conftest.py sets FILL_ENV), in that cache, which this
-    test then fills for the rest of the suite (the other worker waits instead of compiling too)."""
+    test then fills for the rest of the suite (the other worker waits instead of compiling too),
+    with a second process beside it that compiles the other parts of ``fleetform compile``."""
     fill = os.environ.get(FILL_ENV)
+    beside = None
     if fill:
         cache = None
         Path(fill, "filling").touch()
+        beside = subprocess.Popen([sys.executable, "-c", BESIDE], env=_env(None), stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True)  # fmt: skip
     else:
         cache = tmp_path / "numba-cache"
         cache.mkdir()
     try:
         cold = _run(cache, tmp_path / "cold.npz")
     finally:
+        if beside is not None:
+            try:
+                _, beside_err = beside.communicate(timeout=1800)
+            except subprocess.TimeoutExpired:
+                beside.kill()
+                _, beside_err = beside.communicate()
         if fill:
             Path(fill, "filled").touch()
+    if beside is not None:
+        assert beside.returncode == 0, beside_err
     assert bool(cold["cold"]) and not bool(cold["loaded"])  # compiled in the process
     assert cache is None or any(cache.rglob("*.nbi"))  # and written to the cache (the next run loads it)
     warm = _run(cache, tmp_path / "warm.npz")
