@@ -83,8 +83,9 @@ def test_cold_and_warm_cache_give_identical_results(tmp_path):
     if fill:
         cache = None
         Path(fill, "filling").touch()
+        beside_log = open(tmp_path / "beside.log", "w")  # a file, not a pipe: it never blocks the process
         beside = subprocess.Popen([sys.executable, "-c", BESIDE], env=_env(None), stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True)  # fmt: skip
+                                  stderr=beside_log)  # fmt: skip
     else:
         cache = tmp_path / "numba-cache"
         cache.mkdir()
@@ -93,14 +94,15 @@ def test_cold_and_warm_cache_give_identical_results(tmp_path):
     finally:
         if beside is not None:
             try:
-                _, beside_err = beside.communicate(timeout=1800)
+                beside.wait(timeout=1800)
             except subprocess.TimeoutExpired:
                 beside.kill()
-                _, beside_err = beside.communicate()
+                beside.wait()
+            beside_log.close()
         if fill:
             Path(fill, "filled").touch()
     if beside is not None:
-        assert beside.returncode == 0, beside_err
+        assert beside.returncode == 0, (tmp_path / "beside.log").read_text()
     assert bool(cold["cold"]) and not bool(cold["loaded"])  # compiled in the process
     assert cache is None or any(cache.rglob("*.nbi"))  # and written to the cache (the next run loads it)
     warm = _run(cache, tmp_path / "warm.npz")
