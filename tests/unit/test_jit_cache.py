@@ -1,4 +1,4 @@
-"""A cold on-disk cache (an empty NUMBA_CACHE_DIR: everything compiled in the process) and a warm
+"""A cold on-disk cache (empty when the test starts: the code is compiled, not loaded) and a warm
 one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
 fleet large enough for the parallel path, the continuous mode, the agent-SIMD path (which
 the compiling process runs unvectorized and a loading one vectorized: docs/design.md) and the
