@@ -179,6 +179,7 @@ INDEPENDENT_FILES = (
     "unit/test_coupling_graph.py",
     "unit/test_set_literals.py",
     "unit/test_scenario_sensing_tables.py",
+    "unit/test_suite_order.py",
     "robust/test_recovery.py",
     "viz/test_decimate.py",
 )
