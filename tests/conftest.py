@@ -192,14 +192,20 @@ FILL_ENV = "FLEETFORM_TEST_CACHE_FILL"
 FILL_WAIT_S = 1500.0
 
 
-def _order() -> tuple[str, ...]:
-    """The files in the order they are handed out: the cold-cache test's file, the independent
-    files while it compiles, then the other long files."""
-    return (LONG_FILES[0], *INDEPENDENT_FILES, *LONG_FILES[1:])
+#: the files in the order they are handed out: the cold-cache test's file, the independent files
+#: while it compiles, then the other long files
+ORDER = (LONG_FILES[0], *INDEPENDENT_FILES, *LONG_FILES[1:])
+_RANK = {name: k for k, name in enumerate(ORDER)}
+TESTS = os.path.dirname(os.path.abspath(__file__))
+
+
+def _name(path) -> str:
+    """A test file's path relative to tests/ ("unit/test_pack.py", the form of ORDER's names)."""
+    return os.path.relpath(os.path.abspath(path), TESTS).replace(os.sep, "/")
 
 
 def pytest_configure(config):
-    """Under xdist, hand out the files in collection order (:func:`_order` first) instead of xdist's
+    """Under xdist, hand out the files in collection order (ORDER first) instead of xdist's
     default of the files with the most tests first, which starts the one-test cold-compile file
     last, so that one worker runs it alone at the end. In the controlling process: if the suite's
     numba cache holds no quadrotor loop yet (a fresh checkout), set FILL_ENV for the workers."""
@@ -214,19 +220,19 @@ def pytest_configure(config):
     from fleetform.sim.run import reference_scan
 
     if cache_is_cold(simulate, reference_scan):
-        os.environ[FILL_ENV] = tempfile.mkdtemp(prefix="fleetform-cache-fill-")
+        global _fill_folder
+        _fill_folder = os.environ[FILL_ENV] = tempfile.mkdtemp(prefix="fleetform-cache-fill-")
+
+
+#: the FILL_ENV folder that this process made (None: none, or another process's)
+_fill_folder = None
 
 
 def pytest_unconfigure(config):
-    folder = os.environ.get(FILL_ENV)
-    if (
-        folder
-        and not hasattr(config, "workerinput")
-        and os.path.basename(folder).startswith("fleetform-cache-fill-")
-    ):
+    if _fill_folder is not None:
         import shutil
 
-        shutil.rmtree(folder, ignore_errors=True)
+        shutil.rmtree(_fill_folder, ignore_errors=True)
 
 
 _waited = False
@@ -239,11 +245,7 @@ def _wait_for_the_cache_fill(request):
     so that this worker loads the loop instead of compiling it a second time beside it."""
     global _waited
     folder = os.environ.get(FILL_ENV)
-    if (
-        _waited
-        or not folder
-        or any(request.path.as_posix().endswith("tests/" + f) for f in INDEPENDENT_FILES)
-    ):
+    if _waited or not folder or _name(request.path) in INDEPENDENT_FILES:
         yield
         return
     _waited = True
@@ -255,13 +257,6 @@ def _wait_for_the_cache_fill(request):
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """Put the files of :func:`_order` first, in that order; every other test keeps its place."""
-
-    def rank(item) -> int:
-        path = item.path.as_posix()
-        for k, name in enumerate(_order()):
-            if path.endswith("tests/" + name):
-                return k
-        return len(_order())
-
-    items.sort(key=rank)  # stable: the order inside each file and among the rest is unchanged
+    """Put the files of ORDER first, in that order; every other test keeps its place."""
+    # stable: the order inside each file and among the rest is unchanged
+    items.sort(key=lambda item: _RANK.get(_name(item.path), len(ORDER)))

@@ -52,9 +52,12 @@ np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **array
 #: first: its sweeps are the loop's, which the cold process then loads, as in ``fleetform compile``)
 BESIDE = """
 from fleetform.cli.compile import _parts
+ran = []
 for label, fn in _parts():
     if label.startswith(("controller object", "measured runs", "safety filter")):
         fn()
+        ran.append(label)
+assert len(ran) == 3, ran  # a renamed part would else be left out without a word
 """
 
 

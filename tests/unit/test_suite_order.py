@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from conftest import INDEPENDENT_FILES, LONG_FILES, _order
+from conftest import INDEPENDENT_FILES, LONG_FILES, ORDER
 
 
 def test_the_order_names_existing_files_once():
     tests = Path(__file__).resolve().parents[1]
-    order = _order()
+    order = ORDER
     assert len(order) == len(LONG_FILES) + len(INDEPENDENT_FILES)
     assert len(set(order)) == len(order)
     missing = [name for name in order if not (tests / name).is_file()]
