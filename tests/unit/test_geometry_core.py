@@ -41,6 +41,7 @@ from fleetform.reference.formation import (
     formation_frame_jets,
     leibniz_matmat,
     leibniz_matvec,
+    leibniz_skew,
 )
 
 SEED = 4_20_2024
@@ -407,6 +408,32 @@ def test_leibniz_products_match_polynomial_derivatives():
             leibniz_matmat(Ajet, Bjet, k, out)
             assert_close(out, poly_derivative(AB, t, k).reshape(9), 1e-13)
             assert_close(leibniz_matvec(Ajet, vjet, k), poly_derivative(Av, t, k), 1e-13)
+
+
+def test_leibniz_skew_is_leibniz_matmat_of_skew_matrices_bit_for_bit():
+    """leibniz_skew leaves out the products with S(w)'s +0 diagonal: the same bits as the full
+    product, signed zeros included, also where terms are exactly zero or cancel exactly."""
+    rng = np.random.default_rng(SEED + 9)
+    diffs = 0
+    for trial in range(200):
+        A = rng.normal(size=(5, 9))
+        w = rng.normal(size=(4, 3))
+        if trial % 4 == 1:  # ψ affine in t: ω_f's higher rows zero (skipped terms)
+            w[1:] = 0.0
+        if trial % 4 == 2:  # zeros and negative zeros in A and w: products ±0, sums that cancel
+            A[rng.random(A.shape) < 0.4] = 0.0
+            A[rng.random(A.shape) < 0.2] = -0.0
+            w[rng.random(w.shape) < 0.4] = -0.0
+        if trial % 4 == 3:  # a rotation about e3 (the thesis's frame)
+            w[:, :2] = 0.0
+        W = np.array([skew(w[k]).reshape(9) for k in range(4)])
+        full = np.empty(9)
+        fast = np.empty(9)
+        for k in range(4):
+            leibniz_matmat(A, W, k, full)
+            leibniz_skew(A, w, k, fast)
+            diffs += int(np.count_nonzero(full.view(np.int64) != fast.view(np.int64)))
+    assert diffs == 0
 
 
 # --- 6. formation frame and agent reference positions (4.41), (4.56) ----------------------------

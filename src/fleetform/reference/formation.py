@@ -59,6 +59,49 @@ def leibniz_matmat(A, B, k, out):
             out[3 * r + s] = tot
 
 
+@njit(inline="always")
+def _row_times_skew(A, j, r, w):
+    """Row r of A^(j) S(w), S(w) = skew(w) (:func:`fleetform.geometry.vec.skew`), without the
+    products with S's diagonal (+0) that :func:`leibniz_matmat` adds. Each entry is that sum's
+    value up to the sign of a zero: the left-out product is ±0, S's other entries are ±w exactly
+    (A (−w) = −(A w)), and addition commutes."""
+    a0 = A[j, 3 * r]
+    a1 = A[j, 3 * r + 1]
+    a2 = A[j, 3 * r + 2]
+    return (a1 * w[2] - a2 * w[1], a2 * w[0] - a0 * w[2], a0 * w[1] - a1 * w[0])
+
+
+@njit(inline="always")
+def leibniz_skew(A, w_jet, k, out):
+    """out[:] = d^k/dt^k (A S(w)) = Σ_j C(k, j) A^(j) S(w^(k−j)) for a matrix jet A (≥k+1, 9) and
+    a vector jet w (≥k+1, 3): :func:`leibniz_matmat` with B = S(w), bit for bit for finite A
+    (tested), in 2 products per entry instead of 3 (R_f⁽ᵏ⁺¹⁾ of the formation frame, docs/design.md).
+    The entries of :func:`_row_times_skew` may differ from leibniz_matmat's only in the sign of a
+    zero, and the sum over j starts at +0 as there, which removes it (+0 + ±0 = +0, and a partial
+    sum begun at +0 is never −0). A term whose w row is zero is skipped, as there."""
+    live = 0  # bit j set: row k − j of w is not all zero
+    for j in range(k + 1):
+        m = k - j
+        if w_jet[m, 0] != 0.0 or w_jet[m, 1] != 0.0 or w_jet[m, 2] != 0.0:
+            live |= 1 << j
+    for r in range(3):
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        for j in range(k + 1):
+            if not (live >> j) & 1:
+                continue
+            m = k - j
+            x = _row_times_skew(A, j, r, (w_jet[m, 0], w_jet[m, 1], w_jet[m, 2]))
+            c = BINOM[k, j]
+            t0 += c * x[0]
+            t1 += c * x[1]
+            t2 += c * x[2]
+        out[3 * r] = t0
+        out[3 * r + 1] = t1
+        out[3 * r + 2] = t2
+
+
 @njit
 def leibniz_matvec(A, v, k):
     """d^k/dt^k (A v) = Σ_j C(k, j) A^(j) v^(k−j) for a matrix jet A (≥k+1, 9) and a vector jet
@@ -97,11 +140,11 @@ def formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet
     _omega_row(psi_jet, a, 1, wf_jet, W_jet)
     _omega_row(psi_jet, a, 2, wf_jet, W_jet)
     _omega_row(psi_jet, a, 3, wf_jet, W_jet)
-    # R_f^(k+1) = d^k/dt^k (R_f S(ω_f)), k = 0 … NPOS − 2
-    leibniz_matmat(Rf_jet, W_jet, 0, Rf_jet[1])
-    leibniz_matmat(Rf_jet, W_jet, 1, Rf_jet[2])
-    leibniz_matmat(Rf_jet, W_jet, 2, Rf_jet[3])
-    leibniz_matmat(Rf_jet, W_jet, 3, Rf_jet[4])
+    # R_f^(k+1) = d^k/dt^k (R_f S(ω_f)), k = 0 … NPOS − 2 (W_jet's products, from ω_f's rows)
+    leibniz_skew(Rf_jet, wf_jet, 0, Rf_jet[1])
+    leibniz_skew(Rf_jet, wf_jet, 1, Rf_jet[2])
+    leibniz_skew(Rf_jet, wf_jet, 2, Rf_jet[3])
+    leibniz_skew(Rf_jet, wf_jet, 3, Rf_jet[4])
 
 
 @njit(inline="always")

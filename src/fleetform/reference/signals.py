@@ -190,7 +190,11 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
 def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray) -> None:
     """:func:`signal_jet` inlined into its caller: with a constant ``order`` LLVM unrolls the loop
     over the derivatives and picks each one's sin/cos term at compile time (the formation frame,
-    evaluated once per step). The same operations in the same order."""
+    evaluated once per step). The same operations in the same order.
+
+    A component with a segment is evaluated by :func:`_segment_jet`, a call: with the segment's
+    terms in this loop behind a branch, a component without one (the common case) cost more per
+    call (docs/design.md, session 15)."""
     m = params.shape[0]
     if params.shape[1] != NPAR:
         raise ParameterError("signal_jet: params must have shape (m, NPAR=17)")
@@ -214,40 +218,58 @@ def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray)
         while npoly > 0 and params[c, POLY0 + npoly - 1] == 0.0:
             npoly -= 1
 
-        delta = params[c, SEG_DELTA]
-        has_segment = delta != 0.0
-        k = 0
-        tau = 0.0
-        duration = 1.0
-        if has_segment:
-            duration = params[c, SEG_T1] - params[c, SEG_T0]
-            if not duration > 0.0:
-                raise ParameterError("signal_jet: segment needs t1 > t0")
-            k_float = params[c, SEG_K]
-            k = int(k_float)
-            if k != k_float or k < 1 or k > MAX_SEG_K:
-                raise ParameterError("signal_jet: segment class k must be an integer in 1..6")
-            tau = (t - params[c, SEG_T0]) / duration
+        if params[c, SEG_DELTA] == 0.0:  # no segment: the loop without its terms (see above)
+            omega_j = 1.0  # w^j
+            for j in range(order + 1):
+                out[j, c] = _poly_sine(params, c, npoly, j, t, amp, omega_j, sin_arg, cos_arg)
+                if amp != 0.0:
+                    omega_j *= omega
+        else:
+            _segment_jet(params, c, npoly, t, order, sin_arg, cos_arg, out)
 
-        omega_j = 1.0  # w^j
-        inv_duration_j = 1.0  # (t1 − t0)^−j
-        for j in range(order + 1):
-            value = _poly_derivative(params, c, POLY0, npoly, j, t)
-            if amp != 0.0:  # an absent term adds nothing (hot path)
-                quarter = j % 4
-                if quarter == 0:
-                    value += amp * omega_j * sin_arg
-                elif quarter == 1:
-                    value += amp * omega_j * cos_arg
-                elif quarter == 2:
-                    value -= amp * omega_j * sin_arg
-                else:
-                    value -= amp * omega_j * cos_arg
-                omega_j *= omega
-            if has_segment:  # (the chain of divisions only where a segment is present)
-                value += delta * inv_duration_j * smoothstep_derivative(k, tau, j)
-                inv_duration_j /= duration
-            out[j, c] = value
+
+@njit
+def _segment_jet(params, c, npoly, t, order, sin_arg, cos_arg, out):
+    """Rows 0 … order of component c of :func:`signal_jet_inline` for a component with a segment:
+    polynomial, sinusoid and the segment's δ (t1 − t0)^−j s_k^(j)(τ), τ = (t − t0)/(t1 − t0)."""
+    amp = params[c, SIN_A]
+    omega = params[c, SIN_W]
+    delta = params[c, SEG_DELTA]
+    duration = params[c, SEG_T1] - params[c, SEG_T0]
+    if not duration > 0.0:
+        raise ParameterError("signal_jet: segment needs t1 > t0")
+    k_float = params[c, SEG_K]
+    k = int(k_float)
+    if k != k_float or k < 1 or k > MAX_SEG_K:
+        raise ParameterError("signal_jet: segment class k must be an integer in 1..6")
+    tau = (t - params[c, SEG_T0]) / duration
+    omega_j = 1.0  # w^j
+    inv_duration_j = 1.0  # (t1 − t0)^−j
+    for j in range(order + 1):
+        value = _poly_sine(params, c, npoly, j, t, amp, omega_j, sin_arg, cos_arg)
+        if amp != 0.0:
+            omega_j *= omega
+        value += delta * inv_duration_j * smoothstep_derivative(k, tau, j)
+        inv_duration_j /= duration
+        out[j, c] = value
+
+
+@njit(inline="always")
+def _poly_sine(params, c, npoly, j, t, amp, omega_j, sin_arg, cos_arg):
+    """The j-th derivative of component c's polynomial and sinusoid (amp ≠ 0) at t, omega_j = w^j:
+    the sinusoid's term w^j sin(w t + φ + jπ/2) by cycling through sin, cos, −sin, −cos."""
+    value = _poly_derivative(params, c, POLY0, npoly, j, t)
+    if amp != 0.0:  # an absent term adds nothing (hot path)
+        quarter = j % 4
+        if quarter == 0:
+            value += amp * omega_j * sin_arg
+        elif quarter == 1:
+            value += amp * omega_j * cos_arg
+        elif quarter == 2:
+            value -= amp * omega_j * sin_arg
+        else:
+            value -= amp * omega_j * cos_arg
+    return value
 
 
 @njit
