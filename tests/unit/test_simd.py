@@ -92,10 +92,11 @@ def test_simd_path_is_bit_identical_to_the_general_loop(name):
     ).all()
 
 
-@pytest.mark.parametrize("law", ["none", "thesis", "consensus"])
-def test_a_fault_in_the_simd_path_stops_where_the_general_loop_stops(law):
-    # a divergence limit that the transient crosses: one agent of five faults mid-run
-    sc = override(bench_scenario(5, 3000, law=law), ["integration.e_max=1.0"])
+@pytest.mark.parametrize(("law", "n"), [("none", 5), ("none", 1), ("thesis", 5), ("consensus", 5)])
+def test_a_fault_in_the_simd_path_stops_where_the_general_loop_stops(law, n):
+    # a divergence limit that the transient crosses: one agent of five faults mid-run, or the one
+    # agent (n = 1: the SIMD path's own function for one agent, simd.agent_step)
+    sc = override(bench_scenario(n, 3000, law=law), ["integration.e_max=1.0"])
     assert _eligible(sc) if law == "none" else _eligible_coupled(sc)
     Xg, outg, recg = _simulate(sc, 1, 3000, general=True)
     Xs, outs, recs = _simulate(sc, 4000, 3000)

@@ -363,6 +363,15 @@ def fleet_step(src, dst, pf, fr, Pt, dt, n):
     return bad
 
 
+@njit  # the body once more, without the agent loop: at n = 1 ≈ 60 ns (8 %) a step faster than fleet_step
+def agent_step(src, dst, pf, fr, Pt, dt):
+    """:func:`fleet_step` of one agent (n = 1): the same operations, without the loop that LLVM
+    vectorizes, whose scalar remainder is what runs at n = 1 (docs/design.md, session 15)."""
+    y, b = _agent_step(_load(src, U0), (pf[0], pf[1], pf[2]), fr, Pt, dt)
+    _store(dst, U0, y)
+    return b
+
+
 @njit(inline="always")
 def _put3(Xf, o, v):
     Xf[o] = v[0]
@@ -418,7 +427,8 @@ def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
             rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
         )
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
-        if fleet_step(src, dst, pf, _frame(rho_f_jet, Rf_jet, wf_jet), Pt, dt, n):
+        fr = _frame(rho_f_jet, Rf_jet, wf_jet)
+        if agent_step(src, dst, pf, fr, Pt, dt) if n == 1 else fleet_step(src, dst, pf, fr, Pt, dt, n):
             break
         step += 1
     if (step - first) % 2 == 1:  # the state is in b
