@@ -31,6 +31,7 @@ from fleetform.reference.signals import (
     constant,
     helix,
     line,
+    poly_lengths,
     polynomial,
     scalar_constant,
     scalar_line,
@@ -160,6 +161,20 @@ def test_signal_jet_many_matches_single():
     signal_jet_many(stack, 2.5, CHECK_ORDER, out)
     for i in range(4):
         np.testing.assert_array_equal(out[i], compiled_jet(stack[i], 2.5))
+
+
+def test_poly_lengths_are_the_degrees_plus_one_without_trailing_zeros():
+    rng = np.random.default_rng(12)
+    params = random_params(rng, 6)
+    params[:, POLY0 : POLY0 + NPOLY] = 0.0
+    lengths = [0, 1, 4, NPOLY, 3, 7]  # a zero polynomial, a constant, degree 3, full, with zeros inside
+    for c, m in enumerate(lengths):
+        params[c, POLY0 : POLY0 + m] = rng.normal(size=m)
+        if m:
+            params[c, POLY0 + m - 1] = 1.5  # non-zero leading coefficient
+    params[4, POLY0 + 1] = 0.0  # a zero below the leading coefficient does not shorten it
+    params[5, POLY0 : POLY0 + 6] = 0.0
+    assert poly_lengths(params).tolist() == lengths
 
 
 def test_signal_jet_rejects_bad_shapes():

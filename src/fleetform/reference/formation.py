@@ -127,10 +127,23 @@ def formation_frame_jets(rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet
     psi_jet (NPOS, 1), Rf_jet (NPOS, 9) = R_f … R_f⁽⁴⁾, wf_jet (NPOS−1, 3) = ω_f … ω_f⁽³⁾
     (rad/s, in F) and W_jet (NPOS−1, 9) = S(ω_f) … S(ω_f⁽³⁾).
     """
+    formation_frame_jets_inline(
+        rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, None, None
+    )
+
+
+@njit(inline="always")
+def formation_frame_jets_inline(
+    rho_f_par, psi_par, axis, t, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, rho_f_npoly, psi_npoly
+):
+    """:func:`formation_frame_jets` inlined into its caller (the agent-SIMD path's step loop, where
+    the call's ≈ 60 arguments cost ≈ 17 ns of a 700 ns step at n = 1). ``rho_f_npoly``,
+    ``psi_npoly``: the signals' :func:`fleetform.reference.signals.poly_lengths`, found once for
+    a run, or None (found at each call)."""
     # the orders are constants, each call inlined and its loops unrolled (at n = 1 the frame is
     # most of a step of the agent-SIMD path); the same operations in the same order as loops
-    signal_jet_inline(rho_f_par, t, NPOS - 1, rho_f_jet)
-    signal_jet_inline(psi_par, t, NPOS - 1, psi_jet)
+    signal_jet_inline(rho_f_par, t, NPOS - 1, rho_f_jet, rho_f_npoly)
+    signal_jet_inline(psi_par, t, NPOS - 1, psi_jet, psi_npoly)
     a = (axis[0], axis[1], axis[2])
     psi = psi_jet[0, 0]
     R0 = exp_so3((psi * a[0], psi * a[1], psi * a[2]))

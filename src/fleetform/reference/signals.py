@@ -69,6 +69,7 @@ __all__ = [
     "constant",
     "helix",
     "line",
+    "poly_lengths",
     "polynomial",
     "scalar_constant",
     "scalar_line",
@@ -183,18 +184,38 @@ def signal_jet(params: np.ndarray, t: float, order: int, out: np.ndarray) -> Non
     Allocates nothing. The sinusoid uses a w^j sin(w t + φ + jπ/2), with the phase shift taken
     exactly by cycling through sin, cos, −sin, −cos.
     """
-    signal_jet_inline(params, t, order, out)
+    signal_jet_inline(params, t, order, out, None)
 
 
 @njit(inline="always")
-def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray) -> None:
+def _poly_length(params, c):
+    """Component c's number of polynomial coefficients without its trailing zeros."""
+    npoly = NPOLY
+    while npoly > 0 and params[c, POLY0 + npoly - 1] == 0.0:
+        npoly -= 1
+    return npoly
+
+
+@njit
+def poly_lengths(params: np.ndarray) -> np.ndarray:
+    """Each component's :func:`_poly_length`, (m,) int64: for :func:`signal_jet_inline` at many
+    times of one signal, found once instead of at each call."""
+    out = np.empty(params.shape[0], dtype=np.int64)
+    for c in range(params.shape[0]):
+        out[c] = _poly_length(params, c)
+    return out
+
+
+@njit(inline="always")
+def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray, npolys) -> None:
     """:func:`signal_jet` inlined into its caller: with a constant ``order`` LLVM unrolls the loop
     over the derivatives and picks each one's sin/cos term at compile time (the formation frame,
     evaluated once per step). The same operations in the same order.
 
     A component with a segment is evaluated by :func:`_segment_jet`, a call: with the segment's
     terms in this loop behind a branch, a component without one (the common case) cost more per
-    call (docs/design.md, session 15)."""
+    call (docs/design.md, session 15). ``npolys``: :func:`poly_lengths` of ``params``, or None
+    (found here: ≈ 4 ns a component)."""
     m = params.shape[0]
     if params.shape[1] != NPAR:
         raise ParameterError("signal_jet: params must have shape (m, NPAR=17)")
@@ -214,9 +235,8 @@ def signal_jet_inline(params: np.ndarray, t: float, order: int, out: np.ndarray)
                 sin_arg = math.sin(arg)
                 cos_arg = math.cos(arg)
                 last_arg = arg
-        npoly = NPOLY  # effective number of coefficients: skip trailing zeros (hot path)
-        while npoly > 0 and params[c, POLY0 + npoly - 1] == 0.0:
-            npoly -= 1
+        # effective number of coefficients: skip trailing zeros (hot path)
+        npoly = _poly_length(params, c) if npolys is None else npolys[c]
 
         if params[c, SEG_DELTA] == 0.0:  # no segment: the loop without its terms (see above)
             omega_j = 1.0  # w^j

@@ -54,8 +54,8 @@ from ..geometry.so3 import (
 )
 from ..geometry.vec import cross, dot, load3, load9, matTvec, matvec, norm, scale, sub
 from ..reference.flatness import quadrotor_reference
-from ..reference.formation import formation_frame_jets
-from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, signal_jet
+from ..reference.formation import formation_frame_jets_inline
+from ..reference.signals import NPOLY, POLY0, SEG_DELTA, SIN_A, poly_lengths, signal_jet
 from ..vehicles import layout as L
 from ..vehicles.quadrotor import quadrotor_rates
 
@@ -421,10 +421,22 @@ def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
     # a reference count each, which at n = 1 was a sixth of a step
     rho_f_par, psi_par, axis = form
     rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
+    # the frame inlined, its signals' polynomial lengths found once (at n = 1: ≈ 30 ns of a step)
+    np_rho, np_psi = poly_lengths(rho_f_par), poly_lengths(psi_par)
     step = first
     while step < stop:
-        formation_frame_jets(
-            rho_f_par, psi_par, axis, t0 + step * dt, rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet
+        formation_frame_jets_inline(
+            rho_f_par,
+            psi_par,
+            axis,
+            t0 + step * dt,
+            rho_f_jet,
+            psi_jet,
+            Rf_jet,
+            wf_jet,
+            W_jet,
+            np_rho,
+            np_psi,
         )
         src, dst = (a, b) if (step - first) % 2 == 0 else (b, a)
         fr = _frame(rho_f_jet, Rf_jet, wf_jet)
