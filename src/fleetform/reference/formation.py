@@ -139,7 +139,8 @@ def formation_frame_jets_inline(
     """:func:`formation_frame_jets` inlined into its caller (the agent-SIMD path's step loop, where
     the call's ≈ 60 arguments cost ≈ 17 ns of a 700 ns step at n = 1). ``rho_f_npoly``,
     ``psi_npoly``: the signals' :func:`fleetform.reference.signals.poly_lengths`, found once for
-    a run, or None (found at each call)."""
+    a run, or None (found at each call). ``W_jet`` None: S(ω_f)'s jet is not written (R_f's
+    jets are computed from ω_f's rows, :func:`leibniz_skew`)."""
     # the orders are constants, each call inlined and its loops unrolled (at n = 1 the frame is
     # most of a step of the agent-SIMD path); the same operations in the same order as loops
     signal_jet_inline(rho_f_par, t, NPOS - 1, rho_f_jet, rho_f_npoly)
@@ -162,14 +163,15 @@ def formation_frame_jets_inline(
 
 @njit(inline="always")
 def _omega_row(psi_jet, a, k, wf_jet, W_jet):
-    """Row k of the ω_f and S(ω_f) jets: ω_f^(k) = ψ^(k+1) a."""
+    """Row k of the ω_f and S(ω_f) jets: ω_f^(k) = ψ^(k+1) a (S(ω_f) not written if W_jet is None)."""
     w = psi_jet[k + 1, 0]
     wf_jet[k, 0] = w * a[0]
     wf_jet[k, 1] = w * a[1]
     wf_jet[k, 2] = w * a[2]
-    S = skew((wf_jet[k, 0], wf_jet[k, 1], wf_jet[k, 2]))
-    for e in range(9):
-        W_jet[k, e] = S[e]
+    if W_jet is not None:
+        S = skew((wf_jet[k, 0], wf_jet[k, 1], wf_jet[k, 2]))
+        for e in range(9):
+            W_jet[k, e] = S[e]
 
 
 @njit

@@ -420,8 +420,9 @@ def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
     # frame_at's arguments unpacked once, not per step: taking the arrays out of the tuples costs
     # a reference count each, which at n = 1 was a sixth of a step
     rho_f_par, psi_par, axis = form
-    rho_f_jet, psi_jet, Rf_jet, wf_jet, W_jet, _, _ = ws
-    # the frame inlined, its signals' polynomial lengths found once (at n = 1: ≈ 30 ns of a step)
+    rho_f_jet, psi_jet, Rf_jet, wf_jet, _, _, _ = ws
+    # the frame inlined, its signals' polynomial lengths found once, S(ω_f) not written (this
+    # path does not read it; at n = 1 these are ≈ 30 ns of a step)
     np_rho, np_psi = poly_lengths(rho_f_par), poly_lengths(psi_par)
     step = first
     while step < stop:
@@ -434,7 +435,7 @@ def advance(X, Xn, P, form, pf, t0, dt, first, stop, ws):
             psi_jet,
             Rf_jet,
             wf_jet,
-            W_jet,
+            None,
             np_rho,
             np_psi,
         )
