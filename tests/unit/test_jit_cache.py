@@ -13,6 +13,7 @@ compile`` does, so that the suite compiles each once (tests/conftest.py, FILL_EN
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -152,8 +153,17 @@ def test_an_edited_helper_recompiles_its_callers(tmp_path):
                + os.environ.get("PYTHONPATH", ""))  # fmt: skip
     env.pop("NUMBA_DISABLE_JIT", None)
 
+    edits = iter(range(1, 100))
+
     def call(value: float):
-        (pkg / "helper.py").write_text(HELPER.format(value=value))
+        helper = pkg / "helper.py"
+        helper.write_text(HELPER.format(value=value))
+        # each write a later modification time, whole seconds apart, and no bytecode of the last
+        # one: Python reuses a .pyc whose recorded source size and whole-second time still match
+        # (the same size here), which would run the old helper (seen once in CI, under load)
+        t = helper.stat().st_mtime + 2 * next(edits)
+        os.utime(helper, (t, t))
+        shutil.rmtree(pkg / "__pycache__", ignore_errors=True)
         out = subprocess.run(
             [sys.executable, "-c", CALL], env=env, capture_output=True, text=True, timeout=300
         )
