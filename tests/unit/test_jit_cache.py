@@ -1,8 +1,9 @@
 """A cold on-disk cache (empty when the test starts: the code is compiled, not loaded) and a warm
 one (the same directory, loaded by a second process) give bit-identical runs, across the laws, a
 fleet large enough for the parallel path, the continuous mode, the agent-SIMD path (which
-the compiling process runs unvectorized and a loading one vectorized: docs/design.md) and the
-coupled SIMD path in agent blocks on numba's threads.
+session 6 found scalar in the compiling process and vectorized in a loading one; not reproduced
+in session 15 with numba 0.68.1: docs/design.md) and the coupled SIMD path in agent blocks on
+numba's threads.
 
 On a machine whose cache is warm, the cold cache is an empty NUMBA_CACHE_DIR of this test's own
 and the first process compiles everything. On a fresh checkout (CI) it is the suite's own cache,
