@@ -37,6 +37,42 @@ _llvm.set_option("", "-vectorize-scev-check-threshold=1000")
 
 import numba  # noqa: E402
 
+
+def _import_arraymath_with_blas_probe_deferred() -> None:
+    """Import ``numba.np.arraymath`` (numba imports it when it first loads or compiles a function)
+    without its import-time BLAS probe.
+
+    That probe imports ``scipy.linalg.cython_blas``, i.e. all of scipy.linalg: ≈ 0.2–0.3 s of a
+    warm ``fleetform check`` (≈ 1 s, issue 11), only to set ``arraymath._HAVE_BLAS``, which numba
+    reads when it types a 1-D ``np.dot``/``np.vdot`` (BLAS if set, a plain loop if not). No compiled
+    function of fleetform calls either. The import is answered "not found" for the moment of
+    arraymath's import (``sys.modules[name] = None`` fails that one import without importing scipy)
+    and the flag is then set to what the probe would have found: scipy is a dependency of fleetform
+    and numba imports its BLAS by itself where a function needs it (``numba.np.linalg.ensure_blas``
+    when ``np.dot``, ``@`` or ``np.linalg`` is typed). So numba compiles the same code as with the
+    probe (tests/unit/test_jit_cache.py). Done once, before anything else imports arraymath; if
+    something already has, or scipy's BLAS is already imported, there is nothing to save."""
+    import importlib.util
+
+    probe = "scipy.linalg.cython_blas"
+    if (
+        "numba.np.arraymath" in sys.modules
+        or probe in sys.modules
+        or importlib.util.find_spec("scipy") is None
+    ):
+        return
+    sys.modules[probe] = None  # type: ignore[assignment]
+    try:
+        import numba.np.arraymath as arraymath
+    finally:
+        if sys.modules.get(probe, 0) is None:
+            del sys.modules[probe]
+    if hasattr(arraymath, "_HAVE_BLAS"):
+        arraymath._HAVE_BLAS = True
+
+
+_import_arraymath_with_blas_probe_deferred()
+
 __all__ = ["announce_if_cold", "cache_is_cold", "first_calls", "njit", "overload_counts", "package_stamp"]
 
 #: every dispatcher made by :func:`njit`, for :func:`overload_counts`

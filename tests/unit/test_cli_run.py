@@ -444,13 +444,14 @@ def test_report_budget_leaves_small_fleets_alone_and_bounds_large_ones():
 def test_check_does_not_import_what_it_does_not_use():
     """Issue 11: `fleetform check` of a plain scenario loads neither scipy.stats (the measured runs'
     χ² gates) nor scipy.spatial (robust-inverted's attitudes), nor matplotlib or xarray: each costs
-    a second or more of a first minute (docs/design.md)."""
+    a second or more of a first minute (docs/design.md); nor scipy.linalg, which numba's BLAS
+    probe imported (≈ 0.2–0.3 s of a warm check; fleetform._jit defers it)."""
     import subprocess
     import sys
 
     code = (
         "import sys\nfrom fleetform.cli import main\nrc = main(['check', 'thesis-4.3-single'])\n"
-        "heavy = [m for m in ('scipy.stats', 'scipy.spatial', 'matplotlib', 'xarray') if m in sys.modules]\n"
+        "heavy = [m for m in ('scipy.linalg', 'scipy.stats', 'scipy.spatial', 'matplotlib', 'xarray') if m in sys.modules]\n"
         "print('HEAVY', heavy)\nsys.exit(rc)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)

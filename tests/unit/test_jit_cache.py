@@ -198,3 +198,33 @@ def test_first_calls_name_what_a_loop_compiled():
     assert first_calls(again) == []
     twice(np.arange(3))
     assert first_calls(again) == [name]
+
+
+_BLAS_PROBE = """
+import sys
+import fleetform._jit  # imports numba.np.arraymath with its BLAS probe deferred
+import numba
+import numba.np.arraymath as arraymath
+import numpy as np
+print("AFTER_IMPORT", "scipy.linalg" in sys.modules, arraymath._HAVE_BLAS)
+
+@numba.njit(cache=False)
+def dot(a, b):
+    return np.dot(a, b), a @ b
+
+a = np.arange(1.0, 8.0) / 3.0
+b = np.cos(np.arange(7.0))
+d, m = dot(a, b)
+print("AFTER_COMPILE", "scipy.linalg.cython_blas" in sys.modules, d == np.dot(a, b), m == a @ b)
+"""
+
+
+def test_numba_keeps_blas_with_its_import_time_probe_deferred():
+    """Issue 11: fleetform imports numba.np.arraymath without the BLAS probe it runs at import (all
+    of scipy.linalg, ≈ 0.2–0.3 s of a warm `check`). numba's flag ends as the probe would set it,
+    and a function that needs BLAS still gets it: a 1-D np.dot and @ compiled after fleetform's
+    import import scipy's BLAS then and agree with numpy's to the bit."""
+    out = subprocess.run([sys.executable, "-c", _BLAS_PROBE], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "AFTER_IMPORT False True" in out.stdout, out.stdout
+    assert "AFTER_COMPILE True True True" in out.stdout, out.stdout
