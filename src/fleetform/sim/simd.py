@@ -348,18 +348,24 @@ def _store(Xf, o, y):
     Xf[o + U18] = y[18]
 
 
+@njit(inline="always")
+def _step_at(src, dst, pf, fr, Pt, dt, i):
+    """Agent i's step (:func:`_agent_step`) from the flat state ``src`` (n·NX) into ``dst``, its
+    shape vector from ``pf`` (3n); i unsigned. Returns the agent's flag."""
+    o = UNX * i
+    q = U3 * i
+    y, b = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
+    _store(dst, o, y)
+    return b
+
+
 @njit  # not inlined: inside advance's step loop LLVM no longer vectorizes the agent loop
 def fleet_step(src, dst, pf, fr, Pt, dt, n):
-    """One step of n agents from the flat state ``src`` (n·NX) into ``dst``; ``pf`` (3n) the
-    shape vectors. Returns True if any agent's flag is set (:func:`_agent_step`). The loop over
-    agents is the one LLVM vectorizes."""
+    """One step of n agents from the flat state ``src`` into ``dst`` (:func:`_step_at`). Returns
+    True if any agent's flag is set. The loop over agents is the one LLVM vectorizes."""
     bad = False
     for i in range(np.uint64(0), np.uint64(n)):
-        o = UNX * i
-        q = U3 * i
-        y, b = _agent_step(_load(src, o), (pf[q], pf[q + U1], pf[q + U2]), fr, Pt, dt)
-        _store(dst, o, y)
-        bad = bad | b
+        bad = bad | _step_at(src, dst, pf, fr, Pt, dt, i)
     return bad
 
 
@@ -367,9 +373,7 @@ def fleet_step(src, dst, pf, fr, Pt, dt, n):
 def agent_step(src, dst, pf, fr, Pt, dt):
     """:func:`fleet_step` of one agent (n = 1): the same operations, without the loop that LLVM
     vectorizes, whose scalar remainder is what runs at n = 1 (docs/design.md, session 15)."""
-    y, b = _agent_step(_load(src, U0), (pf[0], pf[1], pf[2]), fr, Pt, dt)
-    _store(dst, U0, y)
-    return b
+    return _step_at(src, dst, pf, fr, Pt, dt, U0)
 
 
 @njit(inline="always")
