@@ -1,7 +1,7 @@
 """``fleetform compile`` (the README's first command runs it): every part runs, each with a
-progress line, and afterwards the compiled loop, the controller and the checks (compiled in two
-processes side by side) are in numba's on-disk cache, so that a new process starts them without
-compiling."""
+progress line, and afterwards the compiled loop, the controller, the checks and the continuous
+mode's SIMD path (compiled in two processes side by side) are in numba's on-disk cache, so that a
+new process starts them without compiling."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ PROBE = (
     "from fleetform._jit import cache_is_cold\n"
     "from fleetform.sim.integrate import control, simulate\n"
     "from fleetform.sim.run import reference_scan\n"
-    "print(cache_is_cold(simulate, reference_scan, control))\n"
+    "from fleetform.sim.simd_continuous import advance\n"
+    "print(cache_is_cold(simulate, reference_scan, control, advance))\n"
 )
 
 
@@ -22,7 +23,7 @@ def test_compile_fills_the_cache_with_a_line_per_part():
     assert res.returncode == 0, res.stderr
     lines = res.stderr.splitlines()
     done = [ln for ln in lines if ln.strip().startswith("[") and ln.rstrip().endswith(" s")]
-    assert len(done) == 6, lines  # one finished line per part, with its time
+    assert len(done) == 7, lines  # one finished line per part, with its time
     assert any(ln.strip().startswith("checked: every part loads from the cache") for ln in lines), lines
     assert lines[-1].startswith("done in ")
     probe = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=600)
@@ -41,5 +42,5 @@ def test_compile_without_fork_runs_every_part_in_one_process(monkeypatch, capsys
     assert cli.main(["compile", "--jobs", "2"]) == 0
     lines = capsys.readouterr().err.splitlines()
     done = [ln for ln in lines if ln.strip().startswith("[") and ln.rstrip().endswith(" s")]
-    assert [ln.split("]")[0].strip() for ln in done] == [f"[{k}/6" for k in range(1, 7)]  # in order, here
+    assert [ln.split("]")[0].strip() for ln in done] == [f"[{k}/7" for k in range(1, 8)]  # in order, here
     assert not any("checked:" in ln for ln in lines)

@@ -63,6 +63,34 @@ def _parts():
     def safety():
         api.run(api.load("robust-swap", ["integration.duration=0.01"]))
 
+    def continuous():  # its stage sweeps alone: through a run it would compile the loop beside the other process
+        import numpy as np
+
+        from ..sim import simd_continuous as sc_simd
+        from ..sim.frame import make_workspace
+        from ..sim.run import pack
+        from ..sim.simd import shape_vectors
+
+        X, P, form, shapes, dist = pack(api.load("thesis-4.3-single", ["integration.control='continuous'"]))
+        assert sc_simd.eligible(0, X, P, shapes, dist)
+        ws = make_workspace(X.shape[0])
+        e = np.empty_like(X)
+        sc_simd.advance(
+            X,
+            e,
+            P,
+            form,
+            shape_vectors(shapes, 0.0, ws),
+            0.0,
+            1e-3,
+            0,
+            1,
+            ws,
+            np.empty(4 * X.size),
+            e.copy(),
+            e.copy(),
+        )
+
     return (
         ("quadrotor checks (reference scan)", quad_check),
         ("quadrotor loop (controller, coupling laws, RK4)", quad_run),
@@ -70,12 +98,14 @@ def _parts():
         ("controller object (Controller.update)", controller),
         ("measured runs (camera, IMU, observer)", measured),
         ("safety filter (staged controller)", safety),
+        ("continuous mode's SIMD path (stage sweeps)", continuous),
     )
 
 
 #: the parts that a second process compiles with --jobs 2 (indices into _parts(); the controller
-#: object first: the loop of this process loads its sweeps from the cache)
-BESIDE = (3, 0, 2, 4, 5)
+#: object first: the loop of this process loads its sweeps from the cache; the continuous mode's
+#: stage sweeps last, done before the loop here)
+BESIDE = (3, 0, 2, 4, 5, 6)
 
 
 def _run_parts(indices, say, total) -> None:

@@ -30,6 +30,7 @@ from ..geometry.so3 import minimal_tilt
 from ..reference.signals import NPAR
 from ..vehicles import layout as L
 from ..vehicles.params import ParameterError, pack_parameters
+from . import simd_continuous as continuous_simd
 from .blocks import agent_threads, simulate_in_blocks
 from .filtered import simulate_filtered
 from .integrate import control, frame_at, make_workspace, open_loop_reference, simulate
@@ -347,7 +348,11 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     if progress is not None:
         chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
         progress(0, nsteps)
-    announce_if_cold(simulate)
+    loop, compiled = simulate, (simulate,)
+    if cfg.control == "continuous" and continuous_simd.eligible(LAW_CODES[scenario.law], X, P, shapes, dist):
+        # the same loop, its stretches of unrecorded steps on the continuous mode's SIMD path
+        loop, compiled = continuous_simd.simulate, (simulate, continuous_simd.advance)
+    announce_if_cold(*compiled)
     args = (LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
             cfg.control == "continuous", cfg.record_every, REC_S_COLS)  # fmt: skip
     threads = agent_threads(n, scenario.law == "none")
@@ -355,14 +360,14 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
         law[0][2] = min(numba.config.NUMBA_NUM_THREADS, agent_threads(n, True))
     done = None
     if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
-        done = simulate_in_blocks(threads, simulate, lambda lo, hi: law_tuple(scenario, lo, hi), args,
+        done = simulate_in_blocks(threads, loop, lambda lo, hi: law_tuple(scenario, lo, hi), args,
                                   (Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress)  # fmt: skip
     first, k = 0, 0
     if done is not None:
         steps, code, agent, t_fault, k = done
     while done is None:  # one call over the fleet, in chunks (after a fault in a block: again, here)
         last = min(nsteps, first + chunk)
-        steps, code, agent, t_fault, k = simulate(*args, Xrec, Urec, Arec, Srec, trec, first, last, k)
+        steps, code, agent, t_fault, k = loop(*args, Xrec, Urec, Arec, Srec, trec, first, last, k)
         if progress is not None:
             progress(steps, nsteps)
         if code != 0 or last == nsteps:
