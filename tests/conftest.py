@@ -26,6 +26,18 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 sys.dont_write_bytecode = False
 
 
+def loop_records(nsteps: int, every: int, n: int, nx: int, ncols: int) -> tuple[np.ndarray, ...]:
+    """Zeroed record arrays (X, U, A, S columns, t) of the compiled loop for ``nsteps`` steps of n
+    agents recorded every ``every`` steps (the loop's own sizes; sim/integrate.py: simulate)."""
+    from fleetform.vehicles import layout as L
+
+    nrec = nsteps // every + 2
+    return (
+        np.zeros((nrec, n, nx)), np.zeros((nrec, n, L.NU_OUT)), np.zeros((nrec, n, L.NA)),
+        np.zeros((nrec, n, ncols)), np.zeros(nrec),
+    )  # fmt: skip
+
+
 def random_spd(rng: np.random.Generator, lo: float = 0.5, hi: float = 1.5) -> np.ndarray:
     """A random symmetric positive definite 3×3 matrix with eigenvalues in [lo, hi], not diagonal."""
     Q = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import loop_records
 from fleetform.bench import bench_scenario
 from fleetform.coupling.pack import LAW_CODES
 from fleetform.scenarios.registry import get, override
@@ -35,11 +36,7 @@ def _simulate(sc, every, nsteps, general=False, blocks=1):
         assert not simd.eligible(code, X, P, shapes, dist, sc.integration.hold, False)
         assert not simd_coupled.eligible(code, X, P, shapes, dist, sc.integration.hold, False)
     n = X.shape[0]
-    nrec = nsteps // every + 2
-    rec = (
-        np.zeros((nrec, n, X.shape[1])), np.zeros((nrec, n, L.NU_OUT)), np.zeros((nrec, n, L.NA)),
-        np.zeros((nrec, n, COLS.size)), np.zeros(nrec),
-    )  # fmt: skip
+    rec = loop_records(nsteps, every, n, X.shape[1], COLS.size)
     c = sc.integration
     out = simulate(code, X, P, form, shapes, law, dist, 0.0, c.dt, nsteps, c.hold, c.control == "continuous",
                    every, COLS, *rec)  # fmt: skip

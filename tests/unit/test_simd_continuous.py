@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import loop_records
 from fleetform.bench import bench_scenario
 from fleetform.coupling.pack import LAW_CODES
 from fleetform.scenarios.registry import get, override
@@ -34,11 +35,7 @@ def _simulate(sc, every, nsteps, fast, chunk=None):
     steps as `run` calls it with a progress bar."""
     X, P, form, shapes, dist = pack(sc)
     n = X.shape[0]
-    nrec = nsteps // every + 2
-    rec = (
-        np.zeros((nrec, n, X.shape[1])), np.zeros((nrec, n, L.NU_OUT)), np.zeros((nrec, n, L.NA)),
-        np.zeros((nrec, n, COLS.size)), np.zeros(nrec),
-    )  # fmt: skip
+    rec = loop_records(nsteps, every, n, X.shape[1], COLS.size)
     c = sc.integration
     assert c.control == "continuous"
     loop = simd_continuous.simulate if fast else integrate.simulate
