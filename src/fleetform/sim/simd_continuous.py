@@ -10,7 +10,7 @@ agents that LLVM vectorizes (:func:`stage_sweep`: the controller and the rates o
 that stage's formation frame, the same inlined helpers as :func:`fleetform.sim.simd._agent_step`),
 and a last loop does the combination (:func:`combine_sweep`). One function serves the four stages,
 so the controller is compiled once more, not four times. Every operation is the general loop's, in
-its order: X is bit-identical (tests/unit/test_simd.py).
+its order: X is bit-identical (tests/unit/test_simd_continuous.py).
 
 As in the other SIMD paths, the general loop takes every recorded step and every step where any
 agent would fault (a controller fault at any stage, or a non-finite state after the step): the
