@@ -272,13 +272,11 @@ def _rk4_combine(x, h, k1, k2, k3, k4):
 
 
 @njit(inline="always")
-def _integrate(x, f, tau, diss, Pt, dt):
-    """RK4 of one agent's 19-tuple state x over dt with (f, τ) held and the attitude re-projected
-    (:func:`fleetform.geometry.so3.orthonormalize`): (x at t + dt, the general loop's finiteness sum)."""
-    k1 = _rates(x, f, tau, diss, Pt)
-    k2 = _rates(_axpy19(x, 0.5 * dt, k1), f, tau, diss, Pt)
-    k3 = _rates(_axpy19(x, 0.5 * dt, k2), f, tau, diss, Pt)
-    k4 = _rates(_axpy19(x, dt, k3), f, tau, diss, Pt)
+def _rk4_finish(x, dt, k1, k2, k3, k4):
+    """The general loop's end of an RK4 step of one agent: x + (dt/6)(k1 + 2 k2 + 2 k3 + k4), the
+    attitude re-projected (:func:`fleetform.geometry.so3.orthonormalize`), and the finiteness sum:
+    (x at t + dt, the sum). Used with held inputs (:func:`_integrate`) and in the continuous mode
+    (:mod:`fleetform.sim.simd_continuous`)."""
     y = _rk4_combine(x, dt / 6.0, k1, k2, k3, k4)
     y = y[0:6] + orthonormalize(y[6:15]) + y[15:19]
     s = (
@@ -304,6 +302,17 @@ def _integrate(x, f, tau, diss, Pt, dt):
         + y[18]
     )  # the general loop's sum, in its order
     return y, s
+
+
+@njit(inline="always")
+def _integrate(x, f, tau, diss, Pt, dt):
+    """RK4 of one agent's 19-tuple state x over dt with (f, τ) held and the attitude re-projected
+    (:func:`fleetform.geometry.so3.orthonormalize`): (x at t + dt, the general loop's finiteness sum)."""
+    k1 = _rates(x, f, tau, diss, Pt)
+    k2 = _rates(_axpy19(x, 0.5 * dt, k1), f, tau, diss, Pt)
+    k3 = _rates(_axpy19(x, 0.5 * dt, k2), f, tau, diss, Pt)
+    k4 = _rates(_axpy19(x, dt, k3), f, tau, diss, Pt)
+    return _rk4_finish(x, dt, k1, k2, k3, k4)
 
 
 @njit(inline="always")

@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit
-from ..geometry.so3 import orthonormalize
 from ..vehicles import layout as L
 from . import integrate
 from .frame import frame_at, make_workspace
@@ -41,7 +40,7 @@ from .simd import (
     _load,
     _params,
     _rates,
-    _rk4_combine,
+    _rk4_finish,
     _store,
     shape_vectors,
     uniform_fleet,
@@ -86,13 +85,8 @@ def combine_sweep(src, k1, k2, k3, k4, dst, dt, n):
     bad = False
     for i in range(np.uint64(0), np.uint64(n)):
         o = UNX * i
-        y = _rk4_combine(_load(src, o), dt / 6.0, _load(k1, o), _load(k2, o), _load(k3, o), _load(k4, o))
-        y = y[0:6] + orthonormalize(y[6:15]) + y[15:19]
+        y, s = _rk4_finish(_load(src, o), dt, _load(k1, o), _load(k2, o), _load(k3, o), _load(k4, o))
         _store(dst, o, y)
-        s = (
-            0.0 + y[0] + y[1] + y[2] + y[3] + y[4] + y[5] + y[6] + y[7] + y[8] + y[9]
-            + y[10] + y[11] + y[12] + y[13] + y[14] + y[15] + y[16] + y[17] + y[18]
-        )  # fmt: skip  # the general loop's sum, in its order
         bad = bad | (not np.isfinite(s))
     return bad
 
