@@ -51,15 +51,34 @@ np.savez(sys.argv[1], cold=cold, loaded=bool(simulate.stats.cache_hits), **array
 
 
 #: the parts of ``fleetform compile`` that the cases above do not reach (the controller object
-#: first: its sweeps are the loop's, which the cold process then loads, as in ``fleetform compile``)
+#: first: its sweeps are the loop's, which the cold process then loads, as in ``fleetform compile``),
+#: then compiled functions that no part reaches and later tests call without the loop (the
+#: reference state, the open-loop round trip, external references, the vehicle's on-board
+#: attitude law, the rotor record). Each would else be compiled after the fill, beside the other
+#: worker's tests, while the loop's last ≈ 100 s left a core idle here (session 17's CI timeline)
 BESIDE = """
+import numpy as np
+from fleetform import api
 from fleetform.cli.compile import _parts
+from fleetform.control.controller import Controller
+from fleetform.control.onboard import onboard_attitude
+from fleetform.reference.external import ExternalReference
+from fleetform.sim.run import flatness_round_trip, pack
+from fleetform.vehicles import layout as L
+from fleetform.vehicles.mixer import rotor_thrust_record
 ran = []
 for label, fn in _parts():
-    if label.startswith(("controller object", "measured runs", "safety filter")):
+    if label.startswith(("controller object", "measured runs", "safety filter", "continuous mode")):
         fn()
         ran.append(label)
-assert len(ran) == 3, ran  # a renamed part would else be left out without a word
+assert len(ran) == 4, ran  # a renamed part would else be left out without a word
+sc = api.load("thesis-4.3-single", ["integration.duration=0.01"])
+flatness_round_trip(sc, 0.002)
+X, P = pack(sc)[:2]
+Controller.from_scenario(sc).update(0.0, X, ExternalReference(np.zeros((1, 5, 3))))
+onboard_attitude(X, P, np.eye(3).reshape(1, 9).copy(), np.zeros((1, 3)), np.zeros((1, 3)), np.ones(1), 0.0,
+                 np.zeros((1, L.NU_OUT)))
+rotor_thrust_record(np.zeros((2, 1, L.NX_HW)), P, np.zeros((2, 1, L.NU_OUT)), np.zeros((2, 1, 4)))
 """
 
 

@@ -299,6 +299,16 @@ class SafetyQP:
         self._index_active_sets()
         return x
 
+    def leave_unchanged(self):
+        """The state :meth:`solve` leaves when the nominal û meets every row and the thrust bound
+        (it returns û itself, with no cut and no active row; :meth:`rate` then returns the nominal
+        û̇, û̈): for a caller that has checked this itself (sim/filtered.py: nominal_is_clear)."""
+        self.cut_agent, self.cut_vec = np.zeros(0, dtype=int), np.zeros((0, 3))
+        self.active = np.zeros(self.n, dtype=bool)
+        self.act_pairs = self.act_cuts = np.zeros(0, dtype=np.int64)
+        self.lam = np.zeros(0)
+        self._index_active_sets()
+
     def _index_active_sets(self):
         """Update :attr:`set_index` from the active pair rows and thrust cuts of this solve.
 

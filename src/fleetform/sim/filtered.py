@@ -4,14 +4,17 @@ the RK4 step (agent by agent, inputs held) and the records use the compiled func
 
 Cost: one Python-level controller evaluation per control period (zero-order hold only) with an
 OSQP solve when some pair constraint would be violated, instead of the compiled loop; a few ms per
-step for a handful of agents (docs/robust.md, "Cost") against microseconds. The default path is
-untouched.
+step for a handful of agents (docs/robust.md, "Cost") against microseconds. A period whose nominal
+û already meets every row and bound with a margin (:func:`nominal_is_clear`, compiled) skips the
+filter's Python (≈ 1 ms of a 4-agent step) with the same bits: the filter would leave û unchanged.
+The default path is untouched.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .._jit import njit
 from ..control.safety import FilterInfeasible
 from ..vehicles import layout as L
 from .integrate import _record, make_workspace, rk4_fleet
@@ -37,11 +40,81 @@ def _jets(ws, S, X, law_stage):
     return Rf, rho, rr
 
 
+#: relative margin of :func:`nominal_is_clear`: far above the rounding by which its sums differ
+#: from the filter's numpy sums (a few ulps), far below anything a configuration can set
+CLEAR_MARGIN = 1e-9
+
+
+@njit
+def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar):
+    """True if the nominal û (S[:, S_U], in F) of sweep 0 meets, with the relative margin
+    CLEAR_MARGIN, every condition under which :meth:`fleetform.control.safety.SafetyQP.solve`
+    returns it unchanged with no active row: every pair closer than the horizon (a superset of the
+    filter's pairs) outside its region (B = dᵀQd − 1 > 0), its row a_ijᵀ(û_i − û_j) ≤ β_ij
+    (safety.py's a, β with ρ̇ = Rν and r̈ = ρ̈_{i,r} − ρ̈_{j,r}), and ‖û_i‖ within the thrust bound.
+    False (NaN included) leaves the decision to the filter itself. O(n²) pairs, compiled.
+
+    X (n, nx), S (n, NS) after stage 0; Rf (3, 3) R_f; Q (3, 3); ubar (n,)."""
+    n = X.shape[0]
+    m = CLEAR_MARGIN
+    for i in range(n):
+        u0, u1, u2 = S[i, L.S_U], S[i, L.S_U + 1], S[i, L.S_U + 2]
+        if not (np.sqrt(u0 * u0 + u1 * u1 + u2 * u2) < ubar[i] * (1.0 + 1e-6) * (1.0 - m)):
+            return False
+    rd = np.empty((n, 3))  # ρ̇_i = R_i ν_i
+    for i in range(n):
+        for a in range(3):
+            rd[i, a] = (X[i, L.ROT + 3 * a] * X[i, L.NU] + X[i, L.ROT + 3 * a + 1] * X[i, L.NU + 1]
+                        + X[i, L.ROT + 3 * a + 2] * X[i, L.NU + 2])  # fmt: skip
+    h2 = (horizon * (1.0 + 1e-6)) ** 2
+    d = np.empty(3)
+    dd = np.empty(3)
+    r = np.empty(3)
+    Qd = np.empty(3)
+    for i in range(n):
+        for j in range(i + 1, n):
+            for c in range(3):
+                d[c] = X[i, L.RHO + c] - X[j, L.RHO + c]
+            if not (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < h2):
+                continue
+            for c in range(3):
+                dd[c] = rd[i, c] - rd[j, c]
+                r[c] = S[i, L.S_RHO_R + 6 + c] - S[j, L.S_RHO_R + 6 + c]
+            for c in range(3):
+                Qd[c] = Q[c, 0] * d[0] + Q[c, 1] * d[1] + Q[c, 2] * d[2]
+            dQd = d[0] * Qd[0] + d[1] * Qd[1] + d[2] * Qd[2]
+            B = dQd - 1.0
+            if not (B > m * (dQd + 1.0)):
+                return False  # inside (or at) the region: the filter stops the run there
+            ddQdd = 0.0
+            for c in range(3):
+                ddQdd += dd[c] * (Q[c, 0] * dd[0] + Q[c, 1] * dd[1] + Q[c, 2] * dd[2])
+            dQr = Qd[0] * r[0] + Qd[1] * r[1] + Qd[2] * r[2]
+            dQdd = Qd[0] * dd[0] + Qd[1] * dd[1] + Qd[2] * dd[2]
+            gi = 0.0
+            gj = 0.0
+            for c in range(3):  # a = 2 R_fᵀ Q d
+                ac = 2.0 * (Rf[0, c] * Qd[0] + Rf[1, c] * Qd[1] + Rf[2, c] * Qd[2])
+                gi += ac * S[i, L.S_U + c]
+                gj += ac * S[j, L.S_U + c]
+            beta = 2.0 * ddQdd + 2.0 * dQr + 2.0 * k1 * dQdd + k0 * B
+            scale = 2.0 * ddQdd + 2.0 * abs(dQr) + 2.0 * k1 * abs(dQdd) + k0 * abs(B) + abs(gi) + abs(gj)
+            if not (gi - gj < beta - m * scale):
+                return False
+    return True
+
+
 def filtered_control(qp, law_code, t, X, P, form, shapes, law, ws, S, U, A):
     """The controller with the safety filter between the stages; returns (code, agent)."""
     code, agent = stage(0, law_code, t, X, P, form, shapes, law, ws, S, U, A)
     if code:
         return code, agent
+    if nominal_is_clear(X, S, ws[2][0].reshape(3, 3), qp.Q, qp.cfg.k0, qp.cfg.k1, qp.cfg.horizon, qp.ubar):
+        qp.leave_unchanged()  # û, û̇, û̈ stay the nominal ones (SafetyQP.solve and .rate would return them)
+        stage(1, law_code, t, X, P, form, shapes, law, ws, S, U, A)
+        stage(2, law_code, t, X, P, form, shapes, law, ws, S, U, A)
+        A[:, L.A_FILTER] = qp.set_index
+        return stage(3, law_code, t, X, P, form, shapes, law, ws, S, U, A)
     nominal = [S[:, L.S_U : L.S_U + 3].copy()]
     Rf, rho, rr = _jets(ws, S, X, 0)
     S[:, L.S_U : L.S_U + 3] = qp.solve(t, nominal[0], Rf, rho, rr)
