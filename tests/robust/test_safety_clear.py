@@ -21,7 +21,9 @@ def _draw(rng, n):
     S = np.zeros((n, L.NS))
     X[:, L.RHO : L.RHO + 3] = rng.uniform(-0.4, 0.4, (n, 3)) * np.array([1.0, 1.0, 2.5])
     X[:, L.NU : L.NU + 3] = rng.normal(0.0, 0.5, (n, 3))
-    X[:, L.ROT : L.ROT + 9] = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix().reshape(n, 9)
+    X[:, L.ROT : L.ROT + 9] = (
+        Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix().reshape(n, 9)
+    )
     S[:, L.S_RHO_R + 6 : L.S_RHO_R + 9] = rng.normal(0.0, 1.0, (n, 3))
     S[:, L.S_U : L.S_U + 3] = rng.normal(0.0, 1.0, (n, 3)) * rng.uniform(0.1, 6.0, (n, 1))
     Rf = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
@@ -57,7 +59,12 @@ def test_clear_only_where_the_filter_leaves_u_unchanged():
             counts["refused"] += 1
             counts["changed"] += int(not np.array_equal(x, u))
     print(f"\n{counts}")
-    assert counts["clear"] >= 50 and counts["refused"] >= 50 and counts["changed"] >= 20 and counts["stopped"] >= 5
+    assert (
+        counts["clear"] >= 50
+        and counts["refused"] >= 50
+        and counts["changed"] >= 20
+        and counts["stopped"] >= 5
+    )
 
 
 def test_shortcut_gives_the_bits_of_the_filter_at_every_period(monkeypatch):
