@@ -227,3 +227,25 @@ def test_bad_safety_settings_are_refused(change, match):
     sc = robust_swap()
     with pytest.raises(ParameterError, match=match):
         check(dataclasses.replace(sc, safety=dataclasses.replace(SWAP_SAFETY, **change)))
+
+
+def test_a_run_with_the_filter_keeps_the_records_of_any_run():
+    """On rotors with a mixer (``hardware``) a filtered run records the rotor thrusts like any run
+    (they add up to the collective thrust), and with ``safety.enabled = false`` the run takes the
+    loop without the filter, with its progress reports; both record the clearance."""
+    from fleetform.vehicles.hardware import HardwareConfig
+
+    hw = HardwareConfig(thrust_max=100.0, thrust_min=0.0, saturation="none")
+    sc = robust_swap(duration=0.3)
+    sc = dataclasses.replace(sc, agents=tuple(dataclasses.replace(a, hardware=hw) for a in sc.agents))
+    for enabled in (True, False):
+        seen = []
+        res = run(dataclasses.replace(sc, safety=dataclasses.replace(SWAP_SAFETY, enabled=enabled)),
+                  progress=lambda done, total, seen=seen: seen.append((done, total)))  # fmt: skip
+        assert res.ok, res.fault
+        T = res.extra["rotor_thrust"][1]
+        assert T.shape == (res.t.size, 4, 4)
+        np.testing.assert_allclose(T.sum(axis=2), res.f, rtol=1e-12)
+        assert res.clearance.shape == res.t.shape and res.clearance.min() > 0.0
+        if not enabled:
+            assert seen and seen[-1] == (300, 300)

@@ -156,3 +156,37 @@ def test_uncoupled_pairs_keep_their_own_pairs_when_other_runs_fault():
             shape_error_rms(res.rho, res.rho_r)[-1], rel=1e-12
         )
     assert 0 < faulted < plan.nruns  # some runs faulted and the pairs after them moved
+
+
+def test_a_continuous_batch_takes_the_simd_path_with_the_general_loops_summaries(monkeypatch):
+    """Sixteen single-agent runs in the continuous mode, every agent the same parameters (the SIMD
+    path's condition), some stopped by the divergence check at the start and one mid-batch: the
+    batch takes the continuous mode's SIMD path between its records and gives the summaries of the
+    general loop bit for bit, the faults included."""
+    from types import SimpleNamespace
+
+    from fleetform.sim import simd_continuous
+    from fleetform.sim.integrate import simulate
+    from fleetform.sweep import batch
+
+    spec = {
+        "name": "c", "seed": 3, "batch_runs": 16, "base": "thesis-4.3-single",
+        "set": ["integration.duration=0.3", "integration.control='continuous'", "integration.e_max=0.8"],
+        "summary": {"epsilon": {"tracking": 2.0}, "window": 0.1, "every": 7},
+        "axis": [
+            {"field": "agents.0.initial.R", "draw": "so3", "num": 16, "dim": "s"},
+            {"field": "agents.0.initial.rho", "draw": "ball", "radius": 0.5, "dim": "s"},
+        ],
+    }  # fmt: skip
+    calls = []
+    advance = simd_continuous.advance
+    monkeypatch.setattr(simd_continuous, "advance", lambda *a: calls.append(a[8] - a[7]) or advance(*a))
+    _, fast = one_batch(spec, 16)
+    assert sum(calls) > 0.9 * 300 * 6 / 7  # the unrecorded steps
+    monkeypatch.setattr(batch, "simd_continuous", SimpleNamespace(simulate=simulate))  # the general loop
+    _, general = one_batch(spec, 16)
+    faulted = np.flatnonzero(flat(general, "fault_code"))
+    assert 0 < faulted.size < 8 and np.any(flat(general, "fault_time")[faulted] > 0.0)
+    assert set(fast.data_vars) == set(general.data_vars)
+    for name in general.data_vars:
+        np.testing.assert_array_equal(flat(fast, name), flat(general, name), err_msg=name)

@@ -340,39 +340,14 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     trec = np.zeros(nrec)
     X = X0.copy()
     law = law_tuple(scenario)
-    if scenario.safety is not None:  # the safety filter (issue 13): staged controller, sim/filtered.py
-        return _run_safety(
+    diagnosis = None
+    if scenario.safety is not None and scenario.safety.enabled:  # staged controller, sim/filtered.py
+        steps, code, agent, t_fault, k, diagnosis = _simulate_safety(
             scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec
         )
-    chunk = nsteps
-    if progress is not None:
-        chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
-        progress(0, nsteps)
-    loop, compiled = simulate, (simulate,)
-    if cfg.control == "continuous" and continuous_simd.eligible(LAW_CODES[scenario.law], X, P, shapes, dist):
-        # the same loop, its stretches of unrecorded steps on the continuous mode's SIMD path
-        loop, compiled = continuous_simd.simulate, (simulate, continuous_simd.advance)
-    announce_if_cold(*compiled)
-    args = (LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
-            cfg.control == "continuous", cfg.record_every, REC_S_COLS)  # fmt: skip
-    threads = agent_threads(n, scenario.law == "none")
-    if scenario.law != "none":  # the coupled SIMD path's agent blocks, on numba's threads
-        law[0][2] = min(numba.config.NUMBA_NUM_THREADS, agent_threads(n, True))
-    done = None
-    if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
-        done = simulate_in_blocks(threads, loop, lambda lo, hi: law_tuple(scenario, lo, hi), args,
-                                  (Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress)  # fmt: skip
-    first, k = 0, 0
-    if done is not None:
-        steps, code, agent, t_fault, k = done
-    while done is None:  # one call over the fleet, in chunks (after a fault in a block: again, here)
-        last = min(nsteps, first + chunk)
-        steps, code, agent, t_fault, k = loop(*args, Xrec, Urec, Arec, Srec, trec, first, last, k)
-        if progress is not None:
-            progress(steps, nsteps)
-        if code != 0 or last == nsteps:
-            break
-        first = last
+    else:  # with safety.enabled false too: the same loop as without the filter, its clearance recorded
+        steps, code, agent, t_fault, k = _simulate(scenario, X, P, form, shapes, law, dist, nsteps, progress,
+                                                   Xrec, Urec, Arec, Srec, trec)  # fmt: skip
     fault = None
     if code != 0:
         fault = {
@@ -382,6 +357,8 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
             "time": float(t_fault),
             "step": int(steps),
         }
+        if diagnosis:
+            fault["diagnosis"] = diagnosis
     extra = {}
     if P.shape[1] >= L.NP_HW:
         from ..vehicles.mixer import rotor_thrust_record
@@ -400,34 +377,53 @@ def run(scenario: Scenario, check_first: bool = True, progress=None) -> SimResul
     )  # fmt: skip
 
 
-def _run_safety(scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec):
-    """A run with the safety filter, or with safety.enabled false the compiled loop without it; the
-    result has the variables clearance (time) and filter_active (time × agent) (sim/dataset.py)."""
+def _simulate(scenario, X, P, form, shapes, law, dist, nsteps, progress, Xrec, Urec, Arec, Srec, trec):
+    """The compiled loop over the run (in chunks where ``progress`` is given; in agent blocks on
+    every core for a large uncoupled fleet; the continuous mode's SIMD path where it applies).
+    Returns (steps, code, agent, t_fault, records)."""
+    cfg = scenario.integration
+    n = X.shape[0]
+    chunk = nsteps
+    if progress is not None:
+        chunk = max(cfg.hold, (max(1, PROGRESS_CHUNK // n) // cfg.hold) * cfg.hold)
+        progress(0, nsteps)
+    loop, compiled = simulate, (simulate,)
+    if cfg.control == "continuous" and continuous_simd.eligible(LAW_CODES[scenario.law], X, P, shapes, dist):
+        # the same loop, its stretches of unrecorded steps on the continuous mode's SIMD path
+        loop, compiled = continuous_simd.simulate, (simulate, continuous_simd.advance)
+    announce_if_cold(*compiled)
+    args = (LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
+            cfg.control == "continuous", cfg.record_every, REC_S_COLS)  # fmt: skip
+    threads = agent_threads(n, scenario.law == "none")
+    if scenario.law != "none":  # the coupled SIMD path's agent blocks, on numba's threads
+        law[0][2] = min(numba.config.NUMBA_NUM_THREADS, agent_threads(n, True))
+    if threads > 1:  # an uncoupled fleet on every core, bit-identical (sim/blocks.py)
+        done = simulate_in_blocks(threads, loop, lambda lo, hi: law_tuple(scenario, lo, hi), args,
+                                  (Xrec, Urec, Arec, Srec, trec), nsteps, chunk, progress)  # fmt: skip
+        if done is not None:
+            return done
+    first, k = 0, 0
+    while True:  # one call over the fleet, in chunks (after a fault in a block: again, here)
+        last = min(nsteps, first + chunk)
+        steps, code, agent, t_fault, k = loop(*args, Xrec, Urec, Arec, Srec, trec, first, last, k)
+        if progress is not None:
+            progress(steps, nsteps)
+        if code != 0 or last == nsteps:
+            return steps, code, agent, t_fault, k
+        first = last
+
+
+def _simulate_safety(scenario, analysis, X, P, form, shapes, law, dist, nsteps, Xrec, Urec, Arec, Srec, trec):
+    """The loop with the safety filter (issue 13): its thrust bounds ū_i from the checks' minimum
+    reference thrust. Returns (steps, code, agent, t_fault, records, diagnosis or None); the result
+    has the variables clearance (time) and filter_active (time × agent) (sim/dataset.py)."""
     cfg, sf = scenario.integration, scenario.safety
-    if not sf.enabled:
-        steps, code, agent, t_fault, k = simulate(
-            LAW_CODES[scenario.law], X, P, form, shapes, law, dist, 0.0, cfg.dt, nsteps, cfg.hold,
-            cfg.control == "continuous", cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
-        )  # fmt: skip
-        diagnosis = None
-    else:
-        fmin = np.asarray(analysis["f_r_min"] if "f_r_min" in analysis else check(scenario)["f_r_min"])
-        ubar = sf.thrust_fraction * fmin / P[:, L.P_M] - P[:, L.P_KI]
-        qp = SafetyQP(sf, ubar, scenario.names)
-        steps, code, agent, t_fault, k, diagnosis = simulate_filtered(
-            qp, LAW_CODES[scenario.law], X, P, form, shapes, law, dist, cfg.dt, nsteps, cfg.hold,
-            cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
-        )  # fmt: skip
-    fault = None
-    if code != 0:
-        fault = {"code": int(code), "what": L.FAULT_NAMES.get(int(code), "unknown"),
-                 "agent": scenario.agents[agent].name if agent >= 0 else None, "time": float(t_fault),
-                 "step": int(steps)}  # fmt: skip
-        if diagnosis:
-            fault["diagnosis"] = diagnosis
-    return SimResult(
-        scenario=scenario, t=trec[:k], X=Xrec[:k], U=Urec[:k], A=Arec[:k], S=Srec[:k], P=P,
-        fault=fault, analysis=analysis,
+    fmin = np.asarray(analysis["f_r_min"] if "f_r_min" in analysis else check(scenario)["f_r_min"])
+    ubar = sf.thrust_fraction * fmin / P[:, L.P_M] - P[:, L.P_KI]
+    qp = SafetyQP(sf, ubar, scenario.names)
+    return simulate_filtered(
+        qp, LAW_CODES[scenario.law], X, P, form, shapes, law, dist, cfg.dt, nsteps, cfg.hold,
+        cfg.record_every, REC_S_COLS, Xrec, Urec, Arec, Srec, trec,
     )  # fmt: skip
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..coupling.graph import Coupling, Edge
 from ..coupling.pack import LAW_CODES, pack_law
+from ..sim import simd_continuous
 from ..sim.integrate import simulate
 from ..sim.run import pack
 from ..vehicles import layout as L
@@ -168,6 +169,9 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
     widths = (fleet.X.shape[1], L.NU_OUT, L.NA, S_COLS.size)
     flat = tuple(np.empty(nrec * n0 * w) for w in widths)  # record buffers, viewed for n ≤ n0 agents
     continuous = cfg.control == "continuous"
+    # a continuous batch that the continuous mode's SIMD path takes (it checks that itself, and
+    # hands the recorded steps and the rest to the general loop): the same records bit for bit
+    loop = simd_continuous.simulate if continuous else simulate
     code_law = LAW_CODES[fleet.law_name]
     s = 0
     while s < nsteps and fleet.X.shape[0]:
@@ -177,7 +181,7 @@ def simulate_batch(scenarios: Sequence, settings: SummarySettings) -> dict[str, 
         # (only the k records written are read: never zeroed, and after a fault the same memory is
         # viewed for fewer agents; a new ≈ 32 MB per fault cost about a second per batch)
         xr, ur, ar, sr = (f[: nrec * n * w].reshape(nrec, n, w) for f, w in zip(flat, widths, strict=True))
-        steps, code, agent, t_fault, k = simulate(
+        steps, code, agent, t_fault, k = loop(
             code_law, fleet.X, fleet.P, fleet.form, fleet.shapes, fleet.law, fleet.dist, 0.0, cfg.dt, nsteps,
             cfg.hold, continuous, every, S_COLS, xr, ur, ar, sr, trec, s, last, 0,
         )  # fmt: skip
