@@ -38,8 +38,10 @@ def _simulate(sc, every, nsteps, general=False, blocks=1):
     n = X.shape[0]
     rec = loop_records(nsteps, every, n, X.shape[1], COLS.size)
     c = sc.integration
+    # first, last and nrec given: with them omitted numba compiles another specialization of the
+    # whole loop (≈ 25 s of the suite, session 17)
     out = simulate(code, X, P, form, shapes, law, dist, 0.0, c.dt, nsteps, c.hold, c.control == "continuous",
-                   every, COLS, *rec)  # fmt: skip
+                   every, COLS, *rec, 0, nsteps, 0)  # fmt: skip
     return X, out, rec
 
 
