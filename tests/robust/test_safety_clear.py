@@ -42,7 +42,8 @@ def test_clear_only_where_the_filter_leaves_u_unchanged():
         n = int(rng.integers(2, 7))
         X, S, Rf, ubar = _draw(rng, n)
         qp = SafetyQP(cfg, ubar, [f"a{i}" for i in range(n)])
-        clear = filtered.nominal_is_clear(X, S, Rf, qp.Q, cfg.k0, cfg.k1, cfg.horizon, ubar)
+        pairs = filtered.clear_candidates(X, cfg.horizon)  # n ≤ 6: every pair
+        clear = filtered.nominal_is_clear(X, S, Rf, qp.Q, cfg.k0, cfg.k1, cfg.horizon, ubar, pairs)
         u = S[:, L.S_U : L.S_U + 3].copy()
         R = X[:, L.ROT : L.ROT + 9].reshape(n, 3, 3)
         rho = [X[:, L.RHO : L.RHO + 3], np.einsum("nab,nb->na", R, X[:, L.NU : L.NU + 3])]
@@ -65,6 +66,36 @@ def test_clear_only_where_the_filter_leaves_u_unchanged():
         and counts["changed"] >= 20
         and counts["stopped"] >= 5
     )
+
+
+def test_a_large_fleets_candidate_pairs_give_the_answer_of_every_pair():
+    """Above CLEAR_ALL_PAIRS_MAX agents the check tests the k-d tree's candidate pairs only: the same
+    answer as testing every pair, for fleets that are clear and fleets with one pair too close or
+    closing in too fast (drawn apart, then one pair moved), and for a fleet with no pair in range."""
+    rng = np.random.default_rng(5)
+    cfg = SWAP_SAFETY
+    n = filtered.CLEAR_ALL_PAIRS_MAX + 88
+    answers = []
+    for k in range(12):
+        X, S, Rf, ubar = _draw(rng, n)
+        X[:, L.RHO : L.RHO + 3] = rng.uniform(0.0, 45.0, (n, 3))  # ≈ 1500 pairs within the horizon
+        S[:, L.S_U : L.S_U + 3] *= 0.1
+        ubar[:] = 12.0
+        if k % 3 == 1:  # one pair 0.25 m apart (outside its region), closing in at 3 m/s
+            X[1, L.RHO : L.RHO + 3] = X[0, L.RHO : L.RHO + 3] + np.array([0.25, 0.0, 0.0])
+            X[0, L.ROT : L.ROT + 9] = X[1, L.ROT : L.ROT + 9] = np.eye(3).ravel()
+            X[0, L.NU : L.NU + 3], X[1, L.NU : L.NU + 3] = (1.5, 0.0, 0.0), (-1.5, 0.0, 0.0)
+        if k % 3 == 2:  # one pair inside its region
+            X[1, L.RHO : L.RHO + 3] = X[0, L.RHO : L.RHO + 3] + np.array([0.05, 0.0, 0.0])
+        if k == 11:  # no pair within the horizon at all
+            X[:, L.RHO : L.RHO + 3] = 10.0 * np.arange(n)[:, None]
+        args = (X, S, Rf, cfg.Q, cfg.k0, cfg.k1, cfg.horizon, ubar)
+        pairs = filtered.clear_candidates(X, cfg.horizon)
+        assert pairs.shape[0] > 0
+        every = filtered.nominal_is_clear(*args, np.zeros((0, 2), dtype=np.int64))
+        assert filtered.nominal_is_clear(*args, pairs) == every
+        answers.append(every)
+    assert any(answers) and not all(answers) and answers[11]
 
 
 def test_shortcut_gives_the_bits_of_the_filter_at_every_period(monkeypatch):

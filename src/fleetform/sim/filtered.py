@@ -43,23 +43,75 @@ def _jets(ws, S, X, law_stage):
 #: relative margin of :func:`nominal_is_clear`: far above the rounding by which its sums differ
 #: from the filter's numpy sums (a few ulps), far below anything a configuration can set
 CLEAR_MARGIN = 1e-9
+#: fleets above this size give :func:`nominal_is_clear` the candidate pairs of a k-d tree (O(n log n))
+#: instead of letting it test all n(n − 1)/2 (at 512 agents ≈ 0.13 M pairs, ≈ 0.2 ms a period)
+CLEAR_ALL_PAIRS_MAX = 512
+
+
+def clear_candidates(X, horizon):
+    """The pairs :func:`nominal_is_clear` tests: an empty (0, 2) array for all pairs (n ≤
+    CLEAR_ALL_PAIRS_MAX), else the k-d tree's pairs closer than the horizon widened by 10⁻⁶, a
+    superset of the filter's own pairs (its tree's radius is widened by 10⁻⁹: safety.py, _pairs)."""
+    if X.shape[0] <= CLEAR_ALL_PAIRS_MAX:
+        return np.zeros((0, 2), dtype=np.int64)
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(X[:, L.RHO : L.RHO + 3]).query_pairs(horizon * (1.0 + 1e-6), output_type="ndarray")
+    return np.ascontiguousarray(pairs, dtype=np.int64) if pairs.size else np.full((1, 2), -1, dtype=np.int64)
+
+
+@njit(inline="always")
+def _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, i, j):
+    """The test of :func:`nominal_is_clear` for the pair (i, j): True if it is farther apart than
+    the (widened) horizon, or outside its region with its row met by the margin."""
+    m = CLEAR_MARGIN
+    d0, d1, d2 = (
+        X[i, L.RHO] - X[j, L.RHO],
+        X[i, L.RHO + 1] - X[j, L.RHO + 1],
+        X[i, L.RHO + 2] - X[j, L.RHO + 2],
+    )
+    if not (d0 * d0 + d1 * d1 + d2 * d2 < h2):
+        return True
+    e0, e1, e2 = rd[i, 0] - rd[j, 0], rd[i, 1] - rd[j, 1], rd[i, 2] - rd[j, 2]  # ḋ
+    o = L.S_RHO_R + 6  # ρ̈_r
+    r0, r1, r2 = S[i, o] - S[j, o], S[i, o + 1] - S[j, o + 1], S[i, o + 2] - S[j, o + 2]
+    q0 = Q[0, 0] * d0 + Q[0, 1] * d1 + Q[0, 2] * d2  # Q d
+    q1 = Q[1, 0] * d0 + Q[1, 1] * d1 + Q[1, 2] * d2
+    q2 = Q[2, 0] * d0 + Q[2, 1] * d1 + Q[2, 2] * d2
+    dQd = d0 * q0 + d1 * q1 + d2 * q2
+    B = dQd - 1.0
+    if not (B > m * (dQd + 1.0)):
+        return False  # inside (or at) the region: the filter stops the run there
+    eQe = (e0 * (Q[0, 0] * e0 + Q[0, 1] * e1 + Q[0, 2] * e2) + e1 * (Q[1, 0] * e0 + Q[1, 1] * e1 + Q[1, 2] * e2)
+           + e2 * (Q[2, 0] * e0 + Q[2, 1] * e1 + Q[2, 2] * e2))  # fmt: skip
+    dQr = q0 * r0 + q1 * r1 + q2 * r2
+    dQe = q0 * e0 + q1 * e1 + q2 * e2
+    gi = 0.0
+    gj = 0.0
+    for c in range(3):  # a = 2 R_fᵀ Q d
+        ac = 2.0 * (Rf[0, c] * q0 + Rf[1, c] * q1 + Rf[2, c] * q2)
+        gi += ac * S[i, L.S_U + c]
+        gj += ac * S[j, L.S_U + c]
+    beta = 2.0 * eQe + 2.0 * dQr + 2.0 * k1 * dQe + k0 * B
+    scale = 2.0 * abs(eQe) + 2.0 * abs(dQr) + 2.0 * k1 * abs(dQe) + k0 * abs(B) + abs(gi) + abs(gj)
+    return gi - gj < beta - m * scale
 
 
 @njit
-def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar):
+def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar, pairs):
     """True if the nominal û (S[:, S_U], in F) of sweep 0 meets, with the relative margin
     CLEAR_MARGIN, every condition under which :meth:`fleetform.control.safety.SafetyQP.solve`
     returns it unchanged with no active row: every pair closer than the horizon (a superset of the
     filter's pairs) outside its region (B = dᵀQd − 1 > 0), its row a_ijᵀ(û_i − û_j) ≤ β_ij
     (safety.py's a, β with ρ̇ = Rν and r̈ = ρ̈_{i,r} − ρ̈_{j,r}), and ‖û_i‖ within the thrust bound.
-    False (NaN included) leaves the decision to the filter itself. O(n²) pairs, compiled.
+    False (NaN included) leaves the decision to the filter itself.
 
-    X (n, nx), S (n, NS) after stage 0; Rf (3, 3) R_f; Q (3, 3); ubar (n,)."""
+    X (n, nx), S (n, NS) after stage 0; Rf (3, 3) R_f; Q (3, 3); ubar (n,); pairs: the candidate
+    pairs (k, 2) of :func:`clear_candidates` (none: every pair; a row of −1: no pair at all)."""
     n = X.shape[0]
-    m = CLEAR_MARGIN
     for i in range(n):
         u0, u1, u2 = S[i, L.S_U], S[i, L.S_U + 1], S[i, L.S_U + 2]
-        if not (np.sqrt(u0 * u0 + u1 * u1 + u2 * u2) < ubar[i] * (1.0 + 1e-6) * (1.0 - m)):
+        if not (np.sqrt(u0 * u0 + u1 * u1 + u2 * u2) < ubar[i] * (1.0 + 1e-6) * (1.0 - CLEAR_MARGIN)):
             return False
     rd = np.empty((n, 3))  # ρ̇_i = R_i ν_i
     for i in range(n):
@@ -67,40 +119,15 @@ def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar):
             rd[i, a] = (X[i, L.ROT + 3 * a] * X[i, L.NU] + X[i, L.ROT + 3 * a + 1] * X[i, L.NU + 1]
                         + X[i, L.ROT + 3 * a + 2] * X[i, L.NU + 2])  # fmt: skip
     h2 = (horizon * (1.0 + 1e-6)) ** 2
-    d = np.empty(3)
-    dd = np.empty(3)
-    r = np.empty(3)
-    Qd = np.empty(3)
-    for i in range(n):
-        for j in range(i + 1, n):
-            for c in range(3):
-                d[c] = X[i, L.RHO + c] - X[j, L.RHO + c]
-            if not (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < h2):
-                continue
-            for c in range(3):
-                dd[c] = rd[i, c] - rd[j, c]
-                r[c] = S[i, L.S_RHO_R + 6 + c] - S[j, L.S_RHO_R + 6 + c]
-            for c in range(3):
-                Qd[c] = Q[c, 0] * d[0] + Q[c, 1] * d[1] + Q[c, 2] * d[2]
-            dQd = d[0] * Qd[0] + d[1] * Qd[1] + d[2] * Qd[2]
-            B = dQd - 1.0
-            if not (B > m * (dQd + 1.0)):
-                return False  # inside (or at) the region: the filter stops the run there
-            ddQdd = 0.0
-            for c in range(3):
-                ddQdd += dd[c] * (Q[c, 0] * dd[0] + Q[c, 1] * dd[1] + Q[c, 2] * dd[2])
-            dQr = Qd[0] * r[0] + Qd[1] * r[1] + Qd[2] * r[2]
-            dQdd = Qd[0] * dd[0] + Qd[1] * dd[1] + Qd[2] * dd[2]
-            gi = 0.0
-            gj = 0.0
-            for c in range(3):  # a = 2 R_fᵀ Q d
-                ac = 2.0 * (Rf[0, c] * Qd[0] + Rf[1, c] * Qd[1] + Rf[2, c] * Qd[2])
-                gi += ac * S[i, L.S_U + c]
-                gj += ac * S[j, L.S_U + c]
-            beta = 2.0 * ddQdd + 2.0 * dQr + 2.0 * k1 * dQdd + k0 * B
-            scale = 2.0 * ddQdd + 2.0 * abs(dQr) + 2.0 * k1 * abs(dQdd) + k0 * abs(B) + abs(gi) + abs(gj)
-            if not (gi - gj < beta - m * scale):
-                return False
+    if pairs.shape[0] == 0:  # every pair
+        for i in range(n):
+            for j in range(i + 1, n):
+                if not _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, i, j):
+                    return False
+        return True
+    for p in range(pairs.shape[0]):
+        if pairs[p, 0] >= 0 and not _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, pairs[p, 0], pairs[p, 1]):
+            return False
     return True
 
 
@@ -109,7 +136,8 @@ def filtered_control(qp, law_code, t, X, P, form, shapes, law, ws, S, U, A):
     code, agent = stage(0, law_code, t, X, P, form, shapes, law, ws, S, U, A)
     if code:
         return code, agent
-    if nominal_is_clear(X, S, ws[2][0].reshape(3, 3), qp.Q, qp.cfg.k0, qp.cfg.k1, qp.cfg.horizon, qp.ubar):
+    Rf0, pairs = ws[2][0].reshape(3, 3), clear_candidates(X, qp.cfg.horizon)
+    if nominal_is_clear(X, S, Rf0, qp.Q, qp.cfg.k0, qp.cfg.k1, qp.cfg.horizon, qp.ubar, pairs):
         qp.leave_unchanged()  # û, û̇, û̈ stay the nominal ones (SafetyQP.solve and .rate would return them)
         stage(1, law_code, t, X, P, form, shapes, law, ws, S, U, A)
         stage(2, law_code, t, X, P, form, shapes, law, ws, S, U, A)
