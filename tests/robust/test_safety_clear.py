@@ -42,7 +42,7 @@ def test_clear_only_where_the_filter_leaves_u_unchanged():
         n = int(rng.integers(2, 7))
         X, S, Rf, ubar = _draw(rng, n)
         qp = SafetyQP(cfg, ubar, [f"a{i}" for i in range(n)])
-        pairs = filtered.clear_candidates(X, cfg.horizon)  # n ≤ 6: every pair
+        pairs = filtered.clear_candidates(X, cfg.horizon)  # n ≤ 6: none (every pair is tested)
         clear = filtered.nominal_is_clear(X, S, Rf, qp.Q, cfg.k0, cfg.k1, cfg.horizon, ubar, pairs)
         u = S[:, L.S_U : L.S_U + 3].copy()
         R = X[:, L.ROT : L.ROT + 9].reshape(n, 3, 3)
@@ -91,8 +91,8 @@ def test_a_large_fleets_candidate_pairs_give_the_answer_of_every_pair():
             X[:, L.RHO : L.RHO + 3] = 10.0 * np.arange(n)[:, None]
         args = (X, S, Rf, cfg.Q, cfg.k0, cfg.k1, cfg.horizon, ubar)
         pairs = filtered.clear_candidates(X, cfg.horizon)
-        assert pairs.shape[0] > 0
-        every = filtered.nominal_is_clear(*args, np.zeros((0, 2), dtype=np.int64))
+        assert (pairs.shape[0] > 0) == (k != 11)  # the k-d tree's pairs (none in range: none)
+        every = filtered.nominal_is_clear(*args, np.stack(np.triu_indices(n, 1), axis=1))
         assert filtered.nominal_is_clear(*args, pairs) == every
         answers.append(every)
     assert any(answers) and not all(answers) and answers[11]

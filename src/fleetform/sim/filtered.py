@@ -49,15 +49,16 @@ CLEAR_ALL_PAIRS_MAX = 512
 
 
 def clear_candidates(X, horizon):
-    """The pairs :func:`nominal_is_clear` tests: an empty (0, 2) array for all pairs (n ≤
-    CLEAR_ALL_PAIRS_MAX), else the k-d tree's pairs closer than the horizon widened by 10⁻⁶, a
-    superset of the filter's own pairs (its tree's radius is widened by 10⁻⁹: safety.py, _pairs)."""
+    """The pairs (k, 2) that :func:`nominal_is_clear` tests above CLEAR_ALL_PAIRS_MAX agents: the
+    k-d tree's pairs closer than the horizon widened by 10⁻⁶, a superset of the filter's own pairs
+    (its tree's radius is widened by 10⁻⁹: safety.py, _pairs); none at or below it (every pair is
+    tested there)."""
     if X.shape[0] <= CLEAR_ALL_PAIRS_MAX:
         return np.zeros((0, 2), dtype=np.int64)
     from scipy.spatial import cKDTree
 
     pairs = cKDTree(X[:, L.RHO : L.RHO + 3]).query_pairs(horizon * (1.0 + 1e-6), output_type="ndarray")
-    return np.ascontiguousarray(pairs, dtype=np.int64) if pairs.size else np.full((1, 2), -1, dtype=np.int64)
+    return np.ascontiguousarray(pairs.reshape(-1, 2), dtype=np.int64)
 
 
 @njit(inline="always")
@@ -106,8 +107,9 @@ def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar, pairs):
     (safety.py's a, β with ρ̇ = Rν and r̈ = ρ̈_{i,r} − ρ̈_{j,r}), and ‖û_i‖ within the thrust bound.
     False (NaN included) leaves the decision to the filter itself.
 
-    X (n, nx), S (n, NS) after stage 0; Rf (3, 3) R_f; Q (3, 3); ubar (n,); pairs: the candidate
-    pairs (k, 2) of :func:`clear_candidates` (none: every pair; a row of −1: no pair at all)."""
+    X (n, nx), S (n, NS) after stage 0; Rf (3, 3) R_f; Q (3, 3); ubar (n,); pairs: above
+    CLEAR_ALL_PAIRS_MAX agents the pairs (k, 2) to test (:func:`clear_candidates`), else unread:
+    every pair is tested."""
     n = X.shape[0]
     for i in range(n):
         u0, u1, u2 = S[i, L.S_U], S[i, L.S_U + 1], S[i, L.S_U + 2]
@@ -119,14 +121,14 @@ def nominal_is_clear(X, S, Rf, Q, k0, k1, horizon, ubar, pairs):
             rd[i, a] = (X[i, L.ROT + 3 * a] * X[i, L.NU] + X[i, L.ROT + 3 * a + 1] * X[i, L.NU + 1]
                         + X[i, L.ROT + 3 * a + 2] * X[i, L.NU + 2])  # fmt: skip
     h2 = (horizon * (1.0 + 1e-6)) ** 2
-    if pairs.shape[0] == 0:  # every pair
+    if n <= CLEAR_ALL_PAIRS_MAX:  # every pair
         for i in range(n):
             for j in range(i + 1, n):
                 if not _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, i, j):
                     return False
         return True
     for p in range(pairs.shape[0]):
-        if pairs[p, 0] >= 0 and not _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, pairs[p, 0], pairs[p, 1]):
+        if not _pair_clear(X, S, rd, Rf, Q, k0, k1, h2, pairs[p, 0], pairs[p, 1]):
             return False
     return True
 
@@ -136,21 +138,21 @@ def filtered_control(qp, law_code, t, X, P, form, shapes, law, ws, S, U, A):
     code, agent = stage(0, law_code, t, X, P, form, shapes, law, ws, S, U, A)
     if code:
         return code, agent
-    Rf0, pairs = ws[2][0].reshape(3, 3), clear_candidates(X, qp.cfg.horizon)
-    if nominal_is_clear(X, S, Rf0, qp.Q, qp.cfg.k0, qp.cfg.k1, qp.cfg.horizon, qp.ubar, pairs):
-        qp.leave_unchanged()  # û, û̇, û̈ stay the nominal ones (SafetyQP.solve and .rate would return them)
-        stage(1, law_code, t, X, P, form, shapes, law, ws, S, U, A)
-        stage(2, law_code, t, X, P, form, shapes, law, ws, S, U, A)
-        A[:, L.A_FILTER] = qp.set_index
-        return stage(3, law_code, t, X, P, form, shapes, law, ws, S, U, A)
-    nominal = [S[:, L.S_U : L.S_U + 3].copy()]
-    Rf, rho, rr = _jets(ws, S, X, 0)
-    S[:, L.S_U : L.S_U + 3] = qp.solve(t, nominal[0], Rf, rho, rr)
+    # the nominal û meets every row and bound: the filter would leave û, û̇, û̈ unchanged
+    clear = nominal_is_clear(X, S, ws[2][0].reshape(3, 3), qp.Q, qp.cfg.k0, qp.cfg.k1, qp.cfg.horizon, qp.ubar,
+                             clear_candidates(X, qp.cfg.horizon))  # fmt: skip
+    if clear:
+        qp.leave_unchanged()
+    else:
+        nominal = [S[:, L.S_U : L.S_U + 3].copy()]
+        Rf, rho, rr = _jets(ws, S, X, 0)
+        S[:, L.S_U : L.S_U + 3] = qp.solve(t, nominal[0], Rf, rho, rr)
     for k in (1, 2):
         stage(k, law_code, t, X, P, form, shapes, law, ws, S, U, A)
-        nominal.append(S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3].copy())
-        Rf, rho, rr = _jets(ws, S, X, k)
-        S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3] = qp.rate(k, nominal, Rf, rho, rr)
+        if not clear:
+            nominal.append(S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3].copy())
+            Rf, rho, rr = _jets(ws, S, X, k)
+            S[:, L.S_U + 3 * k : L.S_U + 3 * k + 3] = qp.rate(k, nominal, Rf, rho, rr)
     A[:, L.A_FILTER] = qp.set_index  # 0: û unchanged; else the index of the agent's active set
     return stage(3, law_code, t, X, P, form, shapes, law, ws, S, U, A)
 
