@@ -152,21 +152,31 @@ def rows_transpose(I, J, V, lam, n):
     return out
 
 
-def rows_gram(I, J, V, H):
-    """G Hᵀ (m, m) for two row sets on the same agents (rows ±V and ±H at I, J): the 3-vector
-    products V_p·H_q counted +1 where both rows have their + (or both their −) entry at one
-    agent and −1 where one has its + and the other its − entry there."""
+def rows_sign(I, J):
+    """The signs of the agent blocks that two rows on agents (I, J) share (m, m): +1 where both
+    have their + (or both their −) entry at one agent, −1 where one has its + and the other its −
+    entry there, summed over the agents they share; 0 for rows on disjoint agents. It depends on
+    the rows' agents only, so one set of rows computes it once for all its products."""
     two = J >= 0
     C = (I[:, None] == I[None, :]).astype(float)
     C -= (I[:, None] == J[None, :]) & two[None, :]
     C -= (J[:, None] == I[None, :]) & two[:, None]
     C += (J[:, None] == J[None, :]) & two[:, None] & two[None, :]
+    return C
+
+
+def rows_gram(I, J, V, H, C=None):
+    """G Hᵀ (m, m) for two row sets on the same agents (rows ±V and ±H at I, J): the 3-vector
+    products V_p·H_q times their :func:`rows_sign` (C: that matrix, if the caller has it)."""
+    if C is None:
+        C = rows_sign(I, J)
     return C * np.einsum("pa,qa->pq", V, H)
 
 
 def rows_matrix(I, J, V, n):
     """The rows as a scipy CSC matrix (m, 3n), explicit zeros left out (the QP's constraint
-    matrix: the same entries in the same order as from the dense rows)."""
+    matrix: the same entries in the same order as from the dense rows). Built from its CSC arrays
+    directly: the entries sorted by column, then row (no two share both: a row's agents differ)."""
     import scipy.sparse as sp  # on use: scenarios import this module, `check` needs no scipy
 
     m = I.size
@@ -176,10 +186,12 @@ def rows_matrix(I, J, V, n):
         [(3 * I[:, None] + np.arange(3)).ravel(), (3 * J[two][:, None] + np.arange(3)).ravel()]
     )
     vals = np.concatenate([V.ravel(), -V[two].ravel()])
-    A = sp.coo_matrix((vals, (rows, cols)), shape=(m, 3 * n)).tocsc()
-    A.eliminate_zeros()
-    A.sort_indices()
-    return A
+    nz = vals != 0.0
+    rows, cols, vals = rows[nz], cols[nz], vals[nz]
+    order = np.lexsort((rows, cols))
+    indptr = np.zeros(3 * n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=3 * n), out=indptr[1:])
+    return sp.csc_matrix((vals[order], rows[order], indptr), shape=(m, 3 * n))
 
 
 class SafetyQP:
@@ -202,13 +214,15 @@ class SafetyQP:
         self._touched: set[int] = set()  # the agents with active rows at the last solve
 
     # --- rows of the pair constraints and their jets --------------------------------------------
-    def _pair_rows(self, Rf, rho, rho_r, k):
-        """Rows a_ij (in F) and β_ij with their k-th time derivatives for the kept pairs.
+    def _pair_rows(self, Rf, rho, rho_r, k, sel=slice(None)):
+        """Rows a_ij (in F) and β_ij with their k-th time derivatives for the kept pairs ``sel``
+        (indices into them; default all), in that order: row by row, so a pair's row is the same
+        to the bit whichever other pairs are computed with it.
 
         Rf: (R_f, Ṙ_f, R̈_f); rho: (ρ, ρ̇, ρ̈, ρ⃛) actual; rho_r: (ρ̈_r, ρ⃛_r, ρ_r⁽⁴⁾)."""
         Q = self.Q
         c = self.cfg
-        i, j = self.pi, self.pj
+        i, j = self.pi[sel], self.pj[sel]
         d = [r[i] - r[j] for r in rho]  # d, ḋ, d̈, d⃛
         r = [x[i] - x[j] for x in rho_r]  # r̈, r⃛, r⁽⁴⁾
 
@@ -232,12 +246,14 @@ class SafetyQP:
                         + 2 * c.k0 * (qd(d[1], d[1]) + qd(d[0], d[2])))  # fmt: skip
         return a, beta
 
-    def _rows(self, a, pairs, cuts, k=0):
-        """(I, J, V) of the pair rows ``pairs`` (indices into the kept pairs) with the vectors a
-        (kept pairs, 3) followed by the thrust cuts ``cuts`` (indices into this solve's cuts): their
-        vectors n_i at order k = 0, held constant (zero derivatives) at k ≥ 1."""
-        I = np.concatenate([self.pi[pairs], self.cut_agent[cuts]])
-        J = np.concatenate([self.pj[pairs], np.full(len(cuts), -1)])
+    def _rows(self, a, pairs, cuts, k=0, kept=None):
+        """(I, J, V) of the pair rows ``pairs`` (indices into a) with the vectors a (3 each) followed
+        by the thrust cuts ``cuts`` (indices into this solve's cuts): their vectors n_i at order
+        k = 0, held constant (zero derivatives) at k ≥ 1. ``kept``: the kept pairs that a's rows
+        are (default: a has a row for every kept pair)."""
+        at = pairs if kept is None else kept[pairs]
+        I = np.concatenate([self.pi[at], self.cut_agent[cuts]])
+        J = np.concatenate([self.pj[at], np.full(len(cuts), -1)])
         return I, J, np.vstack([a[pairs], self.cut_vec[cuts] * (k == 0)])
 
     # --- order 0: the QP ------------------------------------------------------------------------
@@ -380,12 +396,14 @@ class SafetyQP:
         u_jet: (û, û̇[, û̈]) (n, 3) each; rho: actual (ρ, ρ̇, ρ̈[, ρ⃛])."""
         if not self.lam.size:
             return u_jet[order]
-        a, beta = self._pair_rows(Rf, rho, rho_r, order)
         ap, ac = self.act_pairs, self.act_cuts
-        rows = [self._rows(ak, ap, ac, k) for k, ak in enumerate(a)]  # G, Ġ, G̈ (same I, J)
+        a, beta = self._pair_rows(Rf, rho, rho_r, order, ap)  # the active pairs' rows only
+        mine = np.arange(ap.size)
+        rows = [self._rows(ak, mine, ac, k, ap) for k, ak in enumerate(a)]  # G, Ġ, G̈ (same I, J)
         I, J = rows[0][0], rows[0][1]
         V = [r[2] for r in rows]
-        w = [np.concatenate([bk[ap], self.ubar[self.cut_agent[ac]] * (k == 0)]) for k, bk in enumerate(beta)]
+        C = rows_sign(I, J)
+        w = [np.concatenate([bk, self.ubar[self.cut_agent[ac]] * (k == 0)]) for k, bk in enumerate(beta)]
         x, lam, n = u_jet, self.lam, self.n
 
         def G(k, y):  # G^(k) y
@@ -395,7 +413,7 @@ class SafetyQP:
             return rows_transpose(I, J, V[k], mult, n)
 
         def GG(k, l):  # G^(k) G^(l)ᵀ
-            return rows_gram(I, J, V[k], V[l])
+            return rows_gram(I, J, V[k], V[l], C)
 
         M = GG(0, 0)
         Md = GG(1, 0) + GG(0, 1)
