@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from fleetform.control.robust import RobustOptions
 from fleetform.errors import ParameterError
 from fleetform.scenarios.appendix_a import appendix_a_saturation
 from fleetform.sim.run import check, pack, run
@@ -147,6 +148,28 @@ def test_rotor_limits_that_cannot_hover_are_refused_before_the_run():
     bad = dataclasses.replace(sc, agents=(dataclasses.replace(sc.agents[0], hardware=hw),))
     with pytest.raises(ParameterError, match=r"agent 'uav1': hardware.thrust_max: the rotors cannot hover"):
         check(bad)
+
+
+def test_the_rotors_must_lift_the_plant_mass_not_the_controllers():
+    """robust.plant_mass is the simulated vehicle's: a plant the rotors cannot lift is refused
+    before the run although the controller's params.mass hovers, and the rotors start at the
+    plant's hover thrust (Σ T = m_plant g, which a 4 × 2 N vehicle carrying 1 kg cannot reach)."""
+    sc = appendix_a_saturation("clip")
+    a = sc.agents[0]
+    lo, hi = a.hardware.limits()
+
+    def with_plant(m):
+        robust = RobustOptions(plant_mass=m, agent=a.name)
+        return dataclasses.replace(sc, agents=(dataclasses.replace(a, robust=robust),))
+
+    heavy = 4.0 * hi / a.params.g * 1.05  # 5 % above what the rotors lift
+    assert 4.0 * hi > a.params.mass * a.params.g  # the controller's mass hovers
+    with pytest.raises(ParameterError, match=r"agent 'uav1': hardware.thrust_max: .*cannot hover.* m_plant g / 4"):
+        check(with_plant(heavy))
+    light = 0.5 * (4.0 * lo / a.params.g + a.params.mass)  # between T_min's floor and params.mass
+    X0 = pack(with_plant(light))[0]
+    assert X0[0, L.X_ROTOR : L.X_ROTOR + 4].sum() == pytest.approx(light * a.params.g, rel=1e-12)
+    assert X0[0, L.X_ROTOR : L.X_ROTOR + 4].sum() != pytest.approx(a.params.mass * a.params.g, rel=1e-6)
 
 
 def test_attitude_margin_warns_for_fast_gains_with_a_slow_motor():

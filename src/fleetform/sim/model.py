@@ -96,6 +96,13 @@ class Agent:
     #: rotors, mixer and on-board saturation (vehicles/hardware.HardwareConfig); None: ideal f, τ (4.1)
     hardware: object | None = None
 
+    @property
+    def plant_mass(self) -> float:
+        """The simulated vehicle's mass (kg): ``robust.plant_mass`` where set, else ``params.mass``
+        (which the controller uses): what the rotors must lift."""
+        m = None if self.robust is None else self.robust.plant_mass
+        return self.params.mass if m is None else m
+
 
 @dataclass(frozen=True)
 class Formation:

@@ -107,7 +107,7 @@ def pack(scenario: Scenario):
         X0 = np.hstack([X0, np.zeros((n, L.NX_HW - X0.shape[1]))])
         for i, a in enumerate(agents):
             if a.hardware is not None:
-                X0[i, L.X_ROTOR : L.X_ROTOR + 4] = hover_rotor_state(a.hardware, a.params.mass, a.params.g)
+                X0[i, L.X_ROTOR : L.X_ROTOR + 4] = hover_rotor_state(a.hardware, a.plant_mass, a.params.g)
     f = scenario.formation
     axis = np.asarray(f.axis, dtype=float)
     form = (

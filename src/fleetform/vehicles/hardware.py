@@ -130,19 +130,21 @@ class HardwareConfig:
         """Rotor thrusts (N) of PWM commands by the calibration (clipped to its range)."""
         return np.interp(pwm, self.pwm, self.pwm_thrust)
 
-    def check_hover(self, mass: float, g: float) -> None:
-        """Reject rotor limits that cannot hover the vehicle: m g/4 must lie inside [T_min, T_max)."""
+    def check_hover(self, mass: float, g: float, plant: bool = False) -> None:
+        """Reject rotor limits that cannot hover the vehicle: m g/4 must lie inside [T_min, T_max).
+        mass: the simulated vehicle's (``plant``: it is robust.plant_mass, not params.mass)."""
         lo, hi = self.limits()
         need = mass * g / 4.0
+        m = "m_plant" if plant else "m"
         if not hi > need:
             raise ParameterError(
                 f"{_w(self.agent, 'thrust_max')}: the rotors cannot hover the vehicle: T_max = {hi:.6g} N per rotor "
-                f"≤ m g / 4 = {need:.6g} N"
+                f"≤ {m} g / 4 = {need:.6g} N"
             )
         if not lo < need:
             raise ParameterError(
                 f"{_w(self.agent, 'thrust_min')}: the rotors cannot hover the vehicle: T_min = {lo:.6g} N per rotor "
-                f"≥ m g / 4 = {need:.6g} N"
+                f"≥ {m} g / 4 = {need:.6g} N"
             )
 
 
@@ -240,7 +242,7 @@ def hardware_analysis(scenario) -> dict:
         hw = a.hardware
         if hw is None:
             continue
-        hw.check_hover(a.params.mass, a.params.g)
+        hw.check_hover(a.plant_mass, a.params.g, plant=a.robust is not None and a.robust.plant_mass is not None)
         J = np.asarray(a.params.inertia)
         Kw = np.asarray(a.gains.K_omega)
         ks = a.gains.k_s
