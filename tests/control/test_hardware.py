@@ -164,7 +164,9 @@ def test_the_rotors_must_lift_the_plant_mass_not_the_controllers():
 
     heavy = 4.0 * hi / a.params.g * 1.05  # 5 % above what the rotors lift
     assert 4.0 * hi > a.params.mass * a.params.g  # the controller's mass hovers
-    with pytest.raises(ParameterError, match=r"agent 'uav1': hardware.thrust_max: .*cannot hover.* m_plant g / 4"):
+    with pytest.raises(
+        ParameterError, match=r"agent 'uav1': hardware.thrust_max: .*cannot hover.* m_plant g / 4"
+    ):
         check(with_plant(heavy))
     light = 0.5 * (4.0 * lo / a.params.g + a.params.mass)  # between T_min's floor and params.mass
     X0 = pack(with_plant(light))[0]

@@ -242,7 +242,9 @@ def hardware_analysis(scenario) -> dict:
         hw = a.hardware
         if hw is None:
             continue
-        hw.check_hover(a.plant_mass, a.params.g, plant=a.robust is not None and a.robust.plant_mass is not None)
+        hw.check_hover(
+            a.plant_mass, a.params.g, plant=a.robust is not None and a.robust.plant_mass is not None
+        )
         J = np.asarray(a.params.inertia)
         Kw = np.asarray(a.gains.K_omega)
         ks = a.gains.k_s
