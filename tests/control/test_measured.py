@@ -81,6 +81,24 @@ def test_a_lost_track_stops_the_run_with_a_diagnosis_and_keeps_the_partial_resul
     assert ds["est_err"].attrs["units"] == "m"
 
 
+def test_an_observer_whose_every_detection_is_gated_out_has_lost_its_track():
+    """Every detection carries the other agent's ID (wrong_id_prob = 1), 0.3 m and more from the
+    estimate it is given to: the observer's gate rejects them all. Seen but never applied, the
+    track is lost (as at the station, station/observe.py), the run stops after track_timeout_s
+    instead of flying on the IMU alone; with correct IDs the same run goes on."""
+    sc = _short(appendix_a_pair("observer"), 2.5)
+    swap = LocalizationConfig(wrong_id_prob=1.0)
+    bad = dataclasses.replace(
+        sc, sensing=dataclasses.replace(sc.sensing, localization=swap, track_timeout_s=1.0)
+    )
+    r = run_any(bad)
+    assert r.fault is not None and r.fault["code"] == L.FAULT_TRACK_LOST, r.fault
+    assert 1.0 < r.fault["time"] < 1.5  # at the first control instant after the timeout
+    assert "no detection applied" in r.fault["what"]
+    good = dataclasses.replace(sc, sensing=dataclasses.replace(sc.sensing, track_timeout_s=1.0))
+    assert run_any(good).fault is None
+
+
 def _every(sc, record_every):
     return dataclasses.replace(sc, integration=dataclasses.replace(sc.integration, record_every=record_every))
 

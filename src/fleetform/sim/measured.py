@@ -232,9 +232,13 @@ def run_measured(scenario, analysis: dict | None = None) -> SimResult:
                 arrived = identify(arrived, t1)
                 dets.append(arrived)
                 est.correct(arrived)
-                ok = (arrived.id >= 0) & (arrived.id < n)
-                for i in np.unique(arrived.id[ok]):
-                    last_seen[i] = max(last_seen[i], arrived.t_capture[ok & (arrived.id == i)].max())
+                if cfg.estimator == "observer":  # a detection outside the observer's gate does not
+                    # count: an estimate that lost its agent (every detection rejected) stops the run
+                    np.maximum(last_seen, est.obs.last_applied, out=last_seen)
+                else:
+                    ok = (arrived.id >= 0) & (arrived.id < n)
+                    for i in np.unique(arrived.id[ok]):
+                        last_seen[i] = max(last_seen[i], arrived.t_capture[ok & (arrived.id == i)].max())
         if fault is not None:
             break
     return _result(scenario, rec, dets, P, fault, analysis or {})
