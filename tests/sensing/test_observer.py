@@ -147,6 +147,55 @@ def test_a_late_fix_gives_the_same_estimate_as_the_same_fix_on_time():
     assert obs["late"].applied == n and obs["late"].stale == 0
 
 
+@pytest.mark.parametrize("second", ["outlier first", "outlier last", "both good"])
+def test_an_agent_named_twice_in_a_late_frame_gets_both_rows_as_on_time(second):
+    """A frame that names agent 0 twice (a wrong ID, or two blobs read as one marker), applied 0.43 s
+    late, gives the estimate of the same frame applied on time, its rows one after the other: an
+    outlier (rejected by the gate) in either order leaves exactly the estimate of the good rows
+    alone, and a second good row is used too. (Before: each row rolled back to the uncorrected
+    buffered state, so the second row's pass threw the first one's correction away.)"""
+    n, cfg_imu = 3, ImuConfig()
+    imu = Imu(cfg_imu, n, np.random.default_rng(5))
+    ts = imu.sample_times(0.0, 1.5)
+    rho, v, acc, R, om, psi = truth(ts)
+    g, a = imu.sample_series(
+        ts, np.repeat(specific_force(R, acc)[:, None], n, 1), np.repeat(om[:, None], n, 1)
+    )
+    tc = float(ts[np.searchsorted(ts, 0.5)])  # a sample time: on time, the rows correct the current
+    r_c, *_, psi_c = truth([tc])  # state one after the other (no roll-back): the reference
+    good = np.repeat(r_c, n, 0) + 0.01
+    extra = r_c[0] + (0.012 if second == "both good" else 1.5)  # 1.5 m off: outside the gate
+
+    def frame(rows):
+        pos = np.array([p for p, _ in rows])
+        return Detections(np.full(len(rows), tc), np.full(len(rows), tc + 0.43), pos, np.full(len(rows), psi_c[0]),
+                          [i for _, i in rows], [i for _, i in rows])  # fmt: skip
+
+    rows = [(good[i], i) for i in range(n)]
+    rows = [(extra, 0), *rows] if second == "outlier first" else [*rows, (extra, 0)]
+    two, alone = frame(rows), frame([(good[i], i) for i in range(n)])
+    runs = {"on-time": two, "late": two, "late-alone": alone}
+    obs = {k: Observer(n, ObserverConfig(buffer_s=0.6), initial(n)) for k in runs}
+    for k, t in enumerate(ts):
+        for o in obs.values():
+            o.propagate_imu(t, g[k], a[k])
+        if t == tc:
+            obs["on-time"].correct(two)
+        if ts[k - 1] < tc + 0.43 <= t:
+            obs["late"].correct(two)
+            obs["late-alone"].correct(alone)
+    x = {k: np.concatenate([e.reshape(n, -1) for e in o.estimate()], 1) for k, o in obs.items()}
+    np.testing.assert_allclose(x["late"], x["on-time"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(obs["late"].covariance(), obs["on-time"].covariance(), rtol=0, atol=1e-12)
+    if second == "both good":
+        assert obs["late"].applied == n + 1 and obs["late"].rejected == 0
+        assert np.abs(x["late"][0] - x["late-alone"][0]).max() > 1e-4  # the second row was used
+    else:
+        assert obs["late"].applied == n and obs["late"].rejected == 1
+        np.testing.assert_array_equal(x["late"], x["late-alone"])  # a rejected row changes nothing
+        np.testing.assert_array_equal(obs["late"].covariance(), obs["late-alone"].covariance())
+
+
 def test_stale_fixes_and_wrong_ids_are_refused_and_counted():
     n = 2
     rho = np.array([[0.0, 0.0, -1.0]])

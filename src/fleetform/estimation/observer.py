@@ -304,28 +304,32 @@ class Observer:
         return ok
 
     def _correct_frame(self, frame: Detections) -> None:
+        """Apply one frame's rows (one capture time). An agent named twice in a frame (a wrong ID)
+        gets its rows one after the other at t_c, as a filter that had the frame on time would: a
+        pass takes each named agent's first remaining row, and every pass corrects the state that
+        the pass before left (at t_c: delay compensation rolls each agent back and re-propagates
+        it once, after the last pass)."""
         rows = np.flatnonzero((frame.id >= 0) & (frame.id < self.n))
-        # an agent named twice in a frame (a wrong ID): one row per pass
+        passes = []
         while rows.size:
             _, first = np.unique(frame.id[rows], return_index=True)
-            self._apply(frame[rows[first]])
+            passes.append(frame[rows[first]])
             rows = np.delete(rows, first)
+        if passes:
+            self._apply(passes)
 
-    def _apply(self, f: Detections) -> None:
-        idx = f.id
-        tc = float(f.t_capture[0])
+    def _apply(self, passes: list[Detections]) -> None:
+        """The passes of one frame (each at most one row per agent; the first names every agent of
+        the frame, its ids sorted), in order, at their capture time t_c."""
+        idx = passes[0].id
+        tc = float(passes[0].t_capture[0])
         buf = self._buf
-        if not self.config.compensate_delay or tc >= self.t:
-            x, P = self._x[idx], self._P[idx]
-            ok = self._update(x, P, f.position, f.yaw)
-            self._x[idx], self._P[idx] = x, P
-            last = buf.slot(buf.count - 1)
-            buf.x[last, idx], buf.P[last, idx] = x, P
-        else:
+        delayed = self.config.compensate_delay and tc < self.t
+        if delayed:
             times = buf.times()
             j = int(np.searchsorted(times, tc, side="right")) - 1
             if j < 0:
-                self.stale += idx.size
+                self.stale += sum(f.id.size for f in passes)
                 return
             s = buf.slot(j)
             x, P = buf.x[s, idx], buf.P[s, idx]  # copies (fancy indexing)
@@ -334,7 +338,18 @@ class Observer:
             alpha = (tc - times[j]) / (times[j + 1] - times[j])
             uc = u0 + alpha * (u1 - u0)  # the input at t_c, interpolated
             self._step(x, P, 0.5 * (u0 + uc), tc - times[j])
-            ok = self._update(x, P, f.position, f.yaw)
+        else:
+            x, P = self._x[idx], self._P[idx]
+        for k, f in enumerate(passes):
+            at = slice(None) if k == 0 else np.searchsorted(idx, f.id)  # f's agents among idx
+            xs, Ps = (x, P) if k == 0 else (x[at], P[at])
+            ok = self._update(xs, Ps, f.position, f.yaw)
+            if k:
+                x[at], P[at] = xs, Ps
+            self.applied += int(ok.sum())
+            self.rejected += int((~ok).sum())
+            self.last_applied[f.id[ok]] = np.maximum(self.last_applied[f.id[ok]], tc)
+        if delayed:
             later = np.arange(j + 1, buf.count)
             if later.size:  # re-propagate through the buffered inputs (compiled loop)
                 imu = self.config.imu
@@ -343,9 +358,10 @@ class Observer:
                             self.config.g, imu.accel_noise_density**2 * r, imu.gyro_noise_density**2 * r,
                             imu.gyro_bias_rw**2, imu.accel_bias_rw**2)  # fmt: skip
             self._x[idx], self._P[idx] = x, P
-        self.applied += int(ok.sum())
-        self.rejected += int((~ok).sum())
-        self.last_applied[idx[ok]] = np.maximum(self.last_applied[idx[ok]], tc)
+        else:
+            self._x[idx], self._P[idx] = x, P
+            last = buf.slot(buf.count - 1)
+            buf.x[last, idx], buf.P[last, idx] = x, P
 
     def correct(self, detections: Detections) -> int:
         """Apply the detections (rows with 0 ≤ id < n; others ignored), frame by frame in capture order,
