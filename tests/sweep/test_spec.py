@@ -96,6 +96,57 @@ def test_bad_spec_rejected_naming_axis_index_and_field(change, words):
         assert w in msg, msg
 
 
+@pytest.mark.parametrize(
+    "axis, words",
+    [
+        ({"field": "agents.0.initial.rho", "draw": "uniform", "low": [0, 0], "high": [1, 1]},
+         ["axis[0] (agents.0.initial.rho)", "uniform", "low has shape (2,)", "high shape (2,)", "(3,)"]),
+        ({"field": "agents.0.initial.rho", "draw": "uniform", "low": [0, 0, 0], "high": [1, 1]},
+         ["axis[0] (agents.0.initial.rho)", "low has shape (3,)", "high shape (2,)"]),
+        ({"field": "agents.0.initial.nu", "draw": "normal", "mean": 0.0, "std": [1, 1, 1, 1]},
+         ["axis[0] (agents.0.initial.nu)", "normal", "mean has shape ()", "std shape (4,)", "(3,)"]),
+        # broadcastable, but to a bigger shape than the field's: (3, 1) with (3,) makes 3 x 3 values
+        ({"field": "agents.0.initial.nu", "draw": "normal", "mean": [[0], [0], [0]], "std": 1.0},
+         ["axis[0] (agents.0.initial.nu)", "mean has shape (3, 1)", "(3,)"]),
+        ({"field": "agents.0.gains.k_rho", "draw": "uniform", "low": [0.5, 0.5], "high": [1, 1]},
+         ["axis[0] (agents.0.gains.k_rho)", "low has shape (2,)", "shape ()"]),
+        ({"field": "agents.0.gains.k_rho", "draw": "ball", "radius": 1.0},
+         ["axis[0] (agents.0.gains.k_rho)", "ball", "3-vector", "shape ()"]),
+    ],
+)  # fmt: skip
+def test_draw_parameters_of_the_wrong_shape_are_refused_naming_the_axis(axis, words):
+    with pytest.raises(ParameterError) as exc:
+        make_plan(load(spec_dict(axis=[{**axis, "num": 3}])))
+    msg = str(exc.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_draw_parameters_that_fit_the_field_are_drawn_in_its_shape():
+    plan = make_plan(load(spec_dict(axis=[
+        {"field": "agents.0.initial.rho", "draw": "uniform", "low": -1.0, "high": [1, 2, 3], "num": 3, "dim": "s"},
+        {"field": "agents.0.initial.nu", "draw": "normal", "mean": [0, 0, 1], "std": 0.5, "dim": "s"},
+        {"field": "agents.0.gains.k_rho", "draw": "uniform", "low": 0.5, "high": 1.5, "dim": "s"},
+    ])))  # fmt: skip
+    rho, nu, k = (np.asarray(v, dtype=float) for v in plan.values)
+    assert rho.shape == (3, 3) and nu.shape == (3, 3) and k.shape == (3,)
+    assert np.all(rho >= -1.0) and np.all(rho <= [1, 2, 3])
+    assert np.all((k >= 0.5) & (k <= 1.5))
+
+
+def test_cli_draw_bounds_of_the_wrong_shape_exit_2_with_one_line(tmp_path, capsys):
+    spec = tmp_path / "s3.toml"
+    spec.write_text('base = "thesis-4.3-single"\nset = ["integration.duration=0.05"]\n[summary]\nwindow = 0.05\n'
+                    '[[axis]]\nfield = "agents.0.initial.rho"\ndraw = "uniform"\nlow = [0, 0]\nhigh = [1, 1]\n'
+                    'num = 3\n')  # fmt: skip
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:"), err
+    assert "agents.0.initial.rho" in err[0] and "(2,)" in err[0] and "(3,)" in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
 def test_whole_sweep_validated_before_any_work(tmp_path):
     # k̃ = 0.5 makes the thesis law's K̃_ν = I − L singular for the pair: run 2 of the grid is
     # invalid, and nothing is simulated or written

@@ -250,6 +250,7 @@ def _axis(j: int, a, num_default: int | None = None) -> Axis:
             raise ParameterError(f"{where}.{k}: a number or a list of numbers, got {v!r}")
         params.append((k, _tuple(v)))
     p = dict(params)
+    _check_shapes(j, f, draw, p)  # low/high, mean/std of one shape (the field's: axis_values)
     if draw == "uniform" and not np.all(np.asarray(p["low"], float) <= np.asarray(p["high"], float)):
         raise ParameterError(f"{where}: low ≤ high required, got low = {p['low']!r}, high = {p['high']!r}")
     if draw == "normal" and not np.all(np.asarray(p["std"], float) >= 0):
@@ -282,6 +283,7 @@ def axis_values(spec: SweepSpec, j: int, base_value=None) -> list:
         return list(a.values)
     p = dict(a.params)
     shape = () if base_value is None else np.shape(base_value)
+    _check_shapes(j, a.field, a.kind, p, base_value, shape)
     out = []
     quaternions = []
     for k in range(a.num):
@@ -304,6 +306,32 @@ def axis_values(spec: SweepSpec, j: int, base_value=None) -> list:
     if quaternions:  # the matrices at once: (2.50)-(2.52) is elementwise, the same bits as one by one
         out = [_pyvalue(m) for m in matrix_from_quaternion(np.array(quaternions))]
     return out
+
+
+def _check_shapes(j: int, field: str, kind: str, p: dict, base_value=None, shape: tuple = ()) -> None:
+    """Refuse, naming the axis, draw parameters whose shapes do not fit the field: the bounds of a
+    uniform draw and the mean and std of a normal one broadcast to one shape, with a base value
+    its shape (a scalar applies to every component), and a ball's centre is a 3-vector."""
+    where = f"sweep.axis[{j}] ({field})"
+    names = {"uniform": ("low", "high"), "normal": ("mean", "std")}.get(kind)
+    if names is not None:
+        s0, s1 = (np.shape(np.asarray(p[k], float)) for k in names)
+        try:
+            drawn = np.broadcast_shapes(s0, s1, shape)
+        except ValueError:
+            drawn = None
+        if drawn is None or (base_value is not None and drawn != shape):
+            fits = (f"the field's shape {shape} (its base value); give a number or a list of that shape"
+                    if base_value is not None else "one shape")  # fmt: skip
+            raise ParameterError(
+                f"{where}: draw = {kind!r}: {names[0]} has shape {s0} and {names[1]} shape {s1}, "
+                f"which do not broadcast to {fits}"
+            )
+    elif kind == "ball" and base_value is not None and shape != (3,):
+        raise ParameterError(
+            f"{where}: draw = 'ball' offsets a 3-vector (a position or a velocity); the field's base value "
+            f"has shape {shape}"
+        )
 
 
 def _pyvalue(v):
