@@ -128,7 +128,10 @@ def test_shipped_vehicle_sets_hover(name):
             {"pwm": (0, 100, 90), "pwm_thrust": (0, 1, 2)},
             "hardware.pwm: the PWM calibration must be strictly increasing",
         ),
-        ({"pwm": (0, 100, 200), "pwm_thrust": (0, 1, 0.5)}, "hardware.pwm_thrust: .*monotonic"),
+        (
+            {"pwm": (0, 100, 200), "pwm_thrust": (0, 1, 0.5)},
+            r"hardware.pwm_thrust: .*monotonic\), got 1 then 0\.5 at entries 1, 2",
+        ),
         ({"layout": "h"}, "hardware.layout"),
         ({"saturation": "scale"}, "hardware.saturation"),
         ({"arm": -0.1}, "hardware.arm"),

@@ -97,7 +97,7 @@ class HardwareConfig:
                 if k.size:
                     raise ParameterError(
                         f"{_w(a, name)}: the PWM calibration must be strictly increasing (monotonic), got "
-                        f"{v[k[0]]!r} then {v[k[0] + 1]!r} at entries {k[0]}, {k[0] + 1}"
+                        f"{float(v[k[0]]):g} then {float(v[k[0] + 1]):g} at entries {k[0]}, {k[0] + 1}"
                     )
         lo, hi = self.limits()
         if not lo < hi:
