@@ -205,3 +205,59 @@ def test_keep_torque_keeps_attitude_control_where_clip_loses_it():
     T = res["clip"].extra["rotor_thrust"][1][late, 0]
     at_limit = np.isclose(T, 2.0) | np.isclose(T, 0.0, atol=1e-3)  # the 2 N limit or the floor
     assert np.mean(np.any(at_limit, axis=1)) > 0.5  # clip keeps rotors at their limits
+
+
+def _ardrone_gains_case(K_nu: float, duration: float = 6.0):
+    """The audit's set-up: the ardrone2 set (70 ms motor lag) under a 100 Hz hold, an attitude loop
+    at ω_n = 14 rad/s, ζ = 0.7 about x (κ = J_x ω_n²/1.9 with k_s = (1.1, 1, 0.9)), k_ρ = 2 and
+    K_ν = ``K_nu``; started 0.1 m off in x with 0.05 rad of roll, rotors unlimited."""
+    from fleetform.sim.model import Disturbance, InitialState
+    from fleetform.vehicles.params import QuadrotorGains
+
+    sc = appendix_a_saturation("clip", duration=duration, payload=0.0)
+    a = sc.agents[0]
+    J = np.diag(a.params.inertia)
+    wn = 14.0
+    gains = QuadrotorGains(k_rho=2.0, K_nu=K_nu * np.eye(3), kappa=J[0] * wn**2 / 1.9, k_s=(1.1, 1.0, 0.9),
+                           K_omega=2 * 0.7 * wn * J, agent="uav1")  # fmt: skip
+    hw = dataclasses.replace(a.hardware, saturation="none", thrust_max=50.0)
+    a = dataclasses.replace(a, gains=gains, hardware=hw, disturbance=Disturbance(),
+                            initial=InitialState(rho=(0.1, 0.0, 0.0), rpy=(0.05, 0.0, 0.0)))  # fmt: skip
+    integ = dataclasses.replace(sc.integration, allow_thrust_margin=True, control="zoh", hold=10,
+                                duration=duration, record_every=50)  # fmt: skip
+    return dataclasses.replace(sc, agents=(a,), integration=integ)
+
+
+def test_attitude_margin_includes_the_position_loops_feed_forward():
+    """The audit finding: the exact ω_d, ω̇_d feed-forward stiffens the tilt loop to k + d K_ν + J k_ρ,
+    so with K_ν = 4 the ardrone2's 70 ms lag makes the roll loop oscillate (the flight's attitude
+    error grows) while the attitude loop alone has ρ < 1 and a gain margin above 2; with K_ν = 0.5 it
+    converges. check warns for the first (naming K_ν) and not for the second, and the runs agree."""
+    fast, slow = _ardrone_gains_case(4.0), _ardrone_gains_case(0.5)
+    a = fast.agents[0]
+    Jx, k, d = a.params.inertia[0][0], a.gains.kappa * 1.9, a.gains.K_omega[0][0]
+    alone = attitude_margin(Jx, k, d, 0.07, 0.01)
+    assert alone["rho"] < 1.0 and alone["gain_margin"] > 2.0  # what the old check looked at
+    assert attitude_margin(Jx, k, d, 0.07, 0.01, k_rho=2.0, K_nu=4.0)["rho"] > 1.0
+    warn = check(fast)["warnings"]
+    assert any("axis x" in w and "is unstable" in w and "gains.K_nu[1,1] = 4" in w for w in warn), warn
+    assert all("agent 'uav1'" in w and "motor_time_constant = 0.07" in w for w in warn)
+    assert not check(slow)["warnings"]
+    grew = {}
+    for name, sc in (("fast", fast), ("slow", slow)):
+        r = run(sc)
+        e = r.att_err[:, 0]
+        grew[name] = e[r.t >= 5.0].max() / e[r.t <= 1.0].max()
+    assert grew["fast"] > 2.0 and grew["slow"] < 0.1, grew
+
+
+@pytest.mark.parametrize(("wn", "k_rho", "K_nu"), [(14.0, 2.0, 4.0), (14.0, 2.0, 0.5), (3.0, 20.0, 9.0)])
+def test_exact_feed_forward_separates_the_loops_without_lag(wn, k_rho, K_nu):
+    """Without motor lag and for a short hold the exact feed-forward makes the tilt error obey
+    J ë + d ė + k e = 0 and the position error ë = u: the slowest rate of the sampled loop is that of
+    s² + K_ν s + k_ρ or of J s² + d s + k, whichever is slower (a check of the 4-state model)."""
+    J = 2.237568e-3
+    k, d, T = J * wn**2, 2 * 0.7 * wn * J, 1e-5
+    rho = attitude_margin(J, k, d, 0.0, T, k_rho=k_rho, K_nu=K_nu)["rho"]
+    slowest = max(np.roots([1.0, K_nu, k_rho]).real.max(), np.roots([J, d, k]).real.max())
+    assert np.log(rho) / T == pytest.approx(slowest, rel=1e-4)

@@ -5,7 +5,8 @@ first-order motor lag, the PWM calibration and the on-board saturation (vehicles
 agent and the value); ``vehicle_set(name)`` loads a shipped set (vehicles/sets/*.toml: ``unit``,
 ``ardrone2``, ``crazyflie2``, every value with its source); ``pack_hardware`` writes the P block
 (layout.P_HW …) and ``attitude_margin`` is the linearised check of the attitude loop with the
-motor lag and the zero-order hold.
+motor lag and the zero-order hold (about roll and pitch together with the position loop and the
+controller's exact ω_d, ω̇_d feed-forward).
 """
 
 from __future__ import annotations
@@ -187,41 +188,87 @@ def hover_rotor_state(hw: HardwareConfig, mass: float, g: float) -> np.ndarray:
     return np.linalg.solve(hw.mixer(), np.array([mass * g, 0.0, 0.0, 0.0]))
 
 
-def attitude_margin(J_axis: float, stiffness: float, damping: float, tau_m: float, T: float) -> dict:
-    """Linearised attitude loop of one axis at hover with the motor lag and the zero-order hold.
+def _sampled_plant(J_axis: float, tau_m: float, T: float, position: bool, g: float):
+    """(Φ, Γ) of one axis's plant over a hold of T s (exact, by the matrix exponential).
+    States (θ, ω[, τ_a]), or with ``position`` (e, v, θ, ω[, τ_a]) where ė = v, v̇ = g θ."""
+    n = 4 if position else 2
+    m = n + (1 if tau_m > 0 else 0)
+    A = np.zeros((m, m))
+    B = np.zeros((m, 1))
+    o = n - 2  # index of θ
+    if position:
+        A[0, 1], A[1, 2] = 1.0, g
+    A[o, o + 1] = 1.0
+    if tau_m > 0:
+        A[o + 1, o + 2], A[o + 2, o + 2], B[o + 2, 0] = 1.0 / J_axis, -1.0 / tau_m, 1.0 / tau_m
+    else:
+        B[o + 1, 0] = 1.0 / J_axis
+    import scipy.linalg  # on use (slow to import)
 
-    Plant: J θ̈ = τ_a, τ̇_a = (τ_c − τ_a)/τ_m (τ_m = 0: τ_a = τ_c); controller sampled every T s
-    and held: τ_c = −k θ − d θ̇ with k = κ(k_j + k_k) (the stiffness of κ Σ k_s e_s × R_eᵀe_s about
-    axis i) and d = K_ω,ii. Returns {"rho": spectral radius of the sampled closed loop,
-    "gain_margin": the factor on (k, d) at which it turns unstable (inf if none below 100)}."""
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, m + 1))]]) * T)
+    return E[:m, :m], E[:m, m:]
+
+
+def attitude_margin(
+    J_axis: float,
+    stiffness: float,
+    damping: float,
+    tau_m: float,
+    T: float,
+    k_rho: float | None = None,
+    K_nu: float | None = None,
+    g: float = 9.81,
+) -> dict:
+    """Linearised loop of one axis at hover with the motor lag and the zero-order hold.
+
+    Plant: θ̇ = ω, J ω̇ = τ_a, τ̇_a = (τ_c − τ_a)/τ_m (τ_m = 0: τ_a = τ_c); the controller is
+    sampled every T s and held. k = κ(k_j + k_k) (the stiffness of κ Σ k_s e_s × R_eᵀe_s about
+    axis i), d = K_ω,ii.
+
+    Without ``k_rho``/``K_nu`` (yaw): the attitude loop alone, τ_c = −k θ − d ω.
+
+    With them (a tilt axis): the position loop of the axis that the tilt accelerates and the exact
+    feed-forward of the controller, ė = v, v̇ = g θ, θ_d = u/g with u = −k_ρ e − K_ν v,
+    ω_d = θ̇_d = −(k_ρ v + K_ν g θ)/g (û̇ from the actual acceleration g θ),
+    ω̇_d = −(k_ρ g θ + K_ν g ω)/g (û̈ from the actual jerk g ω), and
+    τ_c = J ω̇_d − k(θ − θ_d) − d(ω − ω_d), i.e.
+    τ_c = −(k k_ρ/g) e − ((k K_ν + d k_ρ)/g) v − (k + d K_ν + J k_ρ) θ − (d + J K_ν) ω:
+    the feed-forward stiffens the tilt loop to k + d K_ν + J k_ρ and damps it with d + J K_ν.
+
+    Returns {"rho": spectral radius of the sampled closed loop, "gain_margin": the factor γ on the
+    attitude gains (k, d) (the feed-forward J ω̇_d and k_ρ, K_ν kept) at which it turns unstable
+    (inf if none up to 100; 0 if unstable at γ = 1)}."""
+    position = k_rho is not None and K_nu is not None
+    Phi, Gam = _sampled_plant(J_axis, tau_m, T, position, g)
+    m = Phi.shape[0]
+    K_ff = np.zeros((1, m))  # from J ω̇_d, not scaled by γ
+    K_fb = np.zeros((1, m))  # from k(θ − θ_d) + d(ω − ω_d), scaled by γ
+    if position:
+        k, d = stiffness, damping
+        K_ff[0, 2], K_ff[0, 3] = J_axis * k_rho, J_axis * K_nu
+        K_fb[0, :4] = (k * k_rho / g, (k * K_nu + d * k_rho) / g, k + d * K_nu, d)
+    else:
+        K_fb[0, :2] = (stiffness, damping)
 
     def radius(gain: float) -> float:
-        if tau_m > 0:
-            A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0 / J_axis], [0.0, 0.0, -1.0 / tau_m]])
-            B = np.array([[0.0], [0.0], [1.0 / tau_m]])
-        else:
-            A = np.array([[0.0, 1.0], [0.0, 0.0]])
-            B = np.array([[0.0], [1.0 / J_axis]])
-        m = A.shape[0]
-        import scipy.linalg  # on use (slow to import)
-
-        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, m + 1))]]) * T)
-        Phi, Gam = E[:m, :m], E[:m, m:]
-        K = np.zeros((1, m))
-        K[0, 0], K[0, 1] = gain * stiffness, gain * damping
-        return float(np.max(np.abs(np.linalg.eigvals(Phi - Gam @ K))))
+        return float(np.max(np.abs(np.linalg.eigvals(Phi - Gam @ (K_ff + gain * K_fb)))))
 
     rho = radius(1.0)
     gm = math.inf
     if rho >= 1.0:
         gm = 0.0
     else:
-        lo, hi = 1.0, 100.0
-        if radius(hi) >= 1.0:
-            for _ in range(40):
-                mid = math.sqrt(lo * hi)
-                lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
-            gm = lo
+        # the first γ > 1 on a geometric grid to 100 that is unstable, then bisection
+        grid = np.geomspace(1.0, 100.0, 41)
+        lo = 1.0
+        for hi in grid[1:]:
+            if radius(float(hi)) >= 1.0:
+                for _ in range(40):
+                    mid = math.sqrt(lo * hi)
+                    lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+                gm = lo
+                break
+            lo = float(hi)
     return {"rho": rho, "gain_margin": gm}
 
 
@@ -231,9 +278,12 @@ def with_agent(hw: HardwareConfig, agent: str) -> HardwareConfig:
 
 def hardware_analysis(scenario) -> dict:
     """Checks of every agent's hardware before a run: the rotors must hover the vehicle
-    (ParameterError otherwise), and the attitude loop linearised at hover with the motor lag and
+    (ParameterError otherwise), and each axis's loop linearised at hover with the motor lag and
     the control period's hold (:func:`attitude_margin`) must keep a gain margin of 2; a warning
-    per axis otherwise. Returns {"warnings": [...], "attitude_margin": {agent: [per axis]}}."""
+    per axis otherwise. Roll (axis x) tilts toward the y position error and pitch (axis y) toward
+    x, so these carry the position loop and the exact feed-forward with k_ρ and K_ν,yy resp.
+    K_ν,xx; yaw is the attitude loop alone. Returns {"warnings": [...], "attitude_margin":
+    {agent: [per axis]}}."""
     warnings: list[str] = []
     margins: dict = {}
     integ = scenario.integration
@@ -247,18 +297,34 @@ def hardware_analysis(scenario) -> dict:
         )
         J = np.asarray(a.params.inertia)
         Kw = np.asarray(a.gains.K_omega)
+        Kn = np.asarray(a.gains.K_nu)
+        k_rho = float(a.gains.k_rho)
         ks = a.gains.k_s
         rows = []
         for ax in range(3):
             k = a.gains.kappa * (sum(ks) - ks[ax])
-            r = attitude_margin(float(J[ax, ax]), k, float(Kw[ax, ax]), hw.motor_time_constant, T)
+            pos = (1, 0, None)[ax]  # the position axis that the tilt about axis ax accelerates
+            K_nu = None if pos is None else float(Kn[pos, pos])
+            r = attitude_margin(float(J[ax, ax]), k, float(Kw[ax, ax]), hw.motor_time_constant, T,
+                                k_rho=None if pos is None else k_rho, K_nu=K_nu, g=float(a.params.g))  # fmt: skip
             rows.append(r)
             if not r["gain_margin"] >= 2.0:
-                what = "unstable" if r["rho"] >= 1.0 else f"gain margin {r['gain_margin']:.3g} < 2"
+                what = "is unstable" if r["rho"] >= 1.0 else f"has gain margin {r['gain_margin']:.3g} < 2"
+                if pos is None:
+                    loop, fields = f"the attitude loop about axis {'xyz'[ax]}", "gains.K_omega/kappa"
+                else:
+                    loop = (
+                        f"the tilt loop about axis {'xyz'[ax]} with the {'xy'[pos]} position loop's feed-forward "
+                        f"(gains.k_rho = {k_rho:g}, gains.K_nu[{pos},{pos}] = {K_nu:g}: effective stiffness "
+                        f"k + d K_ν + J k_ρ = {k + float(Kw[ax, ax]) * K_nu + float(J[ax, ax]) * k_rho:.3g} N m/rad "
+                        f"for k = {k:.3g}, d = {float(Kw[ax, ax]):.3g})"
+                    )
+                    fields = "gains.K_omega/kappa/K_nu"
                 warnings.append(
-                    f"agent '{a.name}': gains.K_omega/kappa: the attitude loop about axis {'xyz'[ax]} is {what} with "
+                    f"agent '{a.name}': {fields}: {loop} {what} with "
                     f"the motor lag hardware.motor_time_constant = {hw.motor_time_constant:g} s and the control period "
                     f"{T:g} s (linearised at hover: spectral radius {r['rho']:.4f}); lower the attitude gains"
+                    + ("" if pos is None else " or K_ν")
                 )
         margins[a.name] = rows
     return {"warnings": warnings, "attitude_margin": margins} if margins else {}
