@@ -67,8 +67,11 @@ def appendix_a_pair(
 def appendix_a_saturation(mode: str, duration: float = 6.0, payload: float = 0.244) -> Scenario:
     """One ``ardrone2`` vehicle carrying ``payload`` kg (0.7 kg in all: hover takes 86 % of the four
     rotors' 8 N) with on-board saturation ``mode`` (``clip`` or ``keep-torque``), position gains
-    k_ρ = 4, K_ν = 2 (within the thrust bound of (4.19)), attitude gains for a 12 rad/s attitude loop
-    with ζ = 0.7 (κ(k_j + k_k) = J ω_n², K_ω = 2ζω_n J), released level 5 m below its reference
+    k_ρ = 4, K_ν = 2 (within the thrust bound of (4.19)), attitude gains κ = J_x·12²/2.1 and
+    K_ω = 2·0.7·12·J with k_s = (1.1, 1, 0.9): the stiffness κ(k_j + k_k) = κ·(1.9, 2.0, 2.1) about
+    x, y, z gives ω_n = √(κ(k_j + k_k)/J_ii) ≈ 11.4, 10.1, 8.2 rad/s and ζ = K_ω,ii/(2√(κ(k_j + k_k)
+    J_ii)) ≈ 0.74, 0.83, 1.03 with the ardrone2 inertia (not the 12 rad/s, ζ = 0.7 the numbers were
+    written from); released level 5 m below its reference
     with a constant disturbance torque (0.03, 0.015, 0) N m (an imbalance): while it climbs the
     thrust it asks for exceeds 8 N, and the attitude loop must keep cancelling the torque."""
     body, hw = vehicle_set("ardrone2", agent="uav1")
