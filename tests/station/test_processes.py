@@ -253,3 +253,35 @@ def test_ctrl_c_on_fly_lands_everyone_then_writes_the_result(tmp_path):
     time.sleep(0.5)
     with pytest.raises(ProcessLookupError):  # no process of fly's group is left
         os.killpg(p.pid, 0)
+
+
+def test_ctrl_c_on_fly_before_the_start_stops_at_once(tmp_path):
+    """Ctrl-C while the vehicles wait for their start (the station still starting): nothing flew,
+    so fly stops every child at once, writes no result, prints one line and exits 130 (it used to
+    wait land_after + 120 s for vehicles that never flew, then fail on their missing records)."""
+    sc = _scenario(30.0, free_base(2))
+    path = save(sc, tmp_path / "pair.toml")
+    out = tmp_path / "flight"
+    p = subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "fly", str(path), "--out", str(out)],
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        # fly opens the station's log once every vehicle is ready (waiting for its start)
+        while not (out / "logs" / "station.log").exists():
+            assert p.poll() is None and time.monotonic() < deadline, p.stderr.read()
+            time.sleep(0.02)
+        os.killpg(p.pid, signal.SIGINT)
+        t = time.monotonic()
+        assert p.wait(30) == 130
+        took = time.monotonic() - t
+        err = p.stderr.read()
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert err.strip().splitlines() == [f"error: {fly_mod.INTERRUPTED_BEFORE_START}"], err
+    assert took < 15, took  # each child stopped within its 2 s grace
+    assert not (out / "result.nc").exists() and not (out / "flight.json").exists()
+    time.sleep(0.5)
+    ps = subprocess.run(["ps", "-o", "stat=,args=", "-g", str(p.pid)], capture_output=True, text=True)
+    assert [x for x in ps.stdout.splitlines() if not x.startswith("Z")] == []  # none left running

@@ -15,12 +15,14 @@ DIR/flight.json holds the link and timing statistics (no key material).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -49,15 +51,36 @@ def _child_preexec() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold a Ctrl-C back until the block is done, then raise it. Popen runs the interpreter's
+    fork hooks (threading's, logging's) in this process; a KeyboardInterrupt raised inside one is
+    "unraisable" and was lost: one Ctrl-C in five while a child started went unseen and the
+    flight went on. Outside the main thread (no signal handlers there) a plain block."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: hit.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hit:
+        raise KeyboardInterrupt
+
+
 class _Child:
     def __init__(self, name: str, argv: list[str], log: Path):
         self.name = name
+        self.started = False  # sent its start instant
         self.log = log
         self.logf = open(log, "wb")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-c", _MAIN, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            stderr=self.logf, preexec_fn=_child_preexec,
-        )  # fmt: skip
+        with _sigint_deferred():
+            self.proc = subprocess.Popen(
+                [sys.executable, "-c", _MAIN, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                stderr=self.logf, preexec_fn=_child_preexec,
+            )  # fmt: skip
 
     def last_error(self) -> str:
         self.logf.flush()
@@ -81,6 +104,7 @@ class _Child:
         raise _ChildFailed(self, 2 if code in (2, None) else 1)
 
     def start(self, t0: float) -> None:
+        self.started = True
         try:
             self.proc.stdin.write(f"start {t0!r}\n".encode())
             self.proc.stdin.flush()
@@ -108,7 +132,10 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         announce: bool = False) -> int:  # fmt: skip
     """Fly ``scenario`` (validated) with its processes; writes DIR/result.nc and DIR/flight.json.
     Returns the exit code (0 ok, 1 a failure during the flight, 2 bad input at the start, 130
-    Ctrl-C: everyone landed, the result written). ``announce``: one line on stderr at the start."""
+    Ctrl-C: everyone landed, the result written). Ctrl-C before the start instant was sent stops
+    every child at once and raises KeyboardInterrupt(:data:`INTERRUPTED_BEFORE_START`), nothing
+    written (the command line prints it as its one line and exits 130). ``announce``: one line
+    on stderr at the start."""
     net = scenario.network or NetworkConfig()
     names = list(scenario.names)
     net.validate(names)
@@ -206,6 +233,10 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
             code = 1
             print(f"error: station: {children['station'].last_error()}", file=sys.stderr)
     except KeyboardInterrupt:
+        if not any(c.started for c in children.values()):
+            # Ctrl-C before the start: nothing flew, so nothing lands and no result exists; the
+            # children (waiting for their start) are stopped at once, by ``finally`` below
+            raise KeyboardInterrupt(INTERRUPTED_BEFORE_START) from None
         # Ctrl-C: stop the station; the vehicles land on their watchdogs, then the result is written
         code = 130
         if "station" in children:
@@ -221,6 +252,9 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
     _write_result(scenario, out, T, hub.stats(), kills)
     return code
 
+
+#: the one line of a Ctrl-C before the start (``fleetform fly`` exits 130, nothing written)
+INTERRUPTED_BEFORE_START = "interrupted before the start; nothing flew, no result written"
 
 #: after Ctrl-C, how long (s) beyond net.land_after fly waits for every vehicle to be on the ground
 LANDING_TIMEOUT = 120.0
