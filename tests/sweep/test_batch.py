@@ -86,7 +86,7 @@ def test_coupled_pairs_batch_as_components():
     # four pairs of two laws: each batch holds the pairs of one law as the components of one graph
     spec = {
         "name": "p", "base": PAIR, "set": ["integration.duration=0.4", "integration.allow_thrust_margin=true"],
-        "batch_runs": 4, "summary": {"every": 5},
+        "batch_runs": 4, "summary": {"every": 5, "window": 0.4},
         "axis": [
             {"field": "coupling.edges.0.k_rho", "values": [0.0, 2.0, 6.0], "dim": "k"},
             {"field": "coupling.edges.0.k_nu", "values": [0.0, 2.0, 6.0], "dim": "k"},
@@ -106,7 +106,7 @@ def test_coupled_pairs_batch_as_components():
         assert flat(ds, "min_separation")[r] == pytest.approx(sep.min(), rel=1e-9)
         assert flat(ds, "peak_shape_error")[r] == pytest.approx(shape.max(), rel=1e-9)
         assert flat(ds, "final_shape_error")[r] == pytest.approx(shape[-1], rel=1e-9)
-        w = res.t >= 0.4 - 1.0  # the default window of 1 s covers the whole 0.4 s run
+        w = res.t >= 0.4 - 0.4  # the window covers the whole 0.4 s run
         assert flat(ds, "rms_shape_error")[r] == pytest.approx(np.sqrt(np.mean(shape[w] ** 2)), rel=1e-9)
     # k̃ = 0: both laws are the uncoupled law, bitwise the same motion
     k0 = ds.sel(k=0.0)
@@ -117,16 +117,16 @@ def test_thesis_start_converges_and_a_short_horizon_does_not(tmp_path):
     spec = {
         "name": "c", "base": "thesis-4.3-single", "batch_runs": 2,
         "summary": {"epsilon": {"tracking": 0.01, "attitude": 0.01}, "window": 2.0, "every": 50, "worst": 2},
-        "axis": [{"field": "integration.duration", "values": [1.5, 20.0]}],
+        "axis": [{"field": "integration.duration", "values": [2.0, 20.0]}],  # (a window ≤ every duration)
     }  # fmt: skip
     plan, ds, info = run_sweep(spec, tmp_path, workers=0)
-    short, long = ds.sel({"integration.duration": 1.5}), ds.sel({"integration.duration": 20.0})
+    short, long = ds.sel({"integration.duration": 2.0}), ds.sel({"integration.duration": 20.0})
     assert not bool(short["converged"]) and np.isnan(float(short["time_to_eps"]))
     assert bool(long["converged"]) and 0.0 < float(long["time_to_eps"]) <= 18.0
     assert float(long["final_tracking_error"]) < 0.01 < float(long["peak_tracking_error"])
     report = (tmp_path / "report.md").read_text()
     assert "converged (attitude ≤ 0.01, tracking ≤ 0.01 over the last 2 s): 1 of 2" in report
-    assert "fleetform run thesis-4.3-single --set integration.duration=1.5" in report
+    assert "fleetform run thesis-4.3-single --set integration.duration=2.0" in report
     assert (tmp_path / "time_to_eps.png").stat().st_size > 0
 
 
@@ -137,7 +137,7 @@ def test_uncoupled_pairs_keep_their_own_pairs_when_other_runs_fault():
     spec = {
         "name": "u", "base": PAIR,
         "set": ["integration.duration=0.4", "integration.allow_thrust_margin=true", "coupling.law=none"],
-        "seed": 3, "batch_runs": 8, "summary": {"every": 5},
+        "seed": 3, "batch_runs": 8, "summary": {"every": 5, "window": 0.4},
         "axis": [{"field": "agents.0.initial.rho", "draw": "ball", "radius": 0.6, "num": 4, "dim": "s"},
                  {"field": "integration.e_max", "values": [0.45, 1000.0]}],
     }  # fmt: skip

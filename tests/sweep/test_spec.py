@@ -23,6 +23,7 @@ def spec_dict(**kw) -> dict:
         "set": ["integration.duration=0.05"],
         "seed": 7,
         "batch_runs": 2,
+        "summary": {"window": 0.05},  # at most the duration (the default, 1 s, is longer)
         "axis": [{"field": "agents.0.gains.k_rho", "values": [0.5, 1.0, 1.5]}],
     }
     d.update(kw)
@@ -147,6 +148,38 @@ def test_cli_draw_bounds_of_the_wrong_shape_exit_2_with_one_line(tmp_path, capsy
     assert not (tmp_path / "o").exists()
 
 
+def test_a_window_longer_than_the_runs_is_refused_before_any_work(tmp_path):
+    # with window > T no run can have time_to_eps ≤ T − window: every run would read "not converged"
+    with pytest.raises(ParameterError) as exc:
+        run_sweep(spec_dict(summary={"window": 0.5}), tmp_path / "out", workers=0)
+    msg = str(exc.value)
+    assert "\n" not in msg and "sweep.summary.window" in msg and "0.5 s" in msg, msg
+    assert "integration.duration = 0.05 s" in msg, msg
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(ParameterError, match=r"sweep.summary.window: 1 s .*0.05 s"):
+        make_plan(load(spec_dict(summary={})))  # the default window, 1 s
+    # a duration set by an axis: the run that is too short is named
+    d = spec_dict(
+        summary={"window": 0.1}, axis=[{"field": "integration.duration", "values": [0.2, 0.05, 0.1]}]
+    )
+    with pytest.raises(ParameterError) as exc:
+        make_plan(load(d))
+    msg = str(exc.value)
+    assert "run 1" in msg and "integration.duration=0.05" in msg and "sweep.summary.window: 0.1 s" in msg, msg
+    # so is one whose horizon, its whole steps of dt, is shorter than the window
+    d = spec_dict(set=["integration.duration=0.05", "integration.dt=0.02"], summary={"window": 0.05})
+    with pytest.raises(ParameterError, match=r"0.04 s in steps of dt"):
+        make_plan(load(d))
+
+
+def test_a_window_as_long_as_the_run_counts_runs_within_eps_throughout():
+    d = spec_dict(
+        summary={"window": 0.05, "epsilon": {"tracking": 100.0}, "keep": ["converged", "time_to_eps"]}
+    )
+    _, ds, _ = run_sweep(d, None, workers=0)
+    assert ds["converged"].values.all() and np.all(ds["time_to_eps"].values == 0.0)
+
+
 def test_whole_sweep_validated_before_any_work(tmp_path):
     # k̃ = 0.5 makes the thesis law's K̃_ν = I − L singular for the pair: run 2 of the grid is
     # invalid, and nothing is simulated or written
@@ -165,6 +198,13 @@ def test_whole_sweep_validated_before_any_work(tmp_path):
 def test_cli_bad_input_exit_2(tmp_path, capsys):
     spec = tmp_path / "bad.toml"
     spec.write_text('base = "thesis-4.3-single"\n[[axis]]\nfield = "agents.9.gains.k_rho"\nvalues = [1.0]\n')
+    window = tmp_path / "window.toml"
+    window.write_text('base = "thesis-4.3-single"\nset = ["integration.duration=0.5"]\n[summary]\nwindow = 2.0\n'
+                      '[[axis]]\nfield = "agents.0.gains.k_rho"\nvalues = [1.0, 2.0]\n')  # fmt: skip
+    assert main(["sweep", str(window), "--out", str(tmp_path / "w"), "--workers", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sweep.summary.window: 2 s" in err[0] and "0.5 s" in err[0], err
+    assert not (tmp_path / "w").exists()
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert (

@@ -23,6 +23,7 @@ from ..sim.model import Scenario
 from ..sim.run import check
 from .batch import batch_key, own_loop
 from .spec import SweepSpec, axis_values, literal, value_of
+from .summary import SummarySettings
 
 #: assignments to these keys can change the batch key (batch.batch_key)
 _KEYED = ("formation", "integration", "coupling.law", "coupling")
@@ -85,6 +86,9 @@ def load_base(spec: SweepSpec) -> Scenario:
 def make_plan(spec: SweepSpec, progress=None) -> Plan:
     """Expand and validate ``spec``; ``progress(done, total)`` is called while validating."""
     base = load_base(spec)
+    timed = [a for a in spec.axes if a.field == "integration" or a.field.startswith("integration.")]
+    if not timed:  # every run has the base's duration; else each run's is checked below
+        check_window(spec, base)
     dims = tuple(spec.dims())
     dim_pos = {d: i for i, (d, _) in enumerate(dims)}
     values, strings, texts = [], [], []
@@ -130,6 +134,8 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
         own = own_loop(sc)  # a measured or filtered run: a batch of its own (batch.simulate_own)
         key = tuple(s for s in runs[r] if ".initial." not in s)
         try:
+            if timed:
+                check_window(spec, sc)
             if own:
                 check_kind(sc)  # with its own checks (sensing rates and delays, safety regions)
             elif key not in checked:
@@ -152,6 +158,24 @@ def make_plan(spec: SweepSpec, progress=None) -> Plan:
         m = np.asarray(members, dtype=np.int64)
         batches += [m[i : i + spec.batch_runs] for i in range(0, m.size, spec.batch_runs)]
     return Plan(spec, base, dims, tuple(values), tuple(runs), tuple(batches))
+
+
+def check_window(spec: SweepSpec, sc: Scenario) -> None:
+    """Refuse ``summary.window`` longer than the run's horizon T (its steps times dt, as the
+    batch's accumulator takes it): ``converged`` asks for ``time_to_eps ≤ T − window``, which no
+    run could meet."""
+    c = sc.integration
+    horizon = int(round(c.duration / c.dt)) * c.dt
+    window = spec.summary.window
+    if window > horizon + 1e-9 * max(horizon, 1.0):
+        steps = (
+            "" if abs(horizon - c.duration) <= 1e-9 * max(horizon, 1.0) else f", {horizon:g} s in steps of dt"
+        )
+        raise ParameterError(
+            f"sweep.summary.window: {window:g} s is longer than the runs' duration, integration.duration = "
+            f"{c.duration:g} s{steps}, so no run could count as converged; give a window ≤ {horizon:g} s "
+            f"(the default is {SummarySettings.window:g} s)"
+        )
 
 
 def _initial_targets(spec: SweepSpec, base: Scenario):

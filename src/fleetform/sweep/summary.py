@@ -57,7 +57,8 @@ _KEYS = {"keep", "epsilon", "window", "every", "worst", "worst_by", "trajectorie
 
 @dataclass(frozen=True)
 class SummarySettings:
-    """What a sweep keeps per run. epsilon: measure → ε (m or rad); window (s); every (steps
+    """What a sweep keeps per run. epsilon: measure → ε (m or rad); window (s; at most the runs'
+    duration, checked with the plan: plan.check_window); every (steps
     between samples); worst: how many worst runs the report lists, ranked by ``worst_by``
     (descending, faults first, NaN as worst); trajectories: how many of them are re-run with their
     full trajectories saved."""
