@@ -245,6 +245,8 @@ def test_ctrl_c_on_fly_lands_everyone_then_writes_the_result(tmp_path):
         f"error: interrupted; the vehicles landed; wrote {out}/result.nc and {out}/flight.json"
     ], err
     stats = json.loads((out / "flight.json").read_text())
+    # the station stopped by SIGTERM saved its record (a clean stop): flight.json has its section
+    assert stats["station"]["cycles"] > 0 and stats["station"]["counts"]["accepted"] > 0
     res = SimResult.from_netcdf(out / "result.nc")
     for nm in sc.names:
         modes = [m for _, m in _events(stats, nm)]
@@ -285,3 +287,28 @@ def test_ctrl_c_on_fly_before_the_start_stops_at_once(tmp_path):
     time.sleep(0.5)
     ps = subprocess.run(["ps", "-o", "stat=,args=", "-g", str(p.pid)], capture_output=True, text=True)
     assert [x for x in ps.stdout.splitlines() if not x.startswith("Z")] == []  # none left running
+
+
+def test_sigterm_is_a_clean_stop_record_and_stream_store_written(tmp_path):
+    """fly stops its children with SIGTERM: a vehicle stopped so 0.5 s into its flight (before its
+    first once-a-second record flush) still writes its record and its stream store, from the
+    flight loop's ``finally``, and exits 143. With SIGTERM's default action it died without
+    either."""
+    from fleetform.station.keys import make_keys
+
+    k, state = tmp_path / "k", tmp_path / "state"
+    make_keys(k, [1, 2])
+    state.mkdir()
+    path = save(_scenario(10.0, free_base(2)), tmp_path / "pair.toml")
+    rec = tmp_path / "v1.npz"
+    argv = ["vehicle", "--id", "1", "--state", str(state), "--record", str(rec)]
+    with killed_after(started(path, k, argv)) as (p,):
+        p.stdin.write(f"start {time.monotonic() + 0.1!r}\n")
+        p.stdin.flush()
+        time.sleep(0.6)
+        assert p.poll() is None
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(20) == 143, p.stderr.read()
+    r = np.load(rec)
+    assert 1 <= len(r["t"]) <= 25 and r["t"][-1] <= 1.0  # what it flew until the stop
+    assert (state / "vehicle-1.streams.json").exists()

@@ -16,8 +16,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     from ..station.locate import Locate
-    from ..station.runtime import die_with_parent
+    from ..station.runtime import die_with_parent, stop_on_sigterm
 
     die_with_parent()
+    stop_on_sigterm()  # fly stops its children with SIGTERM: records and stream stores written
     sc = load_scenario(args.scenario, [])
     return Locate(sc, args.keys, args.state, args.to_port).fly(args.now, args.record)

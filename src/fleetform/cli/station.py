@@ -25,10 +25,11 @@ def handler(args: argparse.Namespace) -> int:
     import sys
 
     from ..errors import ParameterError
-    from ..station.runtime import die_with_parent
+    from ..station.runtime import die_with_parent, stop_on_sigterm
     from ..station.station import Station
 
     die_with_parent()
+    stop_on_sigterm()  # fly stops its children with SIGTERM: records and stream stores written
     sc = load_scenario(args.scenario, [])
     down = None
     if args.down_port:

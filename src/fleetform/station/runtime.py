@@ -24,7 +24,15 @@ from .._atomic import write_bytes
 from ..errors import ParameterError
 from .network import NetworkConfig, port_stride
 
-__all__ = ["Ports", "die_with_parent", "measure", "port_stride", "save_record", "wait_start"]
+__all__ = [
+    "Ports",
+    "die_with_parent",
+    "measure",
+    "port_stride",
+    "save_record",
+    "stop_on_sigterm",
+    "wait_start",
+]
 
 
 @dataclass(frozen=True)
@@ -72,6 +80,20 @@ def die_with_parent() -> None:
         libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
     except OSError:
         pass
+
+
+def stop_on_sigterm() -> None:
+    """Make SIGTERM a clean stop: ``SystemExit(143)`` raised in the main thread, so that the
+    ``finally`` of a flight loop runs (the record saved, the stream store persisted) and the
+    process exits with 128 + 15. ``fly`` stops its children with SIGTERM (SIGKILL after a grace
+    period); with the default action the station died without its record and ``flight.json``
+    lacked its ``station`` section. A second SIGTERM is ignored while the first one's stop runs."""
+
+    def stop(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, stop)
 
 
 def wait_start(now: bool, idle=None, timeout: float = 600.0) -> float:
