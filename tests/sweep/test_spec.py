@@ -266,3 +266,29 @@ def test_shipped_sweeps_listed_and_valid(capsys):
 def test_parse_rejects_unknown_keys():
     with pytest.raises(ParameterError, match="unknown key 'axes'"):
         parse({"base": "thesis-4.3-single", "axes": []}, root=None)
+
+
+def test_time_to_eps_histogram_holds_every_settled_run_not_only_the_converged(tmp_path, monkeypatch):
+    # as report.py and docs/sweeps.md say: a run that settled inside the last window (finite
+    # time_to_eps, not converged) is in the histogram; a NaN (unsettled or faulted) is not
+    import matplotlib.axes
+    import xarray as xr
+
+    from fleetform.sweep.report import figures
+
+    plan = make_plan(load(spec_dict()))
+    dim = plan.dims[0][0]
+    ds = xr.Dataset(
+        {"converged": (dim, [True, False, False]), "time_to_eps": (dim, [0.0, 0.04, np.nan])},
+        coords={dim: list(plan.values[0])},
+    )
+    seen = []
+    hist = matplotlib.axes.Axes.hist
+    monkeypatch.setattr(
+        matplotlib.axes.Axes,
+        "hist",
+        lambda ax, x, *a, **k: seen.append(np.asarray(x)) or hist(ax, x, *a, **k),
+    )
+    files = figures(plan, ds, tmp_path)
+    assert tmp_path / "time_to_eps.png" in files
+    assert len(seen) == 1 and sorted(seen[0].tolist()) == [0.0, 0.04]

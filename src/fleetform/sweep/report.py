@@ -4,7 +4,9 @@ trajectories (re-run with :func:`fleetform.sim.run.run`, saved as netCDF).
 
 - ``success_map.png``: the fraction of converged runs over the first two grid dimensions (the mean
   over every other dimension), for sweeps with at least two numeric dimensions;
-- ``time_to_eps.png``: the histogram of the time to ε of the converged runs;
+- ``time_to_eps.png``: the histogram of the time to ε of every run that settled within ε by the
+  horizon (a finite ``time_to_eps``), the converged ones and those that settled only inside the last
+  window (not counted as converged); faulted and unsettled runs (NaN) are left out;
 - ``profile_<dim>.png``: the peak errors against a numeric dimension, one line per value of the
   other dimension (when there is one other, of at most 8 values), and ``tradeoff_<dim>.png``: peak
   shape error against peak tracking error along that dimension;
