@@ -8,6 +8,7 @@ import os
 import select
 import socket
 import stat
+import time
 
 import pytest
 from mavlink_attack import raw_mav
@@ -139,6 +140,44 @@ def test_replay_after_restart_refused(tmp_path):
     rig = Rig(None, window_s=60.0)
     assert len(rig.throw(valid)) == N
     rig.close()
+
+
+def test_replay_after_an_abrupt_restart_refused(tmp_path):
+    """A receiver killed (no persist at exit) and rebuilt from its store within the signing
+    window: every frame it accepted before is refused, those accepted just after a write of the
+    store included (the old store, written every 0.5 s and at a clean close, let such a tail
+    through: the audit replayed 40 frames, all accepted); the live sender is accepted again
+    once past the reservation."""
+    store = tmp_path / "streams.json"
+    rig = Rig(store)
+    sender = Sender(KEY, VEHICLE, 1)
+    first = [sender.pack(_message(sender.mav, i)) for i in range(100)]
+    assert len(rig.throw(first)) == 100
+    time.sleep(0.6)  # past persist_every_s: the next frame wrote the store in the old code
+    tail = [sender.pack(_message(sender.mav, i)) for i in range(50)]
+    assert len(rig.throw(tail)) == 50
+    rig.sock.close()  # killed: no persist at exit
+    rig.tx.close()
+    rig = Rig(store)
+    assert rig.throw(first + tail) == []
+    assert rig.counts["old_timestamp"] == 150
+    time.sleep(0.6)  # one reservation (persist_every_s) later the link works again
+    assert len(rig.throw([sender.pack(_message(sender.mav, i)) for i in range(5)])) == 5
+    rig.close()
+
+
+def test_unreadable_stream_store_is_one_line_naming_the_file(tmp_path):
+    path = tmp_path / "s.streams.json"
+    for text, what in [
+        ('{"1:255:190": null}', "has time stamp None"),
+        ('{"1:255": 5}', "is not LINK:SYSTEM:COMPONENT"),
+        ("[1, 2]", "expected an object of streams"),
+        ("{", "Expecting"),
+    ]:
+        path.write_text(text)
+        with pytest.raises(ParameterError, match="stream store .*s.streams.json is unreadable") as e:
+            StreamStore(path)
+        assert what in str(e.value) and "\n" not in str(e.value)
 
 
 def test_forged_future_packet_does_not_lock_out_valid_traffic():

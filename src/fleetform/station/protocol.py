@@ -5,8 +5,9 @@ and unpacks payloads, but its receive-side signing has traps (its ``MAVLink.deco
 ``check_signature``, read in pymavlink 2.4):
 
 1. a stream it has not seen is accepted up to 60 s in the past, so a restarted receiver takes a
-   replay of the last minute; here the last accepted time stamp of every stream
-   ``(link id, system, component)`` is persisted (:class:`StreamStore`) and a restarted receiver
+   replay of the last minute; here a time stamp at or above the last accepted one of every
+   stream ``(link id, system, component)`` is persisted before the frame is accepted
+   (:class:`StreamStore`, written ahead: a SIGKILL loses nothing) and a restarted receiver
    starts each stored stream from ``max(stored, clock at start − window)``, an unknown stream from
    ``clock − window``;
 2. it stores a stream's time stamp *before* checking the signature, so one forged packet dated an
@@ -125,8 +126,11 @@ class Sender:
 
 
 class StreamStore:
-    """The last accepted signing time stamp per stream ``(link id, system, component)``, kept in a
-    JSON file so that a restarted receiver refuses what it accepted before (trap 1).
+    """Per stream ``(link id, system, component)`` a signing time stamp at or above every one the
+    receiver accepted, kept in a JSON file so that a restarted receiver refuses what it accepted
+    before (trap 1). While the receiver runs the file holds reservations written *before* the
+    frames they cover are accepted (:class:`Receiver`), so it holds after a SIGKILL too; a clean
+    close writes the last accepted time stamps themselves.
 
     ``path=None`` keeps nothing across restarts (tests use it as the negative control)."""
 
@@ -134,20 +138,36 @@ class StreamStore:
         self.path = None if path is None else Path(path)
         self.stored: dict[tuple[int, int, int], int] = {}
         if self.path is not None and self.path.exists():
-            try:
-                data = json.loads(self.path.read_text(encoding="utf-8"))
-                self.stored = {tuple(int(x) for x in k.split(":")): int(v) for k, v in data.items()}
-            except (ValueError, AttributeError) as exc:
-                raise ParameterError(
-                    f"network: stream store {self.path} is unreadable ({exc}); delete it to start afresh"
-                ) from None
+            self.stored = self._read(self.path)
 
-    def save(self, last: Mapping[tuple[int, int, int], int]) -> None:
-        """Write the merged time stamps atomically."""
+    @staticmethod
+    def _read(path: Path) -> dict[tuple[int, int, int], int]:
+        def bad(what) -> ParameterError:
+            return ParameterError(
+                f"network: stream store {path} is unreadable ({what}); delete it to start afresh"
+            )
+
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, OSError) as exc:
+            raise bad(exc) from None
+        if not isinstance(data, dict):
+            raise bad(f"expected an object of streams, got {type(data).__name__}")
+        out = {}
+        for k, v in data.items():
+            parts = k.split(":")
+            if len(parts) != 3 or not all(x.isdigit() for x in parts):
+                raise bad(f"stream {k!r} is not LINK:SYSTEM:COMPONENT")
+            if type(v) is not int or v < 0:
+                raise bad(f"stream {k!r} has time stamp {v!r}, not an integer ≥ 0")
+            out[tuple(int(x) for x in parts)] = v
+        return out
+
+    def save(self, stamps: Mapping[tuple[int, int, int], int]) -> None:
+        """Write ``stamps`` (every stream, replacing what was stored) atomically."""
+        self.stored = dict(stamps)
         if self.path is None:
             return
-        for k, v in last.items():
-            self.stored[k] = max(v, self.stored.get(k, 0))
         text = json.dumps({":".join(map(str, k)): v for k, v in sorted(self.stored.items())})
         write_text(self.path, text + "\n")
 
@@ -160,6 +180,9 @@ class Receiver:
     frame. ``allow_unsigned(msgid) -> bool``, if given, may accept frames that carry no signature
     at all (never frames whose signature failed, trap 3); the default accepts none.
     ``counts`` holds ``accepted`` and one counter per reason of :data:`REASONS`.
+    ``persist_every_s``: the reservation written ahead of each stream (s of signing time; see
+    ``__init__``): after an abrupt stop, a stream's valid traffic is refused for at most that
+    long after the restart.
     """
 
     def __init__(
@@ -180,9 +203,13 @@ class Receiver:
         self._last: dict[tuple[int, int, int], int] = {
             k: max(v, start) for k, v in self._store.stored.items()
         }
-        self._dirty = False
-        self._persist_every = persist_every_s
-        self._persisted_at = time.monotonic()
+        # Write-ahead: the store holds a reservation per stream at or above every accepted time
+        # stamp; a frame past its stream's reservation is accepted only after a new one (its
+        # time stamp + persist_every_s) is written, every stream near its own renewed in the same
+        # write (about one write per persist_every_s / 2 in steady traffic). A receiver killed at
+        # any point thus leaves a store that refuses every frame it accepted.
+        self._lease = max(1, int(persist_every_s * 1e5))
+        self._reserved: dict[tuple[int, int, int], int] = dict(self._store.stored)
         self._decoder = mavlink2.MAVLink(None)  # no secret: decodes payloads only
         self.counts = {"accepted": 0, **{r: 0 for r in REASONS}}
 
@@ -227,8 +254,6 @@ class Receiver:
                 out.append(msg)
             if not framing_ok:
                 break
-        if self._dirty and time.monotonic() - self._persisted_at >= self._persist_every:
-            self.persist()
         return out
 
     def _frame(self, frame: bytes, plen: int, flags: int):
@@ -266,9 +291,19 @@ class Receiver:
         if stamp <= floor:
             self._refuse("old_timestamp")
             return None, True
+        if stamp > self._reserved.get(stream, -1):
+            self._reserve(stream, stamp)
         self._last[stream] = stamp
-        self._dirty = True
         return self._decode(frame)
+
+    def _reserve(self, stream: tuple[int, int, int], stamp: int) -> None:
+        """Write the reservations before ``stamp`` of ``stream`` is accepted (see ``__init__``)."""
+        lease = self._lease
+        self._reserved[stream] = stamp + lease
+        for s, last in self._last.items():
+            if s != stream and self._reserved.get(s, -1) - last < lease // 2:
+                self._reserved[s] = last + lease
+        self._store.save(self._reserved)
 
     def _decode(self, frame: bytes):
         try:
@@ -280,10 +315,10 @@ class Receiver:
         return msg, True
 
     def persist(self) -> None:
-        """Write the streams' last accepted time stamps (also done every ``persist_every_s``)."""
-        self._store.save(self._last)
-        self._dirty = False
-        self._persisted_at = time.monotonic()
+        """At a clean close: write the streams' last accepted time stamps themselves (below their
+        reservations), so that a receiver restarted after a clean stop refuses nothing new."""
+        self._reserved = dict(self._last)
+        self._store.save(self._reserved)
 
 
 def bind_udp(port: int, host: str = "127.0.0.1") -> socket.socket:
