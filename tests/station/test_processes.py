@@ -312,3 +312,47 @@ def test_sigterm_is_a_clean_stop_record_and_stream_store_written(tmp_path):
     r = np.load(rec)
     assert 1 <= len(r["t"]) <= 25 and r["t"][-1] <= 1.0  # what it flew until the stop
     assert (state / "vehicle-1.streams.json").exists()
+
+
+def test_station_handshake_needs_every_vehicles_scenario_hash(tmp_path):
+    """HEARTBEATs alone never complete the station's handshake (it used to return once any
+    message of each vehicle came); the vehicles' matching scenario hashes do."""
+    import threading
+
+    from fleetform.errors import ParameterError
+    from fleetform.station import wire
+    from fleetform.station.keys import make_keys, read_key
+    from fleetform.station.protocol import LinkKey, Sender
+    from fleetform.station.station import Station
+
+    k = tmp_path / "k"
+    make_keys(k, [1, 2])
+    port = free_base(2)
+    sc = load(str(save(_scenario(2.0, port), tmp_path / "pair.toml")))
+    st = Station(sc, k, handshake_s=1.5)
+    senders = {v: Sender(LinkKey(read_key(k, f"vehicle-{v}"), v), v, wire.VEHICLE_COMPONENT) for v in (1, 2)}
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stop, with_hash = threading.Event(), threading.Event()
+
+    def vehicles():  # what each vehicle sends while waiting: HEARTBEATs, then also its hash
+        while not stop.is_set():
+            for s in senders.values():
+                tx.sendto(s.pack(wire.heartbeat(s.mav, True)), ("127.0.0.1", port))
+                if with_hash.is_set():
+                    tx.sendto(s.pack(wire.hash_text(s.mav, wire.scenario_hash(sc))), ("127.0.0.1", port))
+            time.sleep(0.05)
+
+    th = threading.Thread(target=vehicles)
+    th.start()
+    try:
+        with pytest.raises(
+            ParameterError, match=r"^handshake: no scenario hash from uav1, uav2 within 1.5 s$"
+        ):
+            st.handshake()
+        with_hash.set()
+        st.handshake()  # returns
+    finally:
+        stop.set()
+        th.join()
+        tx.close()
+        st.end.close()

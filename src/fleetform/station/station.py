@@ -70,6 +70,7 @@ class Station:
         self.pos = {v: (-1, None, None) for v in keys}
         self.att = {v: (-1, None, None) for v in keys}
         self.heard = {v: None for v in keys}
+        self.hash_seen = {v: False for v in keys}  # the handshake needs each vehicle's hash
         self.vmode = {v: "fly" for v in keys}
         self.active = list(keys)
         self.lost: dict[str, float] = {}
@@ -144,21 +145,24 @@ class Station:
                 self.observer.take_imu(v - 1, t, gyro, accel)
             elif typ == "HEARTBEAT":
                 self.vmode[v] = wire.STATUS_MODE.get(msg.system_status, "fly")
-            elif typ == "STATUSTEXT":
-                wire.check_hash(msg, self.hash, lambda h, v=v: (
-                    f"handshake: vehicle {v} ({self.names[v - 1]}) flies scenario {h}, the station {self.hash}"))  # fmt: skip
+            elif typ == "STATUSTEXT" and wire.check_hash(msg, self.hash, lambda h, v=v: (
+                    f"handshake: vehicle {v} ({self.names[v - 1]}) flies scenario {h}, the station {self.hash}")):  # fmt: skip
+                self.hash_seen[v] = True
 
     def handshake(self) -> None:
-        """Wait until every vehicle, and with ``[sensing]`` the localization source, has been heard
-        (a mismatched scenario hash stops the station in :meth:`_take`)."""
+        """Wait until every vehicle, and with ``[sensing]`` the localization source, has sent its
+        scenario hash (STATUSTEXT), the station's own (a mismatched one stops the station in
+        :meth:`_take`); any other message (a HEARTBEAT) does not complete it."""
         deadline = time.monotonic() + self.handshake_s
         while time.monotonic() < deadline:
             self._take(self.end.poll(0.1), time.monotonic())
-            if all(h is not None for h in self.heard.values()) and self.locate_heard:
+            if all(self.hash_seen.values()) and self.locate_heard:
                 return
-        missing = [self.names[v - 1] for v, h in self.heard.items() if h is None]
+        missing = [self.names[v - 1] for v, h in self.hash_seen.items() if not h]
         missing += [] if self.locate_heard else ["the localization source (locate)"]
-        raise ParameterError(f"handshake: no message from {', '.join(missing)} within {self.handshake_s:g} s")
+        raise ParameterError(
+            f"handshake: no scenario hash from {', '.join(missing)} within {self.handshake_s:g} s"
+        )
 
     def announce(self) -> None:
         for v in self.active:
