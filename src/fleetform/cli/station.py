@@ -25,6 +25,7 @@ def handler(args: argparse.Namespace) -> int:
     import sys
 
     from ..errors import ParameterError
+    from ..station.network import check_port
     from ..station.runtime import die_with_parent, stop_on_sigterm
     from ..station.station import Station
 
@@ -37,6 +38,12 @@ def handler(args: argparse.Namespace) -> int:
             down = {int(a): int(b) for a, b in (x.split("=") for x in args.down_port)}
         except ValueError:
             raise ParameterError(f"station --down-port: expected N=PORT, got {args.down_port!r}") from None
+        for v, port in down.items():
+            if not 1 <= v <= len(sc.agents):
+                raise ParameterError(
+                    f"station --down-port: no vehicle {v} in the scenario (1..{len(sc.agents)})"
+                )
+            check_port(f"station --down-port {v}", port)
         down = {
             v: down.get(v, (sc.network.port if sc.network else 14600) + v)
             for v in range(1, len(sc.agents) + 1)

@@ -41,6 +41,7 @@ from ..sensing.localization import ArrivalQueue, Camera, Detections
 from . import wire
 from .keys import LOCATE_LINK_ID, read_key
 from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
+from .network import check_port
 from .runtime import Ports, save_record, wait_start
 
 __all__ = ["ID_COMPONENT0", "Locate", "detection_message", "read_detection"]
@@ -118,6 +119,8 @@ class Locate:
         self.sc = scenario
         self.net = scenario.network or NetworkConfig()
         self.net.validate(scenario.names)
+        if to_port is not None:
+            check_port("locate --to-port", to_port)
         self.n = n = len(scenario.names)
         if n > MAX_AGENTS:
             raise ParameterError(

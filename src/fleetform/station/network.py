@@ -14,9 +14,23 @@ from dataclasses import dataclass, field
 
 from ..errors import ParameterError
 
-__all__ = ["MODES", "LinkImpairment", "NetworkConfig"]
+__all__ = ["MAX_VEHICLES", "MODES", "LinkImpairment", "NetworkConfig", "check_port"]
 
 MODES = ("central", "split")
+
+
+#: MAVLink system ids of the localization source and the station (station/wire.py uses these)
+LOCATE_SYSTEM, STATION_SYSTEM = 254, 255
+#: vehicle N is system N: at most 253 vehicles
+MAX_VEHICLES = LOCATE_SYSTEM - 1
+
+
+def check_port(what: str, port) -> int:
+    """A UDP port given on the command line (``--to-port``, ``--down-port``): 1..65535, else one
+    line naming the option and the value."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ParameterError(f"{what}: a UDP port is 1..65535, got {port!r}")
+    return port
 
 
 def port_stride(n: int) -> int:
@@ -132,8 +146,24 @@ class NetworkConfig:
             f"must be in [0, hold_after = {self.hold_after})",
             self.command_wait,
         )
-        _need(self.signing_window >= 0, "signing_window", "must be ≥ 0", self.signing_window)
+        _need(
+            math.isfinite(self.signing_window) and self.signing_window >= 0,
+            "signing_window",
+            "must be a finite time ≥ 0",
+            self.signing_window,
+        )
+        _need(
+            isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
+            "seed",
+            "must be an integer ≥ 0",
+            self.seed,
+        )
         _need(1024 <= self.port <= 60000, "port", "must be in [1024, 60000]", self.port)
+        if names is not None and len(names) > MAX_VEHICLES:
+            raise ParameterError(
+                f"network: {len(names)} vehicles, at most {MAX_VEHICLES} (MAVLink system ids 1..255:"
+                f" {LOCATE_SYSTEM} is the localization source, {STATION_SYSTEM} the station)"
+            )
         if names is not None:
             last = self.port + 3 * port_stride(len(names))
             _need(

@@ -50,6 +50,7 @@ from ..vehicles import layout as L
 from . import wire
 from .keys import read_key
 from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
+from .network import check_port
 from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
 
 __all__ = ["MODES", "run_vehicle", "vehicle_index"]
@@ -88,6 +89,8 @@ class Vehicle:
         self.sc = scenario
         self.net = scenario.network or _default_network()
         self.net.validate(scenario.names)
+        if to_port is not None:
+            check_port("vehicle --to-port", to_port)
         self.i = vehicle_index(scenario, vid)
         self.vid = vid
         self.name = scenario.agents[self.i].name

@@ -31,6 +31,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
+from .network import LOCATE_SYSTEM, STATION_SYSTEM  # noqa: F401 (re-exported: wire's ids)
 
 __all__ = [
     "OMEGA_DOT_NAME",
@@ -43,8 +44,8 @@ __all__ = [
     "state_messages",
 ]
 
-STATION_SYSTEM, STATION_COMPONENT = 255, mavlink2.MAV_COMP_ID_MISSIONPLANNER
-LOCATE_SYSTEM, LOCATE_COMPONENT = 254, mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
+STATION_COMPONENT = mavlink2.MAV_COMP_ID_MISSIONPLANNER
+LOCATE_COMPONENT = mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 #: the DEBUG_VECT name that carries ω̇_D in split mode (at most 10 characters)
 OMEGA_DOT_NAME = "omega_dotD"
