@@ -40,8 +40,8 @@ from ..errors import ParameterError
 from ..sensing.localization import ArrivalQueue, Camera, Detections
 from . import wire
 from .keys import LOCATE_LINK_ID, read_key
-from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .network import check_port
+from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .runtime import Ports, save_record, wait_start
 
 __all__ = ["ID_COMPONENT0", "Locate", "detection_message", "read_detection"]

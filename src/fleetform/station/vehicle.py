@@ -49,8 +49,8 @@ from ..sim.run import pack
 from ..vehicles import layout as L
 from . import wire
 from .keys import read_key
-from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .network import check_port
+from .protocol import LinkKey, Receiver, Sender, StreamStore, UdpEndpoint, bind_udp
 from .runtime import Ports, check_rate, control_period, measure, save_record, wait_start
 
 __all__ = ["MODES", "run_vehicle", "vehicle_index"]
