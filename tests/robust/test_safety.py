@@ -14,6 +14,7 @@ import pytest
 from conftest import omega_d_defects
 from fleetform.control.safety import (
     FilterInfeasible,
+    SafetyFilter,
     SafetyQP,
     pair_clearance,
     rows_apply,
@@ -162,6 +163,67 @@ def test_infeasible_qp_stops_with_the_pair_and_time():
     assert res.clearance[:-1].min() >= 0.0 > res.clearance[-1]
 
 
+def _head_on(closing_speed, gap):
+    """robust-swap's uav1 and uav3 alone, ``gap`` m apart in x at t = 0, closing at ``closing_speed``
+    m/s, each bound for the other's start."""
+    sc = robust_swap(duration=4.0)
+    a, b = sc.agents[0], sc.agents[2]
+    h, v = 0.5 * gap, 0.5 * closing_speed
+    a = dataclasses.replace(
+        a, shape=sig.constant((h, 0.0, 0.0)), initial=InitialState(rho=(-h, 0.0, -1.0), nu=(v, 0.0, 0.0))
+    )
+    b = dataclasses.replace(
+        b, shape=sig.constant((-h, 0.0, 0.0)), initial=InitialState(rho=(h, 0.0, -1.0), nu=(-v, 0.0, 0.0))
+    )
+    return dataclasses.replace(sc, agents=(a, b))  # fmt: skip
+
+
+def test_the_filter_keeps_pairs_apart_up_to_its_closing_speed_and_says_so_beyond():
+    """safety.closing_speed_max, p (D − c²/D)/2 at D = horizon (p the slower pole of s² + k1 s + k0),
+    is what the barrier condition can brake from the horizon: a pair entering it at 0.9 of that
+    speed is kept outside its region, while one at three times it (4 m apart, as an audit found:
+    the row stays slack, the agents meet) stops the run naming the figure and what to raise. A
+    horizon inside the region is refused."""
+    vmax = SWAP_SAFETY.closing_speed_max
+    assert vmax == pytest.approx(0.5 * 1.0 * (5.0 - 0.75**2 / 5.0))  # k0 = 1, k1 = 2: p = 1
+    D = 0.999 * SWAP_SAFETY.horizon
+    res = run(_head_on(0.9 * 0.5 * (D - 0.75**2 / D), D))
+    assert res.ok, res.fault
+    assert res.clearance.min() > 0.0 and res.filter_active.any()
+    res = run(_head_on(3.0 * vmax, 4.0))
+    assert not res.ok and res.fault["code"] == L.FAULT_QP_INFEASIBLE
+    assert (
+        f"≈ {vmax:.3g} m/s" in res.fault["diagnosis"] and "raise safety.k0 and k1" in res.fault["diagnosis"]
+    )
+    assert not 0.0 < SafetyFilter(k0=4.0, k1=1.0).closing_speed_max < np.inf  # complex poles: no bound
+
+
+def test_thrust_cuts_check_their_last_round():
+    """Random two-agent states with an active pair row and a tight thrust bound (ū 0.3–1 m/s²): the
+    cutting planes converge within CUT_ROUNDS, and the point returned meets every row and bound.
+    (With 5 rounds and the last round's point never checked, 86 of these 300 stopped with "the
+    thrust bound cannot be kept", 34 of them on a point that already met it: an audit finding.)"""
+    cfg = SafetyFilter(radius=0.3, height=0.75)
+    Rf = (np.eye(3), np.zeros((3, 3)), np.zeros((3, 3)))
+    rr = tuple(np.zeros((2, 3)) for _ in range(3))
+    rng = np.random.default_rng(0)
+    cut = 0
+    for _ in range(300):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        pos = np.array([d * rng.uniform(0.8, 1.2), np.zeros(3)])
+        vel = np.array([-d * rng.uniform(0.2, 0.6), np.zeros(3)]) + rng.normal(scale=0.2, size=(2, 3))
+        u = rng.normal(scale=0.5, size=(2, 3))
+        ubar = rng.uniform(0.3, 1.0, size=2)
+        qp = SafetyQP(cfg, ubar, ["a", "b"])
+        x = qp.solve(0.0, u, Rf, (pos, vel), rr)
+        assert np.all(np.linalg.norm(x, axis=1) <= ubar * (1.0 + 1e-6))
+        a, beta = qp._pair_rows(Rf, (pos, vel), rr, 0)
+        assert np.all(rows_apply(qp.pi, qp.pj, a[0], x) <= beta[0] + 1e-6 * (1.0 + np.abs(beta[0])))
+        cut += qp.cut_agent.size > 0
+    assert cut > 100  # the bound was at stake in many of them
+
+
 def test_qp_without_solution_names_the_pair():
     """A pair just outside its region closing in at 0.5 m/s needs a relative deceleration of
     −β/‖a‖ = 0.24 m/s² along the line of centres; each agent may use ū = 0.1 m/s²: no û' meets both the
@@ -221,6 +283,7 @@ def test_rows_by_structure_are_the_dense_products():
         (dict(height=-1.0), r"safety.height: must be finite and > 0, got -1.0"),
         (dict(height=0.2, radius=0.3), r"safety.height: .* must be ≥ safety.radius = 0.3, got 0.2"),
         (dict(radius=2.5, height=3.0), r"safety.radius: 2.5 m .* larger than the formation allows: the shape points of agents 'uav\d' and 'uav\d'"),
+        (dict(horizon=0.5), r"safety.horizon: .* must exceed the protected region's half-height safety.height = 0.75 m, got 0.5"),
     ],
 )  # fmt: skip
 def test_bad_safety_settings_are_refused(change, match):

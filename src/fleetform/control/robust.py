@@ -21,8 +21,9 @@ class RobustOptions:
     """Robustness options of one agent.
 
     k_i: integral gain (m/s²) ≥ 0; the estimated disturbance acceleration is D̂ = −k_i σ_p(ξ), so
-      ‖D̂‖ < k_i: a constant unmodelled acceleration below k_i is cancelled with zero steady offset.
-      0: off.
+      ‖D̂‖ < k_i. A constant unmodelled acceleration D is cancelled with zero steady offset when
+      ‖D‖ < k_i ‖σ_p(ξ_max)‖ = k_i ξ_max/(1 + ξ_max^(2p))^(1/(2p)) (what D̂ reaches inside the free
+      region; beyond it the anti-windup term balances a nonzero error). 0: off.
     gamma: integration rate γ (1/s) > 0. Near ξ = 0 the position loop is
       s³ + K_ν s² + k_ρ s + γ k_i: for scalar gains it needs K_ν k_ρ > γ k_i (Routh).
     xi_max: ξ_max (m) > 0: radius inside which the integrator is a pure integral ξ̇ = γ(ρ_r − ρ).

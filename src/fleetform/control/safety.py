@@ -73,6 +73,25 @@ class SafetyFilter:
             )
         if self.thrust_fraction > 1.0:
             raise ParameterError(f"safety.thrust_fraction: must be ≤ 1, got {self.thrust_fraction!r}")
+        if not self.horizon > self.height:
+            raise ParameterError(
+                f"safety.horizon: pairs farther apart than the horizon are left out of the filter and of its "
+                f"check, so it must exceed the protected region's half-height safety.height = {self.height:g} m, "
+                f"got {self.horizon!r}"
+            )
+
+    @property
+    def closing_speed_max(self) -> float:
+        """The closing speed (m/s) up to which a pair that enters the horizon is kept outside its
+        region: B̈ + k1Ḃ + k0B ≥ 0 keeps B ≥ 0 from ψ = Ḃ + pB ≥ 0 (p the slower real pole,
+        k1 = p + p', k0 = pp'), and a pair at distance D closing at v along a semi-axis ℓ of the
+        region has ψ ≥ 0 while v ≤ p (D − ℓ²/D)/2; at D = horizon with ℓ = height (the worst
+        direction). NaN for complex poles (k1² < 4k0), where this bound does not apply."""
+        disc = self.k1 * self.k1 - 4.0 * self.k0
+        if disc < 0.0:
+            return float("nan")
+        p = 0.5 * (self.k1 - np.sqrt(disc))
+        return float(0.5 * p * (self.horizon - self.height**2 / self.horizon))
 
     @property
     def Q(self) -> np.ndarray:
@@ -103,6 +122,10 @@ class FilterInfeasible(RuntimeError):
         self.pair = pair
         self.time = t
 
+
+#: rounds of cutting planes for the thrust bound ‖û'_i‖ ≤ ū_i (each adds a plane at every agent
+#: outside it; the point of the last round is checked as well)
+CUT_ROUNDS = 10
 
 #: fleets above this size find the pairs within the horizon with a k-d tree (O(n log n)) instead
 #: of every one of the n(n − 1)/2 pairs; both keep the same pairs in the same order
@@ -269,19 +292,21 @@ class SafetyQP:
         x, y = u, np.zeros(kept.size)
         if kept.size and np.any(rows_apply(self.pi, self.pj, a[0], u) > w):
             x, y = self._qp(u, self._rows(a[0], kept, []), w, t)
-        for _ in range(5):  # thrust bound by cutting planes at the violating points
+        for k in range(CUT_ROUNDS + 1):  # thrust bound by cutting planes at the violating points
             nrm = np.linalg.norm(x, axis=1)
             bad = np.nonzero(nrm > self.ubar * (1.0 + 1e-6))[0]
             if not bad.size:
                 break
+            if k == CUT_ROUNDS:  # the last round's point checked too: still outside the bound
+                b = int(np.argmax(nrm / self.ubar))
+                raise FilterInfeasible((self.names[b], self.names[b]), t,
+                                       f"safety filter: the thrust bound of agent '{self.names[b]}' cannot be kept at t = "
+                                       f"{t:.4g} s (‖û'‖ = {nrm[b]:.6g} > ū = {self.ubar[b]:.6g} after {CUT_ROUNDS} "
+                                       "rounds of cutting planes)")  # fmt: skip
             self.cut_agent = np.concatenate([self.cut_agent, bad])
             self.cut_vec = np.vstack([self.cut_vec, x[bad] / nrm[bad, None]])
             cw = np.concatenate([cw, self.ubar[bad]])
             x, y = self._qp(u, self._rows(a[0], kept, np.arange(cw.size)), np.concatenate([w, cw]), t)
-        else:
-            b = int(np.argmax(np.linalg.norm(x, axis=1) / self.ubar))
-            raise FilterInfeasible((self.names[b], self.names[b]), t,
-                                   f"safety filter: the thrust bound of agent '{self.names[b]}' cannot be kept at t = {t:.4g} s")  # fmt: skip
         I, J, V = self._rows(a[0], kept, np.arange(cw.size))
         wall = np.concatenate([w, cw])
         tol = 1e-6 * (1.0 + np.abs(wall))
@@ -350,9 +375,9 @@ class SafetyQP:
 
         A feasible QP at every step does not keep B ≥ 0 from every state: B̈ + k1Ḃ + k0B ≥ 0 keeps
         B ≥ 0 only while ψ = Ḃ + pB ≥ 0 (p a pole: k1 = p + p', k0 = pp'), and a pair that closes in
-        fast enough starts with ψ < 0, its row slack (the 2ḋᵀQḋ term of β) until the pair is inside.
-        Within the thrust bound the filter cannot keep such a pair apart: the run stops with the
-        pair and the time instead of flying on through the region."""
+        fast enough starts with ψ < 0, its row slack (the 2ḋᵀQḋ term of β) until the pair is inside
+        (:attr:`SafetyFilter.closing_speed_max`). The filter has not kept such a pair apart: the run
+        stops with the pair, the time and that figure instead of flying on through the region."""
         if not self.pi.size:
             return
         d = rho[self.pi] - rho[self.pj]
@@ -361,10 +386,16 @@ class SafetyQP:
         if B[p] < 0.0:
             a, b = self.names[self.pi[p]], self.names[self.pj[p]]
             clearance = float(np.linalg.norm(d[p]) * (1.0 - 1.0 / np.sqrt(max(B[p] + 1.0, 1e-300))))
+            vmax = self.cfg.closing_speed_max
+            why = (
+                f"it entered the horizon closing faster than the ≈ {vmax:.3g} m/s the barrier condition brakes from "
+                "there (safety.closing_speed_max): raise safety.k0 and k1 or safety.horizon"
+                if np.isfinite(vmax)
+                else "the barrier condition with complex poles (k1² < 4 k0) did not brake it"
+            )
             raise FilterInfeasible((a, b), t, f"safety filter: agents '{a}' and '{b}' are inside each other's "
-                                   f"protected region at t = {t:.4g} s (clearance {clearance:.3g} m): the pair "
-                                   "cannot be kept apart within the thrust bound (it closed in faster than the "
-                                   "barrier condition can brake)")  # fmt: skip
+                                   f"protected region at t = {t:.4g} s (clearance {clearance:.3g} m): the filter "
+                                   f"did not keep the pair apart ({why})")  # fmt: skip
 
     def _qp(self, u, rows, ub, t):
         """OSQP on min ½‖x − u‖² s.t. G x ≤ ub for the rows (I, J, V); returns (x (n, 3), y)."""
