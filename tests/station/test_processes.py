@@ -356,3 +356,22 @@ def test_station_handshake_needs_every_vehicles_scenario_hash(tmp_path):
         th.join()
         tx.close()
         st.end.close()
+
+
+def test_station_waits_for_a_late_report_without_spinning(tmp_path):
+    """Waiting for a report that never comes (0.3 s: command_wait) sleeps in select: the CPU time
+    is well below the wall time (the old poll(0) after the instant spun: CPU ≈ wall)."""
+    from fleetform.station.keys import make_keys
+    from fleetform.station.station import Station
+
+    make_keys(tmp_path / "k", [1, 2])
+    sc = load(str(save(_scenario(2.0, free_base(2), command_wait=0.3), tmp_path / "pair.toml")))
+    st = Station(sc, tmp_path / "k")
+    try:
+        w, c = time.monotonic(), time.process_time()
+        st._wait_reports(time.monotonic(), 0.0, 0)  # no vehicle: nothing ever reports
+        w, c = time.monotonic() - w, time.process_time() - c
+    finally:
+        st.end.close()
+    assert 0.29 < w < 1.0
+    assert c < 0.3 * w, (c, w)

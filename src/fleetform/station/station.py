@@ -186,6 +186,21 @@ class Station:
             return False
         return True
 
+    def _wait_reports(self, start: float, tk: float, ms: int) -> None:
+        """Take messages until every active vehicle reported t_k (stamp ``ms``) after the instant
+        start + tk, or max(T/2, command_wait) past it. Each poll sleeps in select up to 1 ms, never
+        past the next deadline (the instant, then the end of the wait): after the instant the old
+        poll(0) spun a core while a report was late."""
+        due = start + tk
+        end = due + max(0.5 * self.T, self.net.command_wait)
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                got = all(self.pos[v][0] >= ms and self.att[v][0] >= ms for v in self.active)
+                if got or now >= end:
+                    return
+            self._take(self.end.poll(min(0.001, (due if now < due else end) - now)), now)
+
     def fly(self, now_start: bool, record_path, status: bool) -> int:
         self.handshake()
         start = wait_start(
@@ -209,14 +224,7 @@ class Station:
             for k in range(K + 1):
                 tk = k * self.T
                 ms = int(round(tk * 1000))
-                # take messages until every active vehicle reported t_k, or half a period passed
-                while True:
-                    now = time.monotonic()
-                    if now >= start + tk:
-                        got = all(self.pos[v][0] >= ms and self.att[v][0] >= ms for v in self.active)
-                        if got or now >= start + tk + max(0.5 * self.T, self.net.command_wait):
-                            break
-                    self._take(self.end.poll(min(0.001, max(0.0, start + tk - now))), now)
+                self._wait_reports(start, tk, ms)
                 t_cycle = time.monotonic()
                 late[k] = t_cycle - (start + tk)
                 gone = [
