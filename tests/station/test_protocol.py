@@ -267,3 +267,25 @@ def test_keys_owner_only_and_refusals(tmp_path):
     (d / "vehicle-2.key").write_text("abc\n")
     with pytest.raises(ParameterError, match="64 hex digits"):
         read_key(d, "vehicle-2")
+
+
+def test_keys_refuse_an_open_directory_and_write_nothing_when_one_key_exists(tmp_path):
+    """An existing directory open to others is refused, not chmodded (``fleetform keys /tmp``
+    made /tmp 0700); with one target present nothing is written (vehicle-1.key used to be
+    written before vehicle-2.key failed)."""
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o1777)
+    with pytest.raises(ParameterError, match=r"directory .*shared has mode 1777, open to others"):
+        make_keys(shared, [1, 2])
+    assert stat.S_IMODE(shared.stat().st_mode) == 0o1777 and list(shared.iterdir()) == []
+    d = tmp_path / "keys"
+    make_keys(d, [2])
+    before = (d / "vehicle-2.key").read_text()
+    (d / "locate.key").unlink()
+    with pytest.raises(
+        ParameterError, match=r"vehicle-2.key exists \(pass --force to replace; nothing written\)$"
+    ):
+        make_keys(d, [1, 2])
+    assert sorted(p.name for p in d.iterdir()) == ["vehicle-2.key"]
+    assert (d / "vehicle-2.key").read_text() == before

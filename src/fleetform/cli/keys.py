@@ -9,7 +9,11 @@ DESCRIPTION = "Write one 32-byte key per link (vehicle-N.key for each agent, loc
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", metavar="DIR", help="directory for the key files (created, mode 0700)")
+    p.add_argument(
+        "dir",
+        metavar="DIR",
+        help="directory for the key files (created mode 0700; an existing one must be owner-only)",
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument(
         "--scenario", metavar="SCENARIO", help="make one key per agent of this scenario (and locate)"

@@ -55,17 +55,34 @@ def _write_owner_only(path: Path, text: str) -> None:
 
 def make_keys(directory, vehicle_ids, *, force: bool = False) -> list[Path]:
     """Write a fresh key for each vehicle link and the localization link into ``directory``
-    (created with mode 0700). An existing key file is kept unless ``force``: replacing a key
-    silently would cut a fleet that still uses it. Returns the paths written."""
+    (created with mode 0700; an existing one must already be owner-only, it is never chmodded).
+    Existing key files are kept unless ``force`` (replacing a key silently would cut a fleet that
+    still uses it): every target is checked before any is written. Returns the paths written."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True, mode=0o700)
-    os.chmod(directory, 0o700)
     links = [f"vehicle-{int(i)}" for i in vehicle_ids] + ["locate"]
+    if directory.exists():
+        # an existing directory is never chmodded (``fleetform keys /tmp`` would break /tmp)
+        if not directory.is_dir():
+            raise ParameterError(f"keys: {directory} exists and is not a directory")
+        mode = stat.S_IMODE(directory.stat().st_mode)
+        if mode & 0o077:
+            raise ParameterError(
+                f"keys: directory {directory} has mode {mode:04o}, open to others; "
+                f"give a new directory or run `chmod 700 {directory}`"
+            )
+        if not force:  # every target checked before any is written
+            there = [key_path(directory, x) for x in links if key_path(directory, x).exists()]
+            if there:
+                more = f" and {len(there) - 1} more key files" if len(there) > 1 else ""
+                raise ParameterError(
+                    f"keys: {there[0]} exists{more} (pass --force to replace; nothing written)"
+                )
+    else:
+        directory.mkdir(parents=True, mode=0o700)
+        os.chmod(directory, 0o700)  # mkdir's mode is masked by the umask
     written = []
     for link in links:
         path = key_path(directory, link)
-        if path.exists() and not force:
-            raise ParameterError(f"keys: {path} exists (pass --force to replace it)")
         _write_owner_only(path, secrets.token_hex(KEY_BYTES) + "\n")
         written.append(path)
     return written
