@@ -1,11 +1,12 @@
 """The identification study of thesis Appendix A.1.1 from the shipped scenario ``appendix-a-crossing``: two
 vehicles cross head-on at 2 m/s each, 0.3 m apart, seen by the 5 Hz camera (A.3 delays, 1 cm, markers
-incomplete 30 % of the time). Over seeded runs it counts the ID swaps of the thesis's nearest-previous-
-position rule and of the robust tracker (linear_sum_assignment, chi-square gate):
+incomplete 30 % of the time). Over seeded runs it counts the ID swaps of the nearest-previous-position
+rule (every detection by distance), of the thesis's rule (A.1.1: read IDs kept, incomplete markers by
+distance) and of the robust tracker (linear_sum_assignment, chi-square gate):
 
-- kinematic: both rules label the same camera frames of the scenario's references;
+- kinematic: the rules label the same camera frames of the scenario's references;
 - closed loop: the scenario flown, its controllers on the observer fed by each rule's labels (run r with
-  sensing seed r, the same sensor draws for both rules).
+  sensing seed r, the same sensor draws for every rule).
 
 Prints both tables and writes OUT/crossing.csv (one row per run and rule).
 
@@ -33,6 +34,9 @@ def main(out: Path, runs: int, scenario: str) -> None:
     for r in range(runs):
         rows.append(
             f"kinematic,nearest,{r},{kin.swaps_nearest[r]},{kin.wrong_nearest[r]:.6g},{int(kin.ends_swapped_nearest[r])},0"
+        )
+        rows.append(
+            f"kinematic,thesis,{r},{kin.swaps_thesis[r]},{kin.wrong_thesis[r]:.6g},{int(kin.ends_swapped_thesis[r])},0"
         )
         rows.append(
             f"kinematic,tracker,{r},{kin.swaps_robust[r]},{kin.wrong_robust[r]:.6g},{int(kin.ends_swapped_robust[r])},0"

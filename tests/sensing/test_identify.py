@@ -124,21 +124,34 @@ def test_tracker_does_not_depend_on_the_order_of_rows():
     np.testing.assert_allclose(a.x, b.x, atol=1e-12)
 
 
-def test_crossing_at_speed_robust_swaps_less_than_the_thesis_rule():
+def test_crossing_at_speed_robust_swaps_less_than_the_nearest_rule():
     """Measured: two agents 0.3 m apart passing head-on at 2 m/s each (0.8 m closing per 5 Hz frame)."""
     t, rho = crossing_pair(speed=2.0, miss_distance=0.3, duration=2.0)
     st = crossing_study(t, rho, runs=200, seed=1)
     print(st.summary())
-    assert st.swaps_nearest.sum() >= 40  # the thesis rule fails often here ...
+    assert st.swaps_nearest.sum() >= 40  # the nearest rule fails often here ...
     assert st.swaps_robust.sum() < st.swaps_nearest.sum() / 10  # ... the tracker rarely
     assert st.ends_swapped_robust.sum() < st.ends_swapped_nearest.sum()
+
+
+def test_the_thesis_rule_uses_distance_only_for_incomplete_markers():
+    """A.1.1: the nearest previous position decides only "when not all LEDs are located". With every
+    marker complete the thesis rule never swaps where the nearest rule (every row by distance) swaps
+    in many runs; with 30 % incomplete markers it swaps on those rows, but the next complete marker
+    gives the ID back: few rows are wrong, and a run ends swapped only if its last frames are incomplete."""
+    t, rho = crossing_pair(speed=2.0, miss_distance=0.3, duration=2.0)
+    full = crossing_study(t, rho, runs=60, seed=3)  # miss_prob 0: every marker complete
+    assert full.swaps_nearest.sum() >= 10 and full.swaps_thesis.sum() == 0 and full.wrong_thesis.max() == 0.0
+    part = crossing_study(t, rho, runs=60, seed=3, camera=LocalizationConfig(yaw=False, miss_prob=0.3))
+    assert part.swaps_thesis.sum() > 0 and part.wrong_thesis.mean() < part.wrong_nearest.mean() / 5
+    assert part.ends_swapped_thesis.sum() <= part.ends_swapped_nearest.sum() / 10
 
 
 def test_crossing_far_apart_no_swaps_for_either_rule():
     """The thesis's premise holds (agents 3 m apart, 0.4 m per frame): neither rule swaps."""
     t, rho = crossing_pair(speed=2.0, miss_distance=3.0, duration=2.0)
     st = crossing_study(t, rho, runs=200, seed=2, camera=LocalizationConfig(yaw=False, drop_prob=0.1))
-    assert st.swaps_nearest.sum() == 0 and st.swaps_robust.sum() == 0
+    assert st.swaps_nearest.sum() == 0 and st.swaps_robust.sum() == 0 and st.swaps_thesis.sum() == 0
     assert st.wrong_nearest.max() == 0.0 and st.wrong_robust.max() == 0.0
 
 

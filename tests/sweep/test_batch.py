@@ -100,10 +100,11 @@ def test_coupled_pairs_batch_as_components():
         e = np.linalg.norm(res.rho_e, axis=-1).max(axis=1)
         sep = np.linalg.norm(res.rho[:, 0] - res.rho[:, 1], axis=-1)
         shape = shape_error_rms(res.rho, res.rho_r)
-        # the block-diagonal K̃ of the batch is factored with the other pairs: equal up to round-off
-        assert flat(ds, "peak_tracking_error")[r] == pytest.approx(e.max(), rel=1e-12)
-        assert flat(ds, "final_tracking_error")[r] == pytest.approx(e[-1], rel=1e-9)
-        assert flat(ds, "min_separation")[r] == pytest.approx(sep.min(), rel=1e-9)
+        # the block-diagonal K̃ of the batch is factored with the other pairs: the motion is still
+        # bitwise that of the pair alone (docs/sweeps.md); the shape error is computed otherwise
+        assert flat(ds, "peak_tracking_error")[r] == e.max()
+        assert flat(ds, "final_tracking_error")[r] == e[-1]
+        assert flat(ds, "min_separation")[r] == sep.min()
         assert flat(ds, "peak_shape_error")[r] == pytest.approx(shape.max(), rel=1e-9)
         assert flat(ds, "final_shape_error")[r] == pytest.approx(shape[-1], rel=1e-9)
         w = res.t >= 0.4 - 0.4  # the window covers the whole 0.4 s run
@@ -190,3 +191,22 @@ def test_a_continuous_batch_takes_the_simd_path_with_the_general_loops_summaries
     assert set(fast.data_vars) == set(general.data_vars)
     for name in general.data_vars:
         np.testing.assert_array_equal(flat(fast, name), flat(general, name), err_msg=name)
+
+
+@pytest.mark.parametrize("base", ["thesis-4.3-single", "thesis-4.3-line5-path"])
+def test_summaries_do_not_depend_on_the_batch_size(base):
+    # the runs are the same whatever batch they are in (uncoupled, or a coupled line of five whose
+    # K̃ is factored with the other runs'); so must be every summary, the RMS over the window too
+    # (its sum of squares used to be numpy's sum over the chunk's samples, pairwise for a batch of
+    # one run and one by one for more: 1 ulp apart)
+    def sweep(batch):
+        spec = {
+            "name": "b", "base": base, "set": ["integration.duration=2.0"], "batch_runs": batch,
+            "summary": {"window": 2.0, "every": 10, "epsilon": {"tracking": 0.01}},
+            "axis": [{"field": "agents.0.gains.k_rho", "grid": [0.6, 1.4, 8]}],
+        }  # fmt: skip
+        return run_sweep(spec, None, workers=0, quiet=True)[1]
+
+    one, eight = sweep(1), sweep(8)
+    for v in one.data_vars:
+        assert np.array_equal(one[v].values, eight[v].values, equal_nan=True), v

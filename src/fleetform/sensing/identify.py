@@ -1,12 +1,17 @@
-"""Which agent is which: the thesis's nearest-previous-position rule (A.1.1, Fig. A.2) and a robust
-multi-target tracker, plus the crossing study that compares them.
+"""Which agent is which: the thesis's rule (A.1.1, Fig. A.2), the nearest-previous-position rule for
+every detection, and a robust multi-target tracker, plus the crossing study that compares them.
 
 Thesis rule (A.1.1): "when not all LEDs are located the new locations of the quadrotor UAVs are provided
-with the same ID numbers as the closest quadrotor in the previous time step". Each detection independently
-takes the ID of the nearest previous position; nothing stops two detections from taking the same ID, and
-when two agents pass closer than the distance they fly between frames the IDs swap (the red vectors of
-Fig. A.2). The thesis argues that at 5 Hz and 5 m/s one step is under 1 m, less than the spacing of the
-agents; the study below measures what happens when that assumption fails.
+with the same ID numbers as the closest quadrotor in the previous time step". A complete marker keeps
+the ID the camera read; an incomplete one (no ID) takes the ID of the nearest previous position
+(``NearestRule(..., trust_marker_ids=True)``, ``identify = "thesis"``). The nearest rule
+(``trust_marker_ids=False``, ``identify = "nearest"``, the reading of the issue that specified the
+study) gives every detection the ID of the nearest previous position, read IDs or not. In both,
+nothing stops two detections from taking the same ID, and when two agents pass closer than the
+distance they fly between frames the distance-given IDs swap (the red vectors of Fig. A.2). The thesis
+argues that at 5 Hz and 5 m/s one step is under 1 m, less than the spacing of the agents; the study
+below measures what happens when that assumption fails. Under the thesis rule a complete marker read
+later gives the right ID back (unless the camera misreads it: ``wrong_id_prob``).
 
 Robust tracker: per track (one per agent, track index = agent ID) a constant-velocity Kalman filter,
 state x = (p, v) ∈ R⁶ in NED, white-noise acceleration of PSD q (m²/s³):
@@ -26,10 +31,12 @@ give the Δ of the prediction, so jittered frame ages and dropped frames are han
 
 Interface (final)
 -----------------
-``nearest_previous(previous (n, 3), positions (m, 3)) -> (m,)`` the thesis rule for one frame.
+``nearest_previous(previous (n, 3), positions (m, 3)) -> (m,)`` the nearest previous position's ID for
+each detection of one frame.
 
 ``NearestRule(initial_positions (n, 3), trust_marker_ids=False)`` — ``assign(detections) -> Detections``
-(ids replaced, frames processed in capture order), ``.previous`` (n, 3).
+(ids replaced, frames processed in capture order), ``.previous`` (n, 3); ``trust_marker_ids=True``: the
+thesis rule (read IDs kept), else the nearest rule.
 
 ``TrackerConfig(accel_psd=4.0, noise_std=0.01, gate_prob=0.999, init_pos_std=0.05, init_vel_std=1.0,
 lost_after_s=1.0)`` — frozen, validated (``ParameterError`` naming ``tracker.<field>``).
@@ -40,7 +47,8 @@ Detections`` (ids replaced; −1: outside every gate), ``predict(t) -> (p (n, 3)
 
 ``crossing_pair(speed=2.0, miss_distance=0.3, duration=4.0, dt=0.005, altitude=-1.0) -> (t (k,), rho (k, 2,
 3))`` two agents flying head-on past each other; ``crossing_study(t, rho, runs=200, seed=0, camera=None,
-tracker=None) -> CrossingStudy`` (per run and rule: swap events, mislabelled rows, runs ending swapped).
+tracker=None) -> CrossingStudy`` (per run and rule — nearest, thesis, robust — swap events, mislabelled
+rows, runs ending swapped).
 """
 
 from __future__ import annotations
@@ -80,7 +88,7 @@ def _positions(name: str, a, n: int | None = None) -> np.ndarray:
 # thesis rule (A.1.1)
 # --------------------------------------------------------------------------------------------------
 def nearest_previous(previous, positions) -> np.ndarray:
-    """A.1.1, Fig. A.2: the ID of the nearest previous position for each detection (m,).
+    """Fig. A.2: the ID of the nearest previous position for each detection (m,).
 
     previous (n, 3), positions (m, 3), m NED. Each detection is decided on its own."""
     d2 = ((np.asarray(positions)[:, None, :] - np.asarray(previous)[None, :, :]) ** 2).sum(axis=-1)
@@ -88,10 +96,11 @@ def nearest_previous(previous, positions) -> np.ndarray:
 
 
 class NearestRule:
-    """The thesis rule with its memory of the previous positions (n, 3).
+    """The nearest-previous-position rule with its memory of the previous positions (n, 3).
 
     trust_marker_ids: keep the ID the camera read when the marker was complete (id ≥ 0), as the thesis
-    does (the rule is only for incomplete markers); off (default), every detection goes by distance."""
+    does (A.1.1: the distance is only for incomplete markers); off (default: the nearest rule), every
+    detection goes by distance."""
 
     def __init__(self, initial_positions, trust_marker_ids: bool = False):
         self.previous = _positions("initial_positions", initial_positions)
@@ -277,11 +286,14 @@ class CrossingStudy:
     wrong_robust: np.ndarray
     ends_swapped_nearest: np.ndarray
     ends_swapped_robust: np.ndarray
+    swaps_thesis: np.ndarray
+    wrong_thesis: np.ndarray
+    ends_swapped_thesis: np.ndarray
 
     def summary(self) -> str:
         """One line per rule with the totals."""
         lines = []
-        for rule in ("nearest", "robust"):
+        for rule in ("nearest", "thesis", "robust"):
             sw = getattr(self, f"swaps_{rule}")
             lines.append(
                 f"{rule:8s} swaps {int(sw.sum()):5d} in {int((sw > 0).sum()):4d}/{self.runs} runs, "
@@ -311,12 +323,12 @@ def score_labels(frames: list[Detections], n: int) -> tuple[int, float, bool]:
 
 def crossing_study(t, rho, runs: int = 200, seed: int = 0, camera: LocalizationConfig | None = None,
                    tracker: TrackerConfig | None = None) -> CrossingStudy:  # fmt: skip
-    """ID swaps of the thesis rule and of the robust tracker on the trajectories ``rho`` (k, n, 3) m NED
+    """ID swaps of the nearest rule, the thesis rule and the robust tracker on the trajectories ``rho`` (k, n, 3) m NED
     sampled at ``t`` (k,) s (any kinematic trajectories, e.g. a scenario's references), over ``runs``
     seeded camera realisations (run r uses ``numpy.random.default_rng([seed, r])``).
 
     camera: default the thesis camera without yaw (5 Hz, A.3 delays, 1 cm); tracker: default
-    TrackerConfig with the camera's noise. Both rules start from the true positions at t[0] and see the
+    TrackerConfig with the camera's noise. The rules start from the true positions at t[0] and see the
     same detections; the camera is sampled by linear interpolation of ``rho``."""
     t = np.asarray(t, dtype=float)
     rho = np.asarray(rho, dtype=float)
@@ -330,7 +342,7 @@ def crossing_study(t, rho, runs: int = 200, seed: int = 0, camera: LocalizationC
     tracker = tracker or TrackerConfig(noise_std=max(max(camera.noise_std), 1e-6))
     n = rho.shape[1]
     flat = rho.reshape(t.size, -1)
-    out = {k: np.zeros(runs) for k in ("sn", "sr", "wn", "wr", "en", "er")}
+    out = {k: np.zeros(runs) for k in ("sn", "sr", "wn", "wr", "en", "er", "st", "wt", "et")}
     for r in range(int(runs)):
         cam = Camera(camera, n, np.random.default_rng([seed, r]))
         frames = []
@@ -338,10 +350,14 @@ def crossing_study(t, rho, runs: int = 200, seed: int = 0, camera: LocalizationC
             pos = np.array([np.interp(tc, t, flat[:, k]) for k in range(flat.shape[1])]).reshape(n, 3)
             frames.append(cam.observe(tc, pos, np.zeros(n)))
         near = NearestRule(rho[0])
+        thesis = NearestRule(rho[0], trust_marker_ids=True)
         track = Tracker(tracker, rho[0], t0=t[0])
         s, w, e = score_labels([near.assign(f) for f in frames], n)
         out["sn"][r], out["wn"][r], out["en"][r] = s, w, e
+        s, w, e = score_labels([thesis.assign(f) for f in frames], n)
+        out["st"][r], out["wt"][r], out["et"][r] = s, w, e
         s, w, e = score_labels([track.assign(f) for f in frames], n)
         out["sr"][r], out["wr"][r], out["er"][r] = s, w, e
     return CrossingStudy(int(runs), out["sn"].astype(int), out["sr"].astype(int), out["wn"], out["wr"],
-                         out["en"].astype(bool), out["er"].astype(bool))  # fmt: skip
+                         out["en"].astype(bool), out["er"].astype(bool), out["st"].astype(int), out["wt"],
+                         out["et"].astype(bool))  # fmt: skip

@@ -17,8 +17,8 @@ A scenario with ``sensing`` set (:class:`SensingConfig`) runs here instead of th
 3. the plant (:func:`fleetform.sim.plant.step_plant`) in steps of the IMU period; at every IMU instant the
    IMU samples the true specific force and rate, the observer propagates, the camera frames captured
    in the interval are taken from the true state (interpolated to the capture time), queued, and the
-   ones that have arrived are identified (``identify``: the ``marker`` IDs as read, the thesis's ``nearest`` rule or
-   the ``tracker``) and given to the estimator.
+   ones that have arrived are identified (``identify``: the ``marker`` IDs as read, the ``nearest``
+   rule, the ``thesis`` rule (A.1.1) or the ``tracker``) and given to the estimator.
 
 An agent whose last applied detection is older than ``track_timeout_s`` stops the run with the fault
 FAULT_TRACK_LOST (time, agent, cause); a controller fault stops it likewise; the partial result is kept.
@@ -117,8 +117,8 @@ def _identifier(cfg: SensingConfig, X0: np.ndarray):
     from ..sensing import identify as idm
 
     rho0 = X0[:, L.RHO : L.RHO + 3].copy()
-    if cfg.identify == "nearest":
-        rule = idm.NearestRule(rho0)
+    if cfg.identify in ("nearest", "thesis"):
+        rule = idm.NearestRule(rho0, trust_marker_ids=cfg.identify == "thesis")
         return lambda det, t: rule.assign(det)
     tracker = idm.Tracker(idm.TrackerConfig(), rho0)
     return lambda det, t: tracker.assign(det)

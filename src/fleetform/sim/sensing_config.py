@@ -14,14 +14,15 @@ from ..sensing.localization import LocalizationConfig, check_delay
 __all__ = ["ESTIMATORS", "IDENTIFY", "SensingConfig"]
 
 ESTIMATORS = ("truth", "latest", "observer")
-IDENTIFY = ("marker", "nearest", "tracker")
+IDENTIFY = ("marker", "nearest", "thesis", "tracker")
 
 
 @dataclass(frozen=True)
 class SensingConfig:
     """What the controller sees. control_rate_hz (Hz, default 100: thesis A.2); localization, imu: the
     sensor models (:mod:`fleetform.sensing`); estimator ``latest`` | ``observer`` | ``truth``; observer:
-    an ObserverConfig (None: matched to the sensors); identify ``marker`` (the IDs the camera read) | ``nearest`` | ``tracker``;
+    an ObserverConfig (None: matched to the sensors); identify ``marker`` (the IDs the camera read) | ``nearest`` (every detection by distance) |
+    ``thesis`` (A.1.1: read IDs kept, incomplete markers by distance) | ``tracker``;
     track_timeout_s: an agent without an applied detection for longer stops the run; seed: of the
     sensors' numpy Generator."""
 

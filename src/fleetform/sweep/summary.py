@@ -172,7 +172,10 @@ class Accumulator:
         for k, v in values.items():
             self.peak[k][ids] = np.fmax(self.peak[k][ids], v.max(axis=0))
             self.final[k][ids] = v[-1]
-            self.square[k][ids] += np.sum(v[w] ** 2, axis=0)
+            sq = self.square[k][ids]
+            for row in v[w]:  # one sample after the other: the same sum however the steps are chunked
+                sq += row * row
+            self.square[k][ids] = sq
         self.in_window[ids] += int(w.sum())
         self.min_thrust[ids] = np.fmin(
             self.min_thrust[ids], np.minimum.reduceat(U[:, :, L.U_F], starts, axis=1).min(axis=0)
