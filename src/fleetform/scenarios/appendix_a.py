@@ -123,12 +123,12 @@ def appendix_a_crossing(duration: float = 6.0) -> Scenario:
         agents=tuple(agents), formation=Formation(min_separation=0.2), coupling=Coupling(),
         integration=Integration(dt=DT, duration=duration, record_every=1), sensing=sensing,
         name="appendix-a-crossing",
-        description="two vehicles crossing head-on at 2 m/s each, 0.3 m apart, markers incomplete 30 % of the time, thesis ID rule",
+        description="two vehicles crossing head-on at 2 m/s each, 0.3 m apart, markers incomplete 30 % of the time, every ID by distance (the nearest rule)",
     )  # fmt: skip
 
 
 def crossing_study(runs: int = 200, seed: int = 0, scenario: Scenario | None = None):
-    """ID swaps of the thesis rule and of the robust tracker on the references of ``scenario`` (default
+    """ID swaps of the nearest rule, the thesis rule and the robust tracker on the references of ``scenario`` (default
     ``appendix-a-crossing``) seen by its camera (``sensing.localization``) over ``runs`` seeded camera
     realisations: the kinematic study of :func:`fleetform.sensing.identify.crossing_study`."""
     from ..sensing.identify import crossing_study as study
@@ -142,7 +142,7 @@ def crossing_study(runs: int = 200, seed: int = 0, scenario: Scenario | None = N
 
 @dataclasses.dataclass(frozen=True)
 class ClosedLoopCrossing:
-    """Per rule (``nearest``, ``tracker``) and run (runs,): ``swaps`` the ID-swap events of the rows the
+    """Per rule (``nearest``, ``thesis``, ``tracker``) and run (runs,): ``swaps`` the ID-swap events of the rows the
     rule labelled, ``wrong`` the fraction of rows labelled with another agent's ID, ``ends_swapped``
     whether the last frame is wrong, ``faulted`` whether the run stopped with a fault."""
 
@@ -162,7 +162,7 @@ class ClosedLoopCrossing:
 
 
 def crossing_closed_loop(runs: int = 200, seed: int = 0, scenario: Scenario | None = None,
-                         rules: tuple[str, ...] = ("nearest", "tracker")) -> ClosedLoopCrossing:  # fmt: skip
+                         rules: tuple[str, ...] = ("nearest", "thesis", "tracker")) -> ClosedLoopCrossing:  # fmt: skip
     """The crossing flown: ``runs`` measured runs of ``scenario`` (default ``appendix-a-crossing``) per
     identification rule, run r with ``sensing.seed = seed + r`` (the same sensor draws for every rule),
     the controllers acting on the observer fed by the rule's labels. Counts the rule's ID swaps on the
@@ -199,5 +199,5 @@ SCENARIOS = {
     "appendix-a-pair-observer": (lambda: appendix_a_pair("observer"), "thesis pair with the Appendix A camera, IMU and the delay-compensated observer (5.2)"),
     "appendix-a-saturation-clip": (lambda: appendix_a_saturation("clip"), "motors saturating after a large initial error, each motor clipped (A.3)"),
     "appendix-a-saturation-keep-torque": (lambda: appendix_a_saturation("keep-torque"), "motors saturating after a large initial error, thrust lowered to keep the torque (5.2)"),
-    "appendix-a-crossing": (appendix_a_crossing, "two vehicles crossing close at speed, incomplete markers, the thesis ID rule (A.1.1)"),
+    "appendix-a-crossing": (appendix_a_crossing, "two vehicles crossing close at speed, incomplete markers, every detection's ID by distance (the nearest rule)"),
 }  # fmt: skip
