@@ -203,9 +203,16 @@ class Station:
 
     def fly(self, now_start: bool, record_path, status: bool) -> int:
         self.handshake()
-        start = wait_start(
-            now_start, lambda: (self._take(self.end.poll(), time.monotonic()), self.announce())
-        )
+        announced = [-1.0]
+
+        def idle():  # about every 0.1 s until the start: take messages, announce at 4 Hz
+            now = time.monotonic()
+            self._take(self.end.poll(), now)
+            if now - announced[0] >= 0.25:
+                self.announce()
+                announced[0] = now
+
+        start = wait_start(now_start, idle)
         self.heard = {v: max(start, h) for v, h in self.heard.items()}  # silence counts from the start
         self.start = start
         duration = self.sc.integration.duration

@@ -17,9 +17,9 @@ as in the thesis and PX4; docs/station.md has the table).
 - station → vehicle at the control rate, ``split`` mode: SET_ATTITUDE_TARGET (``time_boot_ms`` =
   flight time of the state, type_mask 0, q = R_D = R_r R_d body→inertial (w, x, y, z), body rates
   = ω_D (rad/s, in the desired frame), thrust = f / f_full) and, for ω̇_D (no field of the common
-  dialect carries it), DEBUG_VECT named ``omega_dot_D`` (``time_usec`` = the same instant, x, y,
-  z = ω̇_D in rad/s², desired frame); the vehicle pairs them by instant and uses ω̇_D = 0 for a
-  setpoint whose DEBUG_VECT was lost.
+  dialect carries it), DEBUG_VECT named ``omega_dotD`` (:data:`OMEGA_DOT_NAME`; ``time_usec`` =
+  the same instant, x, y, z = ω̇_D in rad/s², desired frame); the vehicle pairs them by instant
+  and keeps the previous ω̇_D for a setpoint whose DEBUG_VECT was lost (docs/station.md).
 MAVLink carries float32: positions lose nothing above 1 µm at the scales flown.
 """
 
