@@ -261,3 +261,16 @@ def test_exact_feed_forward_separates_the_loops_without_lag(wn, k_rho, K_nu):
     rho = attitude_margin(J, k, d, 0.0, T, k_rho=k_rho, K_nu=K_nu)["rho"]
     slowest = max(np.roots([1.0, K_nu, k_rho]).real.max(), np.roots([J, d, k]).real.max())
     assert np.log(rho) / T == pytest.approx(slowest, rel=1e-4)
+
+
+def test_a_measured_run_is_checked_at_its_own_control_period():
+    """With [sensing] the controller is held for 1/control_rate_hz (sim/measured.py), not for
+    integration.dt · hold: the hardware check linearises at that period. The saturation study's
+    vehicle is stable at the 1.25 ms of its plain run and unstable at 20 Hz."""
+    from fleetform.scenarios.appendix_a import appendix_a_pair
+
+    sc = appendix_a_saturation("clip")
+    assert not check(sc)["warnings"]
+    slow = dataclasses.replace(appendix_a_pair("observer").sensing, control_rate_hz=20.0)
+    warn = check(dataclasses.replace(sc, sensing=slow))["warnings"]
+    assert warn and all("the control period 0.05 s" in w for w in warn), warn

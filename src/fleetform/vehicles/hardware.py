@@ -288,6 +288,9 @@ def hardware_analysis(scenario) -> dict:
     margins: dict = {}
     integ = scenario.integration
     T = integ.dt * integ.hold if integ.control == "zoh" else integ.dt
+    sensing = getattr(scenario, "sensing", None)
+    if sensing is not None:  # a measured run holds the controller for its own period (sim/measured.py)
+        T = 1.0 / sensing.control_rate_hz
     for a in scenario.agents:
         hw = a.hardware
         if hw is None:
