@@ -156,6 +156,31 @@ def test_non_finite_state_raises():
         ctl.update(0.0, bad)
 
 
+@pytest.mark.parametrize("field", ["rho", "nu", "omega"])
+def test_a_non_finite_estimate_is_a_non_finite_fault_not_a_thrust_fault(field):
+    """A NaN position (an estimate gone bad) made f NaN, and the fault was reported as the thrust's
+    (an audit finding): the state is checked first, and the compiled sweep tests finiteness first."""
+    ctl, st = _above(0.1, 1.0)
+    v = np.array(getattr(st, field), copy=True)
+    v[0, 1] = np.nan
+    with pytest.raises(errors.NonFiniteFault) as info:
+        ctl.update(0.5, dataclasses.replace(st, **{field: v}))
+    assert info.value.code == L.FAULT_NAN and info.value.agent == "a"
+    # the compiled fault test alone (the state check bypassed): NaN thrust is FAULT_NAN
+    from fleetform.control.quadrotor import agent_fault
+
+    assert agent_fault(np.nan, 1e-6, 0.0, (0.0, 0.0, 0.0), 1e3, (0.0, 0.0, 0.0)) == L.FAULT_NAN
+    assert agent_fault(0.0, 1e-6, 0.0, (0.0, 0.0, 0.0), 1e3, (0.0, 0.0, 0.0)) == L.FAULT_THRUST
+
+
+def test_a_non_finite_time_or_an_attitude_that_is_not_a_rotation_is_refused():
+    ctl, st = _above(0.1, 1.0)
+    with pytest.raises(errors.ParameterError, match=r"^t: must be finite, got nan"):
+        ctl.update(float("nan"), st)
+    with pytest.raises(errors.ParameterError, match=r"^state.R of agent 'a': not a rotation matrix"):
+        ctl.update(0.0, dataclasses.replace(st, R=2.0 * np.eye(3)[None]))
+
+
 def test_infeasible_reference_raises():
     """A formation accelerating downward faster than g (NED): f_r ≤ 0."""
     form = Formation(rho_f=sig.polynomial([[0, 0, 0], [0, 0, 0], [0, 0, 6.0]]))

@@ -327,11 +327,33 @@ class Controller:
             if Xs.shape[1] < min(self.nx, L.NX_ROBUST):  # rows without the integrator columns
                 self._advance_integrators(t)
             X[:, : min(self.nx, Xs.shape[1])] = Xs[:, : self.nx]
+        self._check_state(t, X)
         code, agent = self.evaluate(t, X, reference)
         self._t_last = float(t)
         if code != 0:
             raise fault_error(code, self.names[agent] if agent >= 0 else None, t)
         return self.commands()
+
+    def _check_state(self, t, X) -> None:
+        """Refuse a non-finite time (ParameterError), stop on a non-finite state (NonFiniteFault
+        naming the first such agent: an estimate gone bad is a fault of the run, not a thrust or
+        divergence fault) and refuse attitudes that are not rotations (‖RᵀR − I‖ or |det R − 1|
+        above 1e-6: the controller's formulas assume R ∈ SO(3))."""
+        if not np.isfinite(t):
+            raise ParameterError(f"t: must be finite, got {t!r}")
+        bad = ~np.isfinite(X[:, : L.NX]).all(axis=1)
+        if bad.any():
+            raise fault_error(L.FAULT_NAN, self.names[int(np.argmax(bad))], t)
+        R = X[:, L.ROT : L.ROT + 9].reshape(-1, 3, 3)
+        off = np.linalg.norm(np.swapaxes(R, 1, 2) @ R - np.eye(3), axis=(1, 2)) + np.abs(
+            np.linalg.det(R) - 1.0
+        )
+        if off.max() > 1e-6:
+            i = int(np.argmax(off))
+            raise ParameterError(
+                f"state.R of agent '{self.names[i]}': not a rotation matrix (‖RᵀR − I‖ + |det R − 1| = "
+                f"{off[i]:.3g} > 1e-6), got {R[i].tolist()}"
+            )
 
     def _advance_integrators(self, t: float) -> None:
         """Advance the integral action's ξ (X_XI, control/integral.py) from the last evaluation to

@@ -143,16 +143,19 @@ def desired_direction(R_r, om_r, omd_r, h, hd, hdd):
 
 @njit(inline="always")
 def agent_fault(f, fmin, fd3, rho_e, emax, tau):
-    """The final sweep's fault code: thrust f ≤ f_min, f_d3 near −1, ‖ρ_e‖ ≥ e_max, or a
-    non-finite f or τ (in that order of precedence)."""
+    """The final sweep's fault code: a non-finite f, thrust f ≤ f_min, f_d3 near −1, ‖ρ_e‖ ≥ e_max,
+    or a non-finite τ (in that order of precedence: a non-finite state makes f NaN, which is not a
+    thrust fault; f_d3 → −1 makes τ non-finite, which is that singularity's)."""
     code = L.FAULT_NONE
-    if not (f > fmin):
+    if not math.isfinite(f):
+        code = L.FAULT_NAN
+    elif not (f > fmin):
         code = L.FAULT_THRUST
     elif 1.0 + fd3 < FD3_EPS:
         code = L.FAULT_FD3
     elif not (norm(rho_e) < emax):
         code = L.FAULT_DIVERGED
-    elif not (math.isfinite(f) and math.isfinite(tau[0] + tau[1] + tau[2])):
+    elif not math.isfinite(tau[0] + tau[1] + tau[2]):
         code = L.FAULT_NAN
     return code
 
