@@ -101,6 +101,7 @@ def test_command_blackout_one_vehicle_holds_then_lands(tmp_path):
 def test_station_sigkill_all_vehicles_land(tmp_path):
     sc = _scenario(6.0, free_base(2))
     code, res, stats = _flight(tmp_path, sc, kills=[("station", 1.0)])
+    assert code == 0  # a requested kill is no failure
     for nm in sc.names:
         modes = [m for _, m in _events(stats, nm)]
         assert modes[-3:] == ["hold", "land", "landed"], (nm, modes)
@@ -111,10 +112,105 @@ def test_vehicle_sigkill_marked_lost_others_continue(tmp_path):
     t_k = 1.0
     sc = _scenario(3.0, free_base(2))
     code, res, stats = _flight(tmp_path, sc, kills=[("uav2", t_k)])
+    assert code == 0  # a requested kill is no failure
     lost = stats["station"]["lost"]
     assert set(lost) == {"uav2"} and t_k < lost["uav2"] <= t_k + sc.network.lost_after + 0.1
     assert _events(stats, "uav1") == []
     assert stats["vehicles"]["uav1"]["samples"] == len(res.t)
+
+
+# --- a child that fails mid-flight, unrequested: exit 1, one line naming it, the result written --
+
+
+def _child_pid(parent: int, *argv: str) -> int | None:
+    """The pid of ``parent``'s child started as ``fleetform ARGV...`` (fly's children run
+    ``python -c MAIN ARGV...``), or None."""
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline") as fh:
+                cmd = fh.read().split("\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == parent and cmd[3 : 3 + len(argv)] == list(argv):
+            return int(d)
+    return None
+
+
+def _mid_flight(out, v: int, deadline: float) -> None:
+    """Wait until vehicle ``v`` has flushed its first record (about 0.7 s into the flight)."""
+    while not (out / "records" / f"vehicle-{v}.npz").exists():
+        assert time.monotonic() < deadline, "the flight did not start"
+        time.sleep(0.05)
+    time.sleep(0.3)
+
+
+def test_vehicle_killed_unrequested_fails_the_flight(tmp_path):
+    """A vehicle that dies mid-flight unrequested (SIGKILL from outside, not ``--kill``): fly
+    exits 1 with one line naming it and what was written (the result, its state held from its
+    record's end). It used to exit 0 and print "wrote …": only the station's exit was looked at."""
+    sc = _scenario(3.0, free_base(2))
+    path = save(sc, tmp_path / "pair.toml")
+    out = tmp_path / "flight"
+    p = subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "fly", str(path), "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)  # fmt: skip
+    try:
+        assert p.stderr.readline().startswith("flying "), p.stderr.read()
+        _mid_flight(out, 2, time.monotonic() + 60)
+        pid = _child_pid(p.pid, "vehicle", "--id", "2")
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        stdout, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 1, (stdout, err)
+    assert stdout == ""  # no "wrote …" as for a good flight
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and re.fullmatch(
+        rf"error: vehicle 2 \(uav2\): killed by SIGKILL \(not requested\); wrote {out}/result.nc and "
+        rf"{out}/flight.json \(result.nc: uav2's recorded states to t = [0-9.]+ s, the last one held after\)",
+        lines[0],
+    ), err
+    stats = json.loads((out / "flight.json").read_text())
+    res = SimResult.from_netcdf(out / "result.nc")
+    assert 0 < stats["vehicles"]["uav2"]["samples"] < len(res.t)
+    assert "uav2" in stats["station"]["lost"] and _events(stats, "uav1") == []
+
+
+def test_vehicle_hung_at_the_deadline_fails_the_flight(tmp_path, monkeypatch, capsys):
+    """A vehicle stopped mid-flight (SIGSTOP: hung) is still running at the deadline: fly stops
+    it (SIGKILL after the SIGTERM grace) and returns 1 with one line naming it; the result is
+    written. It used to count as a success."""
+    import threading
+
+    monkeypatch.setattr(fly_mod, "DEADLINE_GRACE", 3.0)  # instead of 30 s after the flight's end
+    sc = _scenario(3.0, free_base(2))
+    out = tmp_path / "flight"
+    got = []
+    th = threading.Thread(target=lambda: got.append(fly_mod.fly(sc, out)))
+    th.start()
+    try:
+        _mid_flight(out, 1, time.monotonic() + 60)
+        pid = _child_pid(os.getpid(), "vehicle", "--id", "1")
+        assert pid is not None
+        os.kill(pid, signal.SIGSTOP)
+    finally:
+        th.join(120)
+    assert got == [1]
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "error: vehicle 1 (uav1): still running at the deadline (3 s + 3 s after the start), "
+        f"stopped; wrote {out}/result.nc and {out}/flight.json"
+    ), lines
+    stats = json.loads((out / "flight.json").read_text())
+    assert (out / "result.nc").exists() and "uav1" in stats["station"]["lost"]
+    _assert_no_children()
 
 
 # --- bad input: one line, non-zero exit, nothing left running -------------------------------------

@@ -38,7 +38,9 @@ def handler(args: argparse.Namespace) -> int:
         except ValueError:
             raise ParameterError(f"fly --kill: expected WHO@SECONDS, got {k!r}") from None
     code = fly(sc, args.out, keys=args.keys, kills=kills, announce=True)
-    if code in (0, 1):
+    # code 1: fly printed one "error:" line per failed child, saying what was written (nothing,
+    # when a child failed at its start); no "wrote" line, as for a good flight
+    if code == 0:
         print(f"wrote {args.out}/result.nc and {args.out}/flight.json")
     elif code == 130:
         print(f"error: interrupted; the vehicles landed; wrote {args.out}/result.nc and {args.out}/flight.json",

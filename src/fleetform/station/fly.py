@@ -10,6 +10,13 @@ holds the vehicles' true states at the control instants and the commands they ap
 reference and diagnostics are re-evaluated from those states by the same compiled controller.
 DIR/flight.json holds the link and timing statistics (no key material).
 
+Exit code (:func:`fly`): 0 when every child ended by itself with 0, or was stopped on request
+(``kills``, the SIGTERM with which ``fly`` stops what runs after Ctrl-C). A child that exited
+non-zero or died of a signal unrequested, or that still ran :data:`DEADLINE_GRACE` s after the
+flight's end (stopped then: SIGTERM, SIGKILL after 2 s), makes it 1, with one ``error:`` line per
+such child on stderr naming it, its exit status and what was written: the result is written all
+the same (a vehicle's state held from its record's end on).
+
 ``kills`` (testing aid): ``[("station", 1.0), ("uav2", 2.0)]`` SIGKILLs a process at that flight time.
 """
 
@@ -71,9 +78,11 @@ def _sigint_deferred():
 
 
 class _Child:
-    def __init__(self, name: str, argv: list[str], log: Path):
+    def __init__(self, name: str, argv: list[str], log: Path, what: str):
         self.name = name
+        self.what = what  # how an error line names it: "vehicle 2 (uav2)", "station", ...
         self.started = False  # sent its start instant
+        self.requested = False  # killed on request (``kills``) or stopped by fly (SIGTERM)
         self.log = log
         self.logf = open(log, "wb")
         with _sigint_deferred():
@@ -113,6 +122,7 @@ class _Child:
 
     def stop(self, grace: float = 2.0) -> None:
         if self.proc.poll() is None:
+            self.requested = True
             self.proc.send_signal(signal.SIGTERM)
             try:
                 self.proc.wait(grace)
@@ -131,8 +141,10 @@ class _ChildFailed(Exception):
 def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, status: bool = False,
         announce: bool = False) -> int:  # fmt: skip
     """Fly ``scenario`` (validated) with its processes; writes DIR/result.nc and DIR/flight.json.
-    Returns the exit code (0 ok, 1 a failure during the flight, 2 bad input at the start, 130
-    Ctrl-C: everyone landed, the result written). Ctrl-C before the start instant was sent stops
+    Returns the exit code (0 ok, 1 a failure during the flight: a child that failed at its start,
+    or one that exited non-zero, died of a signal unrequested or still ran at the deadline, each
+    named in an ``error:`` line on stderr, which says what was written; 2 bad input at the start;
+    130 Ctrl-C: everyone landed, the result written). Ctrl-C before the start instant was sent stops
     every child at once and raises KeyboardInterrupt(:data:`INTERRUPTED_BEFORE_START`), nothing
     written (the command line prints it as its one line and exits 130). ``announce``: one line
     on stderr at the start."""
@@ -194,6 +206,7 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         )
     hub = RelayHub(relays, t0=math.inf)  # before the start (hub.t0 below) no blackout window applies
     children: dict[str, _Child] = {}
+    hung: set[str] = set()
     common = ["--keys", str(keys_dir), "--state", str(state)]
     code = 0
     try:
@@ -201,17 +214,19 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         for v, nm in zip(vids, names, strict=True):
             argv = ["vehicle", "--id", str(v), str(scen), *common, "--to-port", str(up_port[v]),
                     "--record", str(out / "records" / f"vehicle-{v}.npz")]  # fmt: skip
-            children[nm] = _Child(nm, argv, out / "logs" / f"vehicle-{v}.log")
+            children[nm] = _Child(nm, argv, out / "logs" / f"vehicle-{v}.log", f"vehicle {v} ({nm})")
         for nm in names:
             children[nm].wait_ready(ready_timeout)
         if scenario.sensing is not None:
             argv = ["locate", str(scen), *common, "--to-port", str(loc_port),
                     "--record", str(out / "records" / "locate.npz")]  # fmt: skip
-            children["locate"] = _Child("locate", argv, out / "logs" / "locate.log")
+            children["locate"] = _Child(
+                "locate", argv, out / "logs" / "locate.log", "localization source (locate)"
+            )
             children["locate"].wait_ready(ready_timeout)
         argv = ["station", str(scen), *common, "--record", str(out / "records" / "station.npz")]
         argv += [x for v in vids for x in ("--down-port", f"{v}={down_port[v]}")]
-        children["station"] = _Child("station", argv, out / "logs" / "station.log")
+        children["station"] = _Child("station", argv, out / "logs" / "station.log", "station")
         children["station"].wait_ready(ready_timeout)
         t0 = time.monotonic() + 0.3
         hub.t0 = t0
@@ -221,17 +236,16 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
             print(f"flying {scenario.name or 'the scenario'}: {len(names)} vehicles, {net.mode} mode, "
                   f"{scenario.integration.duration:g} s (Ctrl-C lands everyone)", file=sys.stderr, flush=True)  # fmt: skip
         pending = sorted(kills, key=lambda x: x[1])
-        deadline = t0 + scenario.integration.duration + 30.0
+        deadline = t0 + scenario.integration.duration + DEADLINE_GRACE
         while time.monotonic() < deadline and any(c.proc.poll() is None for c in children.values()):
             while pending and time.monotonic() >= t0 + pending[0][1]:
                 who, _ = pending.pop(0)
                 if children[who].proc.poll() is None:
+                    children[who].requested = True
                     children[who].proc.kill()
             time.sleep(0.02)
-        st = children["station"].proc.poll()
-        if st not in (0, None, -signal.SIGKILL):
-            code = 1
-            print(f"error: station: {children['station'].last_error()}", file=sys.stderr)
+        # still running at the deadline (hung, stopped): a failure; stopped below, by ``finally``
+        hung = {c.name for c in children.values() if c.proc.poll() is None}
     except KeyboardInterrupt:
         if not any(c.started for c in children.values()):
             # Ctrl-C before the start: nothing flew, so nothing lands and no result exists; the
@@ -249,8 +263,53 @@ def fly(scenario, out, *, keys=None, kills=(), ready_timeout: float = 300.0, sta
         for c in children.values():
             c.stop()
         hub.close()
-    _write_result(scenario, out, T, hub.stats(), kills)
-    return code
+    failed = {}
+    for c in children.values():
+        status = _failure(c, c.name in hung, scenario.integration.duration)
+        if status is not None:
+            failed[c.name] = status
+    ends, missing = _write_result(scenario, out, T, hub.stats(), kills)
+    for nm in missing:
+        failed[nm] = f"{failed[nm]}, left no record" if nm in failed else "left no record"
+    if missing:
+        (out / "result.nc").unlink(missing_ok=True)  # not one of an earlier flight into DIR
+        wrote = f"wrote {out}/flight.json only (no result.nc: {', '.join(missing)} left no record)"
+    else:
+        wrote = f"wrote {out}/result.nc and {out}/flight.json"
+    for nm, status in failed.items():
+        c = children[nm]
+        if nm in ends and not missing:  # a vehicle whose record ends before the flight's end
+            detail = f" (result.nc: {nm}'s recorded states to t = {ends[nm]:.2f} s, the last one held after)"
+        elif nm == "station" and not (out / "records" / "station.npz").exists():
+            detail = " (flight.json without a station section: the station left no record)"
+        else:
+            detail = ""
+        print(f"error: {c.what}: {status}; {wrote}{detail}", file=sys.stderr, flush=True)
+    return 1 if failed and code == 0 else code
+
+
+#: how long (s) after the flight's end (start instant + duration) ``fly`` waits for its children
+#: to exit by themselves; one still running then is stopped and fails the flight (exit 1)
+DEADLINE_GRACE = 30.0
+
+
+def _failure(c: _Child, hung: bool, duration: float) -> str | None:
+    """Why child ``c`` fails the flight (its exit status, for an error line), or None: it exited
+    0, or was killed or stopped on request."""
+    if hung:
+        return (
+            f"still running at the deadline ({duration:g} s + {DEADLINE_GRACE:g} s after the start), stopped"
+        )
+    rc = c.proc.returncode
+    if rc is None or rc == 0 or c.requested:
+        return None
+    if rc < 0:
+        try:
+            sig = signal.Signals(-rc).name
+        except ValueError:
+            sig = f"signal {-rc}"
+        return f"killed by {sig} (not requested)"
+    return f"exited with code {rc} ({c.last_error()})"
 
 
 #: the one line of a Ctrl-C before the start (``fleetform fly`` exits 130, nothing written)
@@ -285,7 +344,10 @@ def _wait_landed(out: Path, vids, procs, timeout: float) -> None:
         time.sleep(0.25)
 
 
-def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> None:
+def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> tuple[dict, list]:
+    """Write DIR/result.nc and DIR/flight.json. Returns ({name: the flight time (s) its record
+    ends at} for each vehicle whose record ends before the flight's end, [the names of the
+    vehicles that left no record]); with any of the latter, flight.json alone is written."""
     from ..control.controller import Controller
     from ..sim.result import REC_S_COLS, SimResult
 
@@ -295,13 +357,16 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
     t = np.arange(K + 1) * T
     X = np.zeros((K + 1, n, L.NX))
     U = np.zeros((K + 1, n, L.NU_OUT))
-    vehicles = {}
+    vehicles, ends, missing = {}, {}, []
     for v, nm in enumerate(names, start=1):
         path = out / "records" / f"vehicle-{v}.npz"
         if not path.exists():
-            raise ParameterError(f"fly: vehicle {v} ({nm}) left no record (see {out / 'logs'})")
+            missing.append(nm)
+            continue
         r = np.load(path)
         m = min(len(r["t"]), K + 1)
+        if m < K + 1:
+            ends[nm] = float(t[m - 1]) if m else 0.0
         X[:m, v - 1], U[:m, v - 1] = r["X"][:m], r["U"][:m]
         X[m:, v - 1], U[m:, v - 1] = X[m - 1, v - 1], 0.0  # a killed vehicle: its last state
         vehicles[nm] = {
@@ -311,17 +376,18 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
             "counts": dict(zip(r["count_names"].tolist(), r["counts"].tolist(), strict=True)),
             "compiled_in_flight": r["compiled_in_flight"].tolist(),
         }  # fmt: skip
-    ctrl = Controller.from_scenario(scenario)
-    S = np.zeros((K + 1, n, REC_S_COLS.size))
-    A = np.zeros((K + 1, n, L.NA))
-    for k in range(K + 1):
-        ctrl.evaluate(t[k], X[k].copy())
-        S[k] = ctrl._S[:, REC_S_COLS]
-        A[k] = ctrl._A
-    result = SimResult(
-        scenario=scenario, t=t, X=X, U=U, A=A, S=S, P=ctrl.P, fault=None, analysis=ctrl.analysis
-    )
-    result.to_netcdf(out / "result.nc")
+    if not missing:
+        ctrl = Controller.from_scenario(scenario)
+        S = np.zeros((K + 1, n, REC_S_COLS.size))
+        A = np.zeros((K + 1, n, L.NA))
+        for k in range(K + 1):
+            ctrl.evaluate(t[k], X[k].copy())
+            S[k] = ctrl._S[:, REC_S_COLS]
+            A[k] = ctrl._A
+        result = SimResult(
+            scenario=scenario, t=t, X=X, U=U, A=A, S=S, P=ctrl.P, fault=None, analysis=ctrl.analysis
+        )
+        result.to_netcdf(out / "result.nc")
     stats = {
         "control_period_s": T,
         "vehicles": vehicles,
@@ -356,3 +422,4 @@ def _write_result(scenario, out: Path, T: float, relay_stats: dict, kills) -> No
     if lp.exists():
         stats["locate"] = {"sent": int(np.load(lp)["sent"])}
     write_text(out / "flight.json", json.dumps(stats, indent=2) + "\n")
+    return ends, missing
