@@ -2,12 +2,16 @@
 
 A fleet has one link per vehicle (station ↔ vehicle ``N``, file ``vehicle-N.key``, MAVLink
 signing link id ``N``) and one for the localization source (locate → station, ``locate.key``,
-link id :data:`LOCATE_LINK_ID`). ``fleetform keys DIR`` writes them; every process reads only the
-keys of its own links. A key file holds the secret as 64 hexadecimal digits and one newline, mode
-0600 in a directory of mode 0700. A missing key file, one that others may read or write
-(any group/other permission bit, as OpenSSH refuses private keys), or one that is not 32 bytes of
-hex is refused with one :class:`~fleetform.errors.ParameterError` line. Keys never enter scenario
-or result files: results record the key file names only.
+link id :data:`LOCATE_LINK_ID`). ``fleetform keys DIR`` writes them. The station and each vehicle
+read only the keys of their own links; the localization source (``fleetform locate``) reads
+``locate.key`` and also every ``vehicle-N.key``, to check the truth link from the vehicles
+(simulation only), so it holds keys that could sign station → vehicle commands: a known
+deviation, not yet fixed (docs/station.md, "Known deviations"). A key file holds the secret as
+64 hexadecimal digits and one newline, mode 0600 in a directory of mode 0700. A missing key
+file, one that others may read or write (any group/other permission bit, as OpenSSH refuses
+private keys), or one that is not 32 bytes of hex is refused with one
+:class:`~fleetform.errors.ParameterError` line. Keys never enter scenario or result files:
+results record the key file names only.
 """
 
 from __future__ import annotations
