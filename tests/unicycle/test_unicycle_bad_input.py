@@ -136,7 +136,10 @@ def test_bad_gains(changes, needle):
         (Coupling("consensus", (Edge("r1", "r2", 1.0), Edge("r2", "r1", 2.0))), "asymmetric weights"),
         (Coupling("consensus", (Edge("r1", "r2", 1.0), Edge("r2", "r1", 1.0))), "duplicate"),
         (Coupling("magic", ()), "coupling.law: unknown law 'magic'"),
-        (Coupling("thesis", (Edge("r1", "r2", 0.5),)), "K̃_nu = I − L is singular"),  # λ(L) = 1
+        (
+            Coupling("thesis", (Edge("r1", "r2", 0.5),)),
+            "K̃_rho = I − L is singular",
+        ),  # λ(L) = 1 (both K̃; K̃_rho named first)
         (Coupling("thesis", (Edge("r1", "r2", 0.5 + 1e-9),)), "ill-conditioned"),
         (Coupling("thesis", (Edge("r1", "r2", math.nan),)), "must be finite"),
     ],

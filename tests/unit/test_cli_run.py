@@ -154,6 +154,18 @@ def test_override_errors_name_the_key(item, match):
         registry.override(registry.get(NAME), [item])
 
 
+def test_override_reads_a_number_or_its_word():
+    """The unicycle gains' p is a number or "linear" (docs/scenario-files.md), as in a file: --set
+    takes either, quoted or not, and back (it answered "expected a number": an audit finding)."""
+    sc = registry.get("thesis-3.4-unicycles")
+    lin = registry.override(sc, ['agents.*.gains.p="linear"'])
+    assert all(a.gains.p is None for a in lin.agents)
+    assert all(a.gains.p is None for a in registry.override(sc, ["agents.*.gains.p=linear"]).agents)
+    assert all(a.gains.p == 2.0 for a in registry.override(lin, ["agents.*.gains.p=2"]).agents)
+    with pytest.raises(ParameterError, match=r"agents\.\*\.gains\.p: expected a number, got 'lin'"):
+        registry.override(sc, ["agents.*.gains.p=lin"])
+
+
 # --- dataset ------------------------------------------------------------------------------------
 
 

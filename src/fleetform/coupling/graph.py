@@ -63,12 +63,33 @@ class Coupling:
                    k_nu: float | None = None, **kw) -> Coupling:  # fmt: skip
         """Edges of a networkx graph whose nodes are agent names. Each edge's gains come from its
         attributes ``k_rho`` / ``k_nu`` (else ``weight``), else from the arguments, else 1.
-        A directed graph is accepted if it is symmetric (checked by :func:`validate`)."""
-        edges = []
-        for a, b, data in graph.edges(data=True):
+        A directed graph is accepted if it is symmetric: every arc a → b has its reverse b → a
+        with the same gains, and the pair becomes one edge; an arc without its reverse, or with
+        other gains, is refused (the coupling is mutual, K̃ symmetric)."""
+
+        def gains(data):
             kr = data.get("k_rho", data.get("weight", 1.0 if k_rho is None else k_rho))
             kn = data.get("k_nu", data.get("weight", k_nu))
-            edges.append(Edge(str(a), str(b), kr, kn))
+            return kr, kn
+
+        edges = []
+        directed = graph.is_directed()
+        for a, b, data in graph.edges(data=True):
+            if directed:
+                if not graph.has_edge(b, a):
+                    raise ParameterError(
+                        f"coupling.edges: arc ({a}, {b}) of the directed graph has no reverse ({b}, {a}); "
+                        "the coupling is mutual: give both arcs with the same gains, or an undirected graph"
+                    )
+                back = gains(graph.edges[b, a])
+                if back != gains(data):
+                    raise ParameterError(
+                        f"coupling.edges: arcs ({a}, {b}) and ({b}, {a}) of the directed graph have different gains "
+                        f"(k_rho, k_nu) {gains(data)!r} and {back!r}; the coupling is mutual: make them equal"
+                    )
+                if str(a) > str(b):
+                    continue  # the pair is taken once, from its arc a → b with a < b (a self loop: validate)
+            edges.append(Edge(str(a), str(b), *gains(data)))
         return cls(law=law, edges=tuple(edges), **kw)
 
     @classmethod

@@ -301,6 +301,11 @@ def _literal(raw: str, key: str):
         raise ParameterError(f"--set {key}: cannot parse {raw!r} as a Python literal") from None
 
 
+#: fields that take a number or one of these words (docs/scenario-files.md), with the value each
+#: word stands for: --set reads either (the unicycle gains' p = "linear" is p = None, (3.25))
+_NUMBER_OR_WORD = {"p": {"linear": None}}
+
+
 def _parse(current, raw: str, key: str):
     """``raw`` as a value of the type of ``current`` (the field's present value)."""
     if dataclasses.is_dataclass(current) and not isinstance(current, type):
@@ -320,15 +325,18 @@ def _parse(current, raw: str, key: str):
             return int(raw)
         except ValueError:
             raise ParameterError(f"--set {key}: expected an integer, got {raw!r}") from None
-    if isinstance(current, float | np.floating):
+    unquoted = raw[1:-1] if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"" else raw
+    either = key.rsplit(".", 1)[-1] in _NUMBER_OR_WORD  # a number or one of its words, either way
+    if isinstance(current, float | np.floating) or (either and current is None):
         try:
             return float(raw)
         except ValueError:
+            words = _NUMBER_OR_WORD.get(key.rsplit(".", 1)[-1], {})
+            if unquoted in words:
+                return words[unquoted]
             raise ParameterError(f"--set {key}: expected a number, got {raw!r}") from None
     if isinstance(current, str):
-        if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
-            return raw[1:-1]
-        return raw
+        return unquoted
     if isinstance(current, np.ndarray):
         try:
             return np.asarray(_literal(raw, key), dtype=float)

@@ -131,7 +131,8 @@ class SensingModel(_Model):
         '"latest" (the thesis set-up), "observer" or "truth"', lib=(SensingConfig, "estimator")
     )
     identify: Literal[IDENTIFY] = F(
-        '"marker" (IDs as read), "nearest" (every detection by distance), "thesis" (A.1.1: read IDs kept, incomplete markers by distance) or "tracker"', lib=(SensingConfig, "identify")
+        '"marker" (IDs as read), "nearest" (every detection by distance), "thesis" (A.1.1: read IDs kept, incomplete markers by distance) or "tracker"',
+        lib=(SensingConfig, "identify"),
     )
     track_timeout_s: Positive = F(
         "an agent without a detection for longer stops the run", "s", lib=(SensingConfig, "track_timeout_s")

@@ -224,17 +224,66 @@ def coupling_analysis(scenario: Scenario) -> dict:
         out[f"K_tilde_{key}_spectrum"] = eig.tolist()
         out[f"K_tilde_{key}_spectrum_complete"] = complete
         out[f"K_tilde_{key}_condition"] = cond
-        if c.law == "thesis" and key == "nu" and not cond <= c.max_condition:
+        # the thesis law inverts K̃_ν (û = K̃_ν⁻¹Ũ) and needs K̃_ρ invertible too: ρ̃ = K̃_ρ ρ_e → 0
+        # gives ρ_e → 0 only then (a singular K̃_ρ left a pair's shape error for ever: an audit finding)
+        if c.law == "thesis" and not cond <= c.max_condition:
             k = int(np.argmin(np.abs(eig)))
             lap = 1.0 - eig[k]
             raise ParameterError(
-                f"coupling.edges: K̃_nu = I − L is {'singular' if cond > 1e12 else 'ill-conditioned'} "
+                f"coupling.edges: K̃_{key} = I − L is {'singular' if cond > 1e12 else 'ill-conditioned'} "
                 f"(condition number {cond:.3g} > coupling.max_condition = {c.max_condition:g}): eigenvalue "
                 f"{eig[k]:.3g}, the Laplacian eigenvalue {lap:.6g} ≈ 1 (docs/thesis-errata.md Findings); change the gains "
                 f"(edges: {_edge_list(out['edges'])})"
             )
-    out["equal_position_velocity_gains"] = bool(abs(Kr - Kn).max() == 0.0) if Kr.nnz else True
+    equal = bool(abs(Kr - Kn).max() == 0.0) if Kr.nnz else True
+    out["equal_position_velocity_gains"] = equal
+    if c.law == "thesis" and not equal:
+        out["K_tilde_stiffness_min_real"] = _check_stiffness(Kr, Kn, out["edges"])
+    if c.law == "consensus":
+        _check_edge_orders(scenario)
     return out
+
+
+def _check_stiffness(Kr, Kn, edges) -> float:
+    """With K̃_ρ ≠ K̃_ν the thesis law's linear range is ρ̈_e = −k_ρ K̃_ν⁻¹K̃_ρ ρ_e − K_ν ρ̇_e + …: an
+    eigenvalue λ of K̃_ν⁻¹K̃_ρ with Re λ ≤ 0 is a shape mode with no (or a negative) stiffness, which
+    no positive k_ρ, K_ν stabilise (an audit found k̃_ρ = 0.3, k̃_ν = 0.7 on a pair: λ = −1, the
+    fleet diverged to 400 m without a fault). Refused; returns min Re λ otherwise. Dense up to
+    DENSE_MAX agents, else the eigenvalue of smallest real part by ARPACK on K̃_ν⁻¹K̃_ρ applied
+    through a sparse LU of K̃_ν (O(nnz) per iteration)."""
+    from ..coupling.graph import DENSE_MAX
+
+    n = Kr.shape[0]
+    if n <= DENSE_MAX:
+        lam = np.linalg.eigvals(np.linalg.solve(Kn.toarray(), Kr.toarray()))
+    else:
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import LinearOperator, eigs, splu
+
+        lu = splu(sp.csc_matrix(Kn))
+        A = LinearOperator((n, n), matvec=lambda x: lu.solve(np.asarray(Kr @ x, dtype=float)), dtype=float)
+        lam = eigs(A, k=1, which="SR", tol=1e-10, maxiter=100 * n, return_eigenvectors=False)
+    k = int(np.argmin(lam.real))
+    if not lam[k].real > 0.0:
+        raise ParameterError(
+            f"coupling.edges: under the thesis law with unequal position and velocity gains, K̃_nu⁻¹ K̃_rho has "
+            f"the eigenvalue {complex(lam[k]):.4g} (real part ≤ 0): a shape mode without position stiffness, "
+            f"unstable for any gains; make k_rho and k_nu of the edges equal or closer "
+            f"(edges: {_edge_list(edges)})"
+        )
+    return float(lam[k].real)
+
+
+def _check_edge_orders(scenario) -> None:
+    """The consensus law's edge terms k̃ σ(x_i − x_j) take one saturation order per edge: its two
+    agents' gains.p must be equal (else the result depends on which agent is listed first)."""
+    agents = scenario.agents
+    for i, j, kr, kn in edge_pairs(scenario.coupling, scenario.names):
+        if (kr or kn) and agents[i].gains.p != agents[j].gains.p:
+            raise ParameterError(
+                f"coupling.edges: edge ({agents[i].name}, {agents[j].name}): the consensus law needs equal "
+                f"saturation orders gains.p on both ends, got {agents[i].gains.p!r} and {agents[j].gains.p!r}"
+            )
 
 
 def _edge_list(edges) -> str:

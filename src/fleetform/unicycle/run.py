@@ -106,21 +106,6 @@ def _check_formation(f: PlanarFormation) -> None:
             raise ParameterError(f"formation.{name}: must be a finite number {bound}, got {v!r}")
 
 
-def _check_edges(scenario: UnicycleScenario) -> None:
-    """The consensus law's edge potential k̃ V_σ(ρ_i − ρ_j) must be symmetric: equal σ orders."""
-    if scenario.law != "consensus":
-        return
-    from ..coupling.graph import edge_pairs
-
-    agents = scenario.agents
-    for i, j, kr, kn in edge_pairs(scenario.coupling, scenario.names):
-        if (kr or kn) and agents[i].gains.p != agents[j].gains.p:
-            raise ParameterError(
-                f"coupling.edges: edge ({agents[i].name}, {agents[j].name}): the consensus law needs equal "
-                f"saturation orders gains.p on both ends, got {agents[i].gains.p!r} and {agents[j].gains.p!r}"
-            )
-
-
 def input_bounds(scenario: UnicycleScenario) -> np.ndarray:
     """Per agent, a bound on ‖û‖ (m/s²) of the law (‖σ_p‖ < 1; inf for the linear (3.25)):
     none k_ρ + ‖K_ν‖₂; thesis Σ_j |[K̃_ν⁻¹]_ij| (k_ρ,j + ‖K_ν,j‖₂); consensus
@@ -203,9 +188,9 @@ def check(scenario: UnicycleScenario) -> dict:
     scenario.integration.validate()
     check_integration_size(scenario.integration, len(names), RECORD_VALUES, STEP_VALUES)  # sim/limits.py
     validate_coupling(scenario.coupling, names)
-    _check_edges(scenario)
     analysis = {"agents": names, "realisation": scenario.controller.realisation}
-    analysis.update(coupling_analysis(scenario))  # graph, components, K̃ spectra; singular K̃ rejected
+    # graph, components, K̃ spectra; singular K̃, unstiff shape modes, unequal consensus σ orders rejected
+    analysis.update(coupling_analysis(scenario))
     T = scenario.integration.duration
     times = np.linspace(0.0, T, scenario.integration.check_samples)
     scan = reference_scan(scenario, times)
