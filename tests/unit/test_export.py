@@ -196,3 +196,24 @@ def test_interrupted_csv_write_leaves_no_file(result, tmp_path, monkeypatch):
             export.to_csv(result, tmp_path / name)
     assert [p.name for p in tmp_path.iterdir()] == ["old.csv"]
     assert old.read_bytes() == before
+
+
+def test_csv_of_a_measured_run_writes_the_detections_table(tmp_path, capsys):
+    """A measured run (dims ``detection``, not ``time``) used to fail: 'the first must be time'."""
+    from fleetform import cli
+
+    assert cli.main(["run", "appendix-a-pair-observer", "--set", "integration.duration=1", "--out",
+                     str(tmp_path / "r"), "-q"]) == 0  # fmt: skip
+    assert cli.main(["export", str(tmp_path / "r" / "result.nc"), "--csv", str(tmp_path / "run.csv")]) == 0
+    assert "run-detections.csv" in capsys.readouterr().out
+    ds = load_netcdf(tmp_path / "r" / "result.nc")
+    long = pd.read_csv(tmp_path / "run.csv")
+    assert not long.variable.str.startswith("meas_").any()
+    assert {"rho", "rho_hat"} <= set(long.variable)
+    det = pd.read_csv(tmp_path / "run-detections.csv")
+    n = ds.sizes["detection"]
+    assert n > 0 and list(det.detection) == list(range(n))
+    np.testing.assert_array_equal(det.meas_t_capture, ds["meas_t_capture"].values)
+    np.testing.assert_array_equal(det.meas_position_y, ds["meas_position"].values[:, 1])
+    np.testing.assert_array_equal(det.meas_id, ds["meas_id"].values)
+    assert export.detections_path(tmp_path / "a.csv") == tmp_path / "a-detections.csv"

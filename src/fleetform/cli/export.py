@@ -9,7 +9,9 @@ from .common import EXIT_OK, RESULT_HELP, load_result
 HELP = "export a saved result to CSV and/or MATLAB .mat"
 DESCRIPTION = (
     "Export a saved result: --csv FILE (one long table: time, agent, variable, component, value, "
-    "units) and/or --mat FILE (MATLAB: every variable as time x agent x component)."
+    "units; a measured run's per-detection variables meas_* go to a second table, FILE with "
+    "-detections before its suffix) and/or --mat FILE (MATLAB: every variable as time x agent x "
+    "component)."
 )
 
 
@@ -27,10 +29,11 @@ def handler(args: argparse.Namespace) -> int:
 
     if not (args.csv or args.mat):
         raise ParameterError("export: give --csv FILE and/or --mat FILE")
-    from ..sim.export import to_csv, to_mat
+    from ..sim.export import csv_tables as to_csv_tables
+    from ..sim.export import to_mat
 
     path, result = load_result(args.result, dataset_ok=True)
-    files = ([to_csv(result, args.csv)] if args.csv else []) + (
+    files = (to_csv_tables(result, args.csv) if args.csv else []) + (
         [to_mat(result, args.mat)] if args.mat else []
     )
     if not args.quiet:

@@ -22,6 +22,13 @@ CSV (:func:`to_csv`): one tidy, long-format table, one row per value::
   scalar per agent.
 - Rows are grouped by variable (dataset order), then time, agent, component; a variable without
   an ``agent`` dimension (none yet) has an empty ``agent``.
+- A measured run's per-detection variables (``meas_t_capture``, ``meas_position``, …, dimension
+  ``detection``, not ``time``) go to a second, wide table beside it, :func:`detections_path`:
+  ``FILE`` with ``-detections`` before its suffix (``run.csv`` → ``run-detections.csv``), one row
+  per detection, columns ``detection`` (its index) then one per variable and component
+  (``meas_t_capture``, ``meas_t_arrival``, ``meas_position_x``/``_y``/``_z``, ``meas_yaw``,
+  ``meas_id``, ``meas_truth``; units as in the dataset: s, s, m, rad, index, index). A run
+  without sensing writes no second table.
 - Size: about 18 bytes per value plus the labels, ~70 MB for 5 agents × 4001 samples; the
   ``.mat`` (compressed) and netCDF files are ~10× smaller.
 
@@ -53,12 +60,24 @@ import numpy as np
 
 from .._atomic import atomic_path
 
-__all__ = ["CSV_COLUMNS", "SCALAR_COMPONENT", "dataset_of", "mat_dict", "to_csv", "to_mat"]
+__all__ = [
+    "CSV_COLUMNS",
+    "DETECTION_DIM",
+    "SCALAR_COMPONENT",
+    "csv_tables",
+    "dataset_of",
+    "detections_path",
+    "mat_dict",
+    "to_csv",
+    "to_mat",
+]
 
 #: header of the CSV
 CSV_COLUMNS = ("time", "agent", "variable", "component", "value", "units")
 #: ``component`` of a scalar per agent
 SCALAR_COMPONENT = "scalar"
+#: the dimension of a measured run's per-detection variables (their own CSV table)
+DETECTION_DIM = "detection"
 #: variables the .mat file reserves for itself
 MAT_RESERVED = ("time", "agent", "component", "units", "description", "dims", "attributes")
 
@@ -90,9 +109,9 @@ def _atomic_write(path, write: Callable[[object], None], binary: bool) -> Path:
 # --- CSV -----------------------------------------------------------------------------------------
 
 
-def _component_labels(da) -> np.ndarray:
-    """One label per combination of the dimensions after time and agent (row-major)."""
-    rest = [d for d in da.dims if d not in ("time", "agent")]
+def _component_labels(da, skip=("time", "agent")) -> np.ndarray:
+    """One label per combination of the dimensions not in ``skip`` (row-major)."""
+    rest = [d for d in da.dims if d not in skip]
     if not rest:
         return np.array([SCALAR_COMPONENT], dtype=object)
     labels = np.array([""], dtype=object)
@@ -131,20 +150,76 @@ def _variable_frame(ds, name: str, times: np.ndarray, agents: np.ndarray):
     )
 
 
+def _time_variables(ds) -> list[str]:
+    return [str(n) for n in ds.data_vars if DETECTION_DIM not in ds[n].dims]
+
+
+def _detection_variables(ds) -> list[str]:
+    return [str(n) for n in ds.data_vars if ds[n].dims[:1] == (DETECTION_DIM,)]
+
+
 def _write_csv(fh, ds) -> None:
     times = np.asarray(ds["time"].values, dtype=np.float64)
     agents = np.array([str(a) for a in ds["agent"].values], dtype=object)
     fh.write(",".join(CSV_COLUMNS) + "\n")
-    for name in ds.data_vars:
-        frame = _variable_frame(ds, str(name), times, agents)
+    for name in _time_variables(ds):
+        frame = _variable_frame(ds, name, times, agents)
         frame.to_csv(fh, header=False, index=False, na_rep="NaN", lineterminator="\n")
 
 
-def to_csv(result_or_dataset, path) -> Path:
-    """Write every variable of the run's dataset to one long-format CSV (see the module doc):
-    columns ``time, agent, variable, component, value, units``. Atomic; returns ``path``."""
+def _detections_frame(ds, names: list[str]):
+    """The wide per-detection table: ``detection`` then one column per variable and component."""
+    import pandas as pd
+
+    n = ds.sizes[DETECTION_DIM]
+    columns: dict = {DETECTION_DIM: np.arange(n, dtype=np.int64)}
+    for name in names:
+        da = ds[name]
+        values = np.asarray(da.values)
+        if len(da.dims) == 1:
+            columns[name] = values
+            continue
+        labels = _component_labels(da, skip=(DETECTION_DIM,))
+        for k, label in enumerate(labels):
+            columns[f"{name}_{label}"] = values.reshape(n, -1)[:, k]
+    return pd.DataFrame(columns)
+
+
+def _write_detections(fh, ds, names: list[str]) -> None:
+    _detections_frame(ds, names).to_csv(fh, index=False, na_rep="NaN", lineterminator="\n")
+
+
+def detections_path(path) -> Path:
+    """Where :func:`to_csv` writes a measured run's per-detection table: ``path`` with
+    ``-detections`` before its suffix (``run.csv`` → ``run-detections.csv``)."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}-detections{path.suffix}")
+
+
+def csv_tables(result_or_dataset, path) -> list[Path]:
+    """Write the long CSV to ``path`` and, for a measured run, the per-detection table to
+    :func:`detections_path` (see the module doc). Atomic each; returns the paths written."""
     ds = dataset_of(result_or_dataset)
-    return _atomic_write(path, lambda fh: _write_csv(fh, ds), binary=False)
+    for name in ds.data_vars:
+        dims = ds[name].dims
+        if dims[:1] != ("time",) and dims[:1] != (DETECTION_DIM,):
+            raise ValueError(
+                f"to_csv: variable {name!r} has dims {dims}; the first must be 'time' or 'detection'"
+            )
+    out = [_atomic_write(path, lambda fh: _write_csv(fh, ds), binary=False)]
+    names = _detection_variables(ds)
+    if names:
+        out.append(
+            _atomic_write(detections_path(path), lambda fh: _write_detections(fh, ds, names), binary=False)
+        )
+    return out
+
+
+def to_csv(result_or_dataset, path) -> Path:
+    """Write every time-indexed variable of the run's dataset to one long-format CSV (see the
+    module doc): columns ``time, agent, variable, component, value, units``; a measured run's
+    per-detection variables to :func:`detections_path`. Atomic; returns ``path``."""
+    return csv_tables(result_or_dataset, path)[0]
 
 
 # --- MAT -----------------------------------------------------------------------------------------
