@@ -209,6 +209,21 @@ def figure_process(pdf: bool = False):
     return Beside("fleetform.viz.warm:warm_up_pdf" if pdf else "fleetform.viz.warm:warm_up")
 
 
+def require_storable(sc) -> None:
+    """Raise a one-line ParameterError where ``sc`` cannot be written as a scenario file: its
+    result.nc would lack the scenario (``scenario_toml`` empty), and ``fleetform plot``, ``report``
+    and ``export`` of it would fail after the run."""
+    from ..errors import ParameterError
+    from ..scenarios.files import dumps
+
+    try:
+        dumps(sc)
+    except ParameterError as exc:
+        raise ParameterError(
+            f"{sc.name}: cannot be stored with its result (plot, report and export need it): {one_line(exc)}"
+        ) from None
+
+
 def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None):
     """Run ``sc`` and write result.nc and the figures (PNG; with ``pdf`` also PDF) into ``out``;
     returns (result, files).
@@ -222,6 +237,7 @@ def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures
 
     from ..sim.loop import run
 
+    require_storable(sc)  # before the run: plot, report and export read the scenario from result.nc
     with output_folder(out):
         figures = figure_process(pdf) if figures is None else figures
         try:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..sim.model import Scenario
+from ..sim.model import InitialState, Scenario
 from ..vehicles.params import ParameterError
 from .robust import robust_inverted, robust_mass_error, robust_swap, robust_wind
 from .thesis import thesis_line5, thesis_pair, thesis_single
@@ -156,7 +156,10 @@ def override(scenario: Scenario, assignments: Sequence[str]) -> Scenario:
     :func:`dataclasses.replace`, so their own validation runs. Raises ParameterError naming the key
     for a malformed assignment, an unknown key, a value of the wrong type or an invalid value.
     Checks that need the whole scenario (``integration.dt`` > 0, thrust margins, …) are left to
-    :func:`fleetform.sim.run.check`, which names the same dotted key."""
+    :func:`fleetform.sim.run.check`, which names the same dotted key.
+
+    An initial attitude is ``rpy`` or ``R``, not both (as in a file): setting ``initial.rpy``
+    clears the agent's ``R``, setting ``initial.R`` (a matrix) resets its ``rpy`` to zero."""
     for item in assignments:
         key, sep, raw = str(item).partition("=")
         key = key.strip()
@@ -203,8 +206,14 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
         new = _new_group(group, head, _literal(raw, key), key)  # an optional group not set yet
     else:
         new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
+    changes = {head: new}
+    if last and isinstance(obj, InitialState):  # the file's rule: rpy or R, not both
+        if head == "rpy":
+            changes["R"] = None  # the attitude is now the rpy given (R would override it)
+        elif head == "R" and new is not None:
+            changes["rpy"] = (0.0, 0.0, 0.0)  # unused with R: cleared so that the scenario is writable
     try:
-        return dataclasses.replace(obj, **{head: new})
+        return dataclasses.replace(obj, **changes)
     except ParameterError as exc:
         raise ParameterError(f"--set {key}: {exc}") from None
     except (TypeError, ValueError) as exc:

@@ -292,12 +292,16 @@ def to_dataset(result):
 
 
 def _scenario_toml(sc) -> str:
-    """The scenario as a scenario file (lossless), or "" where it cannot be written as one."""
-    try:
-        from ..scenarios.files import dumps
+    """The scenario as a scenario file (lossless), or "" where the writer refuses it (a
+    ParameterError: e.g. printed (negative-control) forms, a test switch; a TypeError: not a
+    scenario). Any other error is a bug and is raised. The command line refuses such a scenario
+    before the run (:func:`fleetform.cli.common.require_storable`)."""
+    from ..errors import ParameterError
+    from ..scenarios.files import dumps
 
+    try:
         return dumps(sc)
-    except Exception:  # e.g. printed (negative-control) forms, or not a quadrotor scenario
+    except (ParameterError, TypeError):
         return ""
 
 

@@ -1,0 +1,38 @@
+"""Front-door audit findings (CLI, --set, scenario and result files): each test failed on the code
+before its fix."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetform import cli
+from fleetform.geometry.rotations import matrix_from_rpy
+from fleetform.scenarios import registry
+from fleetform.scenarios.files import dumps, loads
+
+
+def test_set_rpy_clears_a_given_R_and_set_R_clears_rpy():
+    """--set initial.rpy on an agent given by R was ignored (R won) and made the scenario
+    unwritable ('rpy: unused when R is given')."""
+    base = registry.get("robust-inverted")
+    assert base.agents[0].initial.R is not None
+    sc = registry.override(base, ["agents.0.initial.rpy=[0,0,1]"])
+    ini = sc.agents[0].initial
+    assert ini.R is None and tuple(ini.rpy) == (0, 0, 1)
+    np.testing.assert_array_equal(ini.rotation(), matrix_from_rpy(np.array([0.0, 0.0, 1.0])))
+    assert loads(dumps(sc)).agents[0].initial.R is None  # writable again
+    back = registry.override(sc, ["agents.0.initial.R=[[1,0,0],[0,1,0],[0,0,1]]"])
+    assert tuple(back.agents[0].initial.rpy) == (0, 0, 0)
+    np.testing.assert_array_equal(back.agents[0].initial.rotation(), np.eye(3))
+    dumps(back)
+
+
+def test_run_refuses_an_unstorable_scenario_before_the_run(tmp_path, capsys):
+    """A scenario the writer refuses used to run and be saved with scenario_toml = "" (every
+    exception swallowed); plot/report/export of it then failed."""
+    out = tmp_path / "o"
+    rc = cli.main(["run", "thesis-4.3-single", "--set", "integration.duration=0.1", "--set",
+                   "agents.0.printed_forms=1", "--out", str(out), "-q"])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and not out.exists()
+    assert len(err.splitlines()) == 1 and "cannot be stored" in err and "printed_forms" in err
