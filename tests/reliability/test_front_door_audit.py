@@ -36,3 +36,21 @@ def test_run_refuses_an_unstorable_scenario_before_the_run(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2 and not out.exists()
     assert len(err.splitlines()) == 1 and "cannot be stored" in err and "printed_forms" in err
+
+
+def test_result_records_the_sensing_seed_and_the_schema_says_seed_is_a_label():
+    """The result recorded only the top-level seed, which no run reads; a measured run's noise
+    comes from sensing.seed."""
+    from fleetform.scenarios.schema import ScenarioModel
+    from fleetform.sim.dataset import to_dataset
+    from fleetform.sim.run import run
+
+    sc = registry.override(registry.get("appendix-a-pair-observer"),
+                           ["integration.duration=0.2", "sensing.seed=7", "seed=3"])  # fmt: skip
+    ds = to_dataset(run(sc))
+    assert ds.attrs["sensing_seed"] == 7 and ds.attrs["seed"] == 3
+    plain = to_dataset(
+        run(registry.override(registry.get("thesis-4.3-single"), ["integration.duration=0.1"]))
+    )
+    assert "sensing_seed" not in plain.attrs
+    assert "no run reads it" in ScenarioModel.model_fields["seed"].description

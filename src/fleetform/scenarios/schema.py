@@ -292,15 +292,22 @@ _VEHICLE_DOC = (
 )
 
 
+#: the top-level seed: a label, read by no run
+_SEED_DOC = (
+    "a label kept with the scenario and its result (attribute `seed`); no run reads it: a measured "
+    "run's noise is drawn from `sensing.seed` (recorded as `sensing_seed`), a sweep from its own "
+    "`seed`, and a study drawn at build time (robust-inverted's attitudes) records here the seed it "
+    "was drawn with, so changing it redraws nothing"
+)
+
+
 class ScenarioModel(_Model):
     """The top level of a scenario file."""
 
     vehicle: Literal["quadrotor", "unicycle"] = F(_VEHICLE_DOC, default=None, show='"quadrotor"')
     name: str = F("scenario name", default=None, show="the file's stem")
     description: str = F("one line for listings and results", lib=(Scenario, "description"))
-    seed: Annotated[Any, Check("integer", ge=0)] = F(
-        "seed of the random generator (for scenarios that draw random values)", lib=(Scenario, "seed")
-    )
+    seed: Annotated[Any, Check("integer", ge=0)] = F(_SEED_DOC, lib=(Scenario, "seed"))
     integration: IntegrationModel = F("integration settings", default=None, show="library defaults")
     formation: FormationModel = F("the formation reference", default=None, show="library defaults")
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')
@@ -481,10 +488,7 @@ class UnicycleScenarioModel(_Model):
     vehicle: Literal["unicycle"] = F(_VEHICLE_DOC)
     name: str = F("scenario name", default=None, show="the file's stem")
     description: str = F("one line for listings and results", lib=(U.UnicycleScenario, "description"))
-    seed: Annotated[Any, Check("integer", ge=0)] = F(
-        "seed of the random generator (for scenarios that draw random values)",
-        lib=(U.UnicycleScenario, "seed"),
-    )
+    seed: Annotated[Any, Check("integer", ge=0)] = F(_SEED_DOC, lib=(U.UnicycleScenario, "seed"))
     integration: UnicycleIntegrationModel = F("integration settings", default=None, show="library defaults")
     formation: UnicycleFormationModel = F("the formation reference", default=None, show="library defaults")
     coupling: CouplingModel = F("coupling law and graph", default=None, show='law "none"')

@@ -282,6 +282,9 @@ def to_dataset(result):
         "scenario_toml": _scenario_toml(sc),
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
+    sensing = getattr(sc, "sensing", None)
+    if sensing is not None:  # the seed a measured run's noise was drawn from (the top-level seed: a label)
+        attrs["sensing_seed"] = int(sensing.seed)
     if integ is not None:
         attrs.update(
             dt=float(integ.dt), duration=float(integ.duration), control=str(integ.control),
