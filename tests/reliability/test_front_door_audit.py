@@ -3,12 +3,18 @@ before its fix."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from fleetform import cli
 from fleetform.geometry.rotations import matrix_from_rpy
 from fleetform.scenarios import registry
 from fleetform.scenarios.files import dumps, loads
+
+FILES = Path(registry.__file__).parent / "files"
 
 
 def test_set_rpy_clears_a_given_R_and_set_R_clears_rpy():
@@ -54,3 +60,19 @@ def test_result_records_the_sensing_seed_and_the_schema_says_seed_is_a_label():
     )
     assert "sensing_seed" not in plain.attrs
     assert "no run reads it" in ScenarioModel.model_fields["seed"].description
+
+
+@pytest.mark.parametrize("field", ["hold", "record_every"])
+def test_hold_and_record_every_above_int64_are_refused(field, tmp_path, capsys):
+    """Above 2**63 - 1 they passed check and crashed the run inside numba ('Int value is too large')."""
+    big = 2**63
+    rc = cli.main(["check", "thesis-4.3-single", "--set", f"integration.{field}={big}"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and f"integration.{field}" in err and str(big) in err and len(err.splitlines()) == 1
+    src = (FILES / "thesis-4.3-single.toml").read_text()
+    path = tmp_path / "big.toml"
+    path.write_text(re.sub(rf"(?m)^{field} = .*$", f"{field} = {big}", src))
+    assert cli.main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"integration.{field}" in err and str(big) in err and len(err.splitlines()) == 1
+    assert cli.main(["check", "thesis-4.3-single", "--set", f"integration.{field}={big - 1}"]) == 0

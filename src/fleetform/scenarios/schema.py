@@ -87,6 +87,10 @@ VEHICLES = ("quadrotor", "unicycle")
 # --- tables ---------------------------------------------------------------------------------------
 
 
+#: the largest ``integration.hold`` / ``record_every`` (2⁶³ − 1: the compiled loop counts steps in int64)
+STEP_COUNT_MAX = 2**63 - 1
+
+
 class IntegrationModel(_Model):
     """`[integration]`: fixed-step RK4 (:class:`fleetform.sim.model.Integration`)."""
 
@@ -96,10 +100,10 @@ class IntegrationModel(_Model):
         '"zoh": the controller runs every `hold` steps and is held; "continuous": evaluated at every RK4 stage',
         lib=(Integration, "control"),
     )
-    hold: Annotated[Any, Check("integer", ge=1)] = F(
+    hold: Annotated[Any, Check("integer", lo=1, hi=STEP_COUNT_MAX)] = F(
         "steps the zoh controller output is held", "steps", lib=(Integration, "hold")
     )
-    record_every: Annotated[Any, Check("integer", ge=1)] = F(
+    record_every: Annotated[Any, Check("integer", lo=1, hi=STEP_COUNT_MAX)] = F(
         "store every k-th step in the result (a measured run: every ⌊k / control period⌋-th control instant)",
         "steps",
         lib=(Integration, "record_every"),
