@@ -3,6 +3,8 @@ before its fix."""
 
 from __future__ import annotations
 
+import json
+import math
 import re
 from pathlib import Path
 
@@ -76,3 +78,30 @@ def test_hold_and_record_every_above_int64_are_refused(field, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert f"integration.{field}" in err and str(big) in err and len(err.splitlines()) == 1
     assert cli.main(["check", "thesis-4.3-single", "--set", f"integration.{field}={big - 1}"]) == 0
+
+
+def _strict(text: str):
+    def refuse(token):
+        raise ValueError(f"non-standard JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_check_json_and_the_analysis_attribute_are_strict_json(tmp_path, capsys):
+    """A condition number inf was printed as the token Infinity, which strict parsers refuse."""
+    name, k = "thesis-4.3-pair-k1-consensus", "coupling.edges.0.k_rho=0.5"  # K̃_ρ singular: cond inf
+    assert cli.main(["check", name, "--set", k, "--json"]) == 0
+    doc = _strict(capsys.readouterr().out)
+    assert doc["K_tilde_rho_condition"] == "inf"
+    from fleetform.sim.dataset import load_netcdf, to_dataset
+    from fleetform.sim.result import load_result
+    from fleetform.sim.run import run
+
+    res = run(registry.override(registry.get(name), [k, "integration.duration=0.1"]))
+    assert res.analysis["K_tilde_rho_condition"] == math.inf
+    ds = to_dataset(res)
+    assert _strict(ds.attrs["analysis"])["K_tilde_rho_condition"] == "inf"
+    res.to_netcdf(tmp_path / "r.nc")
+    assert _strict(load_netcdf(tmp_path / "r.nc").attrs["analysis"])["K_tilde_rho_condition"] == "inf"
+    back = load_result(tmp_path / "r.nc")
+    assert back.analysis["K_tilde_rho_condition"] == math.inf  # read back as a number

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 
 from .common import EXIT_OK, SCENARIO_HELP, check_any, load_scenario, naming_file, set_argument
@@ -30,7 +29,9 @@ def handler(args: argparse.Namespace) -> int:
         analysis = check_any(sc)  # ParameterError: invalid, exit 2
     if args.json:
         doc = {"scenario": sc.name, "valid": True, **analysis}
-        print(json.dumps(doc, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+        from ..sim.dataset import json_text  # strict JSON: a non-finite number is "inf", "-inf" or "nan"
+
+        print(json_text(doc, indent=2))
         return EXIT_OK
     for line in kind_of(sc).check_text(sc, analysis):
         print(line)

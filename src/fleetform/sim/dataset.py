@@ -29,6 +29,7 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -211,9 +212,48 @@ def scenario_sha256(scenario) -> str:
 # --- dataset -------------------------------------------------------------------------------------
 
 
-def json_text(obj) -> str:
-    """JSON for dataset attributes: arrays as lists, anything else unknown as its str."""
-    return json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+#: how :func:`json_text` writes a non-finite number (strict JSON has no Infinity or NaN)
+NONFINITE_TEXT = {math.inf: "inf", -math.inf: "-inf"}
+
+
+def _plain(obj):
+    """``obj`` with arrays as lists, numpy scalars as Python numbers, ±∞ as ``"inf"``/``"-inf"``,
+    NaN as ``"nan"`` and anything else unknown as its str."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, bool | int | str) or obj is None:
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else NONFINITE_TEXT.get(obj, "nan")
+    if hasattr(obj, "tolist"):
+        return _plain(obj.tolist())
+    return str(obj)
+
+
+def json_text(obj, **kw) -> str:
+    """Strict JSON (RFC 8259, no ``Infinity``/``NaN`` tokens) for dataset attributes and
+    ``fleetform check --json``: arrays as lists, a non-finite number as the string ``"inf"``,
+    ``"-inf"`` or ``"nan"``, anything else unknown as its str; ``kw`` go to :func:`json.dumps`.
+    :func:`json_read` reads the numbers back."""
+    return json.dumps(_plain(obj), allow_nan=False, **kw)
+
+
+def _numbers_back(obj):
+    if isinstance(obj, dict):
+        return {k: _numbers_back(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_numbers_back(v) for v in obj]
+    if obj in ("inf", "-inf", "nan"):
+        return float(obj)
+    return obj
+
+
+def json_read(text: str):
+    """The value of :func:`json_text` (``"inf"``, ``"-inf"``, ``"nan"`` read as floats; a file
+    written before, with ``Infinity``/``NaN`` tokens, reads too)."""
+    return _numbers_back(json.loads(text))
 
 
 def to_dataset(result):
@@ -350,7 +390,7 @@ def packed_arrays(ds, source: str = "dataset") -> dict:
     return dict(
         scenario=scenario, t=ds["time"].values.copy(), X=_unpacked(ds, "raw_X"), U=_unpacked(ds, "raw_U"),
         A=_unpacked(ds, "raw_A"), S=_unpacked(ds, "raw_S"), P=ds["raw_P"].values.copy(),
-        fault=None if fault == "none" else json.loads(fault), analysis=json.loads(ds.attrs.get("analysis", "{}")),
+        fault=None if fault == "none" else json_read(fault), analysis=json_read(ds.attrs.get("analysis", "{}")),
         extra={k: (v.dims, v.values.copy(), v.attrs["units"], v.attrs["description"])
                for k, v in ds.data_vars.items() if v.attrs.get("extra")},
     )  # fmt: skip
