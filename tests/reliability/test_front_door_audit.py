@@ -105,3 +105,14 @@ def test_check_json_and_the_analysis_attribute_are_strict_json(tmp_path, capsys)
     assert _strict(load_netcdf(tmp_path / "r.nc").attrs["analysis"])["K_tilde_rho_condition"] == "inf"
     back = load_result(tmp_path / "r.nc")
     assert back.analysis["K_tilde_rho_condition"] == math.inf  # read back as a number
+
+
+def test_check_says_edges_under_law_none_are_unused(capsys):
+    """law none with edges printed '1 edge …' and '1 component: {uav1, uav2}' as if coupled."""
+    assert cli.main(["check", "thesis-4.3-pair-k5", "--set", "coupling.law=none"]) == 0
+    out = capsys.readouterr().out
+    assert "1 edge, unused: law none couples no agents" in out
+    assert "2 components: {uav1}; {uav2}" in out
+    assert cli.main(["check", "thesis-4.3-pair-k5"]) == 0
+    out = capsys.readouterr().out
+    assert "unused" not in out and "1 component: {uav1, uav2}" in out

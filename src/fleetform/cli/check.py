@@ -48,13 +48,19 @@ def _values_text(values: Sequence[float], most: int = 8) -> str:
 
 
 def coupling_lines(analysis: dict, most: int = 8) -> list[str]:
-    """The coupling part of the analysis of ``check``: law, edges, components, K̃ spectra."""
+    """The coupling part of the analysis of ``check``: law, edges, components, K̃ spectra. Under
+    law ``none`` the edges (a file's, or a coupled study's with ``--set coupling.law=none``) are
+    accepted and said to be unused, and every agent is its own component."""
     edges = analysis.get("edges", [])
     shown = ", ".join(f"{a}-{b} (k_rho {kr:g}, k_nu {kn:g})" for a, b, kr, kn in edges[:most])
     more = f", … {len(edges) - most} more" if len(edges) > most else ""
     comps = analysis.get("components", [])
+    unused = analysis.get("law") == "none" and edges
+    if unused:  # law none couples nobody: the graph is kept (e.g. --set coupling.law=none) but unused
+        comps = [[a] for a in analysis.get("agents", [])] or comps
     lines = [
         f"law {analysis.get('law')}; {len(edges)} edge{'s' if len(edges) != 1 else ''}"
+        + (", unused: law none couples no agents" if unused else "")
         + (f": {shown}{more}" if edges else ""),
         f"{len(comps)} component{'s' if len(comps) != 1 else ''}: "
         + "; ".join("{" + ", ".join(c[:most]) + (", …" if len(c) > most else "") + "}" for c in comps[:most])

@@ -150,7 +150,7 @@ class CouplingModel(_Model):
     ring, complete or star graph over the agents in file order; the star's centre is the first)."""
 
     law: Literal["none", "thesis", "consensus"] = F(
-        '"none": independent agents; "thesis": (4.62)–(4.73) corrected; "consensus": the edge-potential law '
+        '"none": independent agents (edges, if given, are accepted and unused; check says so); "thesis": (4.62)–(4.73) corrected; "consensus": the edge-potential law '
         "(docs/thesis-errata.md Findings)",
         lib=(Coupling, "law"),
     )
