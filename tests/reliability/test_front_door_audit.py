@@ -116,3 +116,31 @@ def test_check_says_edges_under_law_none_are_unused(capsys):
     assert cli.main(["check", "thesis-4.3-pair-k5"]) == 0
     out = capsys.readouterr().out
     assert "unused" not in out and "1 component: {uav1, uav2}" in out
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["report", "{r}", "--out", "{d}"], ["export", "{r}", "--csv", "{d}"], ["export", "{r}", "--mat", "{d}"]],
+)
+def test_a_directory_as_the_output_file_is_named_and_exits_2(args, tmp_path, capsys):
+    """It exited 1 naming the writer's temporary file ('.single.6diu0dxf.tmp: is a directory')."""
+    from fleetform.sim.run import run
+
+    r = tmp_path / "result.nc"
+    run(registry.override(registry.get("thesis-4.3-single"), ["integration.duration=0.05"])).to_netcdf(r)
+    d = tmp_path / "target"
+    d.mkdir()
+    assert cli.main([a.format(r=r, d=d) for a in args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{d}: is a directory" in err and ".tmp" not in err and len(err.splitlines()) == 1
+    assert list(d.iterdir()) == []
+
+
+def test_export_to_a_directory_from_python_names_it(tmp_path):
+    from fleetform.sim import export
+    from fleetform.sim.run import run
+
+    res = run(registry.override(registry.get("thesis-4.3-single"), ["integration.duration=0.05"]))
+    with pytest.raises(IsADirectoryError) as info:
+        export.to_csv(res, tmp_path)
+    assert info.value.filename == str(tmp_path)

@@ -33,6 +33,7 @@ __all__ = [
     "naming_file",
     "one_line",
     "pdf_argument",
+    "file_target",
     "run_and_write",
     "set_argument",
 ]
@@ -207,6 +208,20 @@ def figure_process(pdf: bool = False):
     from .._beside import Beside  # on use: multiprocessing is not every command's start-up
 
     return Beside("fleetform.viz.warm:warm_up_pdf" if pdf else "fleetform.viz.warm:warm_up")
+
+
+def file_target(value, option: str, example: str) -> Path | None:
+    """``value`` (an option's FILE, or None) as a Path; a ParameterError (exit 2) naming it where
+    it is an existing directory (the atomic writer would otherwise fail on its temporary file's
+    name). ``example``: the file name the message suggests inside it."""
+    from ..errors import ParameterError
+
+    if value is None:
+        return None
+    path = Path(value)
+    if path.is_dir():
+        raise ParameterError(f"{option} {value}: is a directory; give a file name, e.g. {path / example}")
+    return path
 
 
 def require_storable(sc) -> None:

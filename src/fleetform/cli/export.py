@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import EXIT_OK, RESULT_HELP, load_result
+from .common import EXIT_OK, RESULT_HELP, file_target, load_result
 
 HELP = "export a saved result to CSV and/or MATLAB .mat"
 DESCRIPTION = (
@@ -30,12 +30,13 @@ def handler(args: argparse.Namespace) -> int:
     if not (args.csv or args.mat):
         raise ParameterError("export: give --csv FILE and/or --mat FILE")
     from ..sim.export import csv_tables as to_csv_tables
-    from ..sim.export import to_mat
+    from ..sim.export import detections_path, to_mat
 
+    csv, mat = file_target(args.csv, "--csv", "run.csv"), file_target(args.mat, "--mat", "run.mat")
+    if csv is not None:
+        file_target(detections_path(csv), "--csv (its detections table)", "run-detections.csv")
     path, result = load_result(args.result, dataset_ok=True)
-    files = (to_csv_tables(result, args.csv) if args.csv else []) + (
-        [to_mat(result, args.mat)] if args.mat else []
-    )
+    files = (to_csv_tables(result, csv) if csv else []) + ([to_mat(result, mat)] if mat else [])
     if not args.quiet:
         print("wrote " + ", ".join(str(f) for f in files))
     return EXIT_OK

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_OK, RESULT_HELP, figure_formats, load_result, pdf_argument
+from .common import EXIT_OK, RESULT_HELP, figure_formats, file_target, load_result, pdf_argument
 
 HELP = "write the figures (and an animation) of a saved result"
 DESCRIPTION = (
@@ -40,6 +40,7 @@ def handler(args: argparse.Namespace) -> int:
         from ..errors import ParameterError
 
         raise ParameterError(f"--frames: must be a whole number of frames ≥ 1, got {args.frames}")
+    file_target(args.animate, "--animate", "fleet.gif")
     path, result = load_result(args.result)
     out = Path(args.out) if args.out else path.parent
     if args.animate:

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from .common import EXIT_OK, RESULT_HELP, load_result
+from .common import EXIT_OK, RESULT_HELP, file_target, load_result
 
 HELP = "write the interactive HTML report of a saved result"
 DESCRIPTION = (
@@ -28,8 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def handler(args: argparse.Namespace) -> int:
     from ..viz.html import write_html_report
 
+    out = file_target(args.out, "--out", "report.html")
     path, result = load_result(args.result)
-    target = Path(args.out) if args.out else path.parent / "report.html"
+    target = out if out is not None else path.parent / "report.html"
     written = write_html_report(result, target)
     if not args.quiet:
         print(f"wrote {written} (self-contained, works offline)")

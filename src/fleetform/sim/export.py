@@ -52,6 +52,7 @@ complete file. Both create the parent directory and return the path.
 
 from __future__ import annotations
 
+import errno
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -100,6 +101,8 @@ def dataset_of(result_or_dataset):
 def _atomic_write(path, write: Callable[[object], None], binary: bool) -> Path:
     """Call ``write(fh)`` on a temporary file beside ``path``, then replace ``path`` (atomic)."""
     path = Path(path)
+    if path.is_dir():  # else os.replace fails naming the temporary file
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a file to write", str(path))
     with atomic_path(path) as tmp, open(tmp, *(("wb",) if binary else ("w",)),
                                         **({} if binary else {"newline": "", "encoding": "utf-8"})) as fh:  # fmt: skip
         write(fh)
