@@ -144,3 +144,22 @@ def test_export_to_a_directory_from_python_names_it(tmp_path):
     with pytest.raises(IsADirectoryError) as info:
         export.to_csv(res, tmp_path)
     assert info.value.filename == str(tmp_path)
+
+
+def test_a_reused_out_folder_loses_the_earlier_runs_figures_only(tmp_path, capsys):
+    """A fleet's fleet-*.png stayed beside a single agent's new result in a reused --out."""
+    out = tmp_path / "o"
+    out.mkdir()
+    stale = ["fleet-paths.png", "fleet-error-magnitudes.pdf", "estimation.png", "wheels.png"]
+    other = ["notes.png", "fleet-paths.txt", "my-errors.png", "x.csv"]
+    for name in stale + other:
+        (out / name).write_text("old")
+    assert cli.main(["run", "thesis-4.3-single", "--set", "integration.duration=0.1", "--out", str(out)]) == 0
+    said = " ".join(capsys.readouterr().out.split())
+    assert all(not (out / n).exists() for n in stale)
+    assert all((out / n).read_text() == "old" for n in other)
+    assert {"errors.png", "paths.png", "result.nc", "report.html"} <= {p.name for p in out.iterdir()}
+    assert "Removed the earlier run's figures" in said and "fleet-paths.png" in said
+    (out / "wheels.pdf").write_text("old")
+    assert cli.main(["plot", str(out), "-q"]) == 0
+    assert not (out / "wheels.pdf").exists() and (out / "notes.png").exists()

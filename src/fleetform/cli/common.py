@@ -34,6 +34,7 @@ __all__ = [
     "one_line",
     "pdf_argument",
     "file_target",
+    "remove_stale_figures",
     "run_and_write",
     "set_argument",
 ]
@@ -239,7 +240,24 @@ def require_storable(sc) -> None:
         ) from None
 
 
-def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None):
+def remove_stale_figures(out: Path, written) -> list[str]:
+    """Remove the figures an earlier run left in ``out`` that this one did not write (e.g. a
+    fleet's ``fleet-*.png`` beside a single agent's new result, or PDFs of a ``--pdf`` run): only
+    files named as the figure writer names its files (:data:`fleetform.viz.figures.FIGURE_FILES`),
+    never another file. Returns the names removed, sorted."""
+    from ..viz.figures import FIGURE_FILES
+
+    keep = {Path(f).name for f in written}
+    removed = []
+    for name in sorted(FIGURE_FILES - keep):
+        p = out / name
+        if p.is_file() and not p.is_symlink():
+            p.unlink()
+            removed.append(name)
+    return removed
+
+
+def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures=None, stale=None):
     """Run ``sc`` and write result.nc and the figures (PNG; with ``pdf`` also PDF) into ``out``;
     returns (result, files).
 
@@ -247,7 +265,8 @@ def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures
     loads the scenario, so that it is warm when the run ends); else one is started here. Either way
     it is stopped before this returns. The folder is held for the whole run (:func:`output_folder`).
     A faulted run is written as well (the partial result up to the fault). Unless ``quiet``, a
-    progress bar is shown on a terminal."""
+    progress bar is shown on a terminal. Figures of an earlier run that this one did not write
+    are removed (:func:`remove_stale_figures`); their names are appended to ``stale`` if given."""
     import functools
 
     from ..sim.loop import run
@@ -266,6 +285,9 @@ def run_and_write(sc, out: Path, quiet: bool = False, pdf: bool = False, figures
             figures.start(functools.partial(result.plot, formats=formats), out)  # drawn there meanwhile
             data, report = result.to_netcdf(out / "result.nc"), result.report(out / "report.html")
             files = [data, *figures.join(), report]
+            removed = remove_stale_figures(out, files)
+            if stale is not None:
+                stale.extend(removed)
         finally:
             figures.stop()  # interrupted or failed: the figure process is stopped before the folder is read
         return result, files

@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_OK, RESULT_HELP, figure_formats, file_target, load_result, pdf_argument
+from .common import (
+    EXIT_OK,
+    RESULT_HELP,
+    figure_formats,
+    file_target,
+    load_result,
+    pdf_argument,
+    remove_stale_figures,
+)
 
 HELP = "write the figures (and an animation) of a saved result"
 DESCRIPTION = (
@@ -49,8 +57,11 @@ def handler(args: argparse.Namespace) -> int:
         # a bad suffix, --fps or a missing ffmpeg fails before any work
         _check(Path(args.animate), args.fps, args.frames)
     files = result.plot(out, formats=figure_formats(args.pdf))
+    stale = remove_stale_figures(out, files)
     if args.animate:
         files.append(result.animate(args.animate, fps=args.fps, max_frames=args.frames))
     if not args.quiet:
         print(f"wrote {len(files)} files: " + ", ".join(str(f) for f in files))
+        if stale:
+            print(f"removed the earlier figures this result does not make: {', '.join(stale)}")
     return EXIT_OK

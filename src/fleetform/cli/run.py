@@ -37,8 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     set_argument(p)
 
 
-def summary(sc, result, files: list[Path]) -> str:
-    """The paragraph printed after a run: setup, final errors, fault, files written."""
+def summary(sc, result, files: list[Path], stale: list[str] = ()) -> str:
+    """The paragraph printed after a run: setup, final errors, fault, files written, and the
+    figures of an earlier run removed from the folder."""
     from ..viz.summary import errors_text, fault_text, setup_text
 
     head = f"{sc.name}: {sc.description}. " if sc.description else f"{sc.name}: "
@@ -48,6 +49,8 @@ def summary(sc, result, files: list[Path]) -> str:
         else "Completed without fault. "
     )
     where = f"Wrote {files[0].parent}/: {', '.join(f.name for f in files)}." if files else ""
+    if stale:
+        where += f" Removed the earlier run's figures this one does not make: {', '.join(stale)}."
     text = f"{head}{setup_text(sc, result)}; {errors_text(result)}. {status}{where}"
     return textwrap.fill(text, width=100, break_on_hyphens=False, break_long_words=False)
 
@@ -63,12 +66,13 @@ def handler(args: argparse.Namespace) -> int:
         path = scenario_path(args.name)
         out = Path(args.out) if args.out else Path("out") / (path.stem if path is not None else args.name)
         with naming_file(args.name):  # validation fails before anything is written
-            result, files = run_and_write(sc, out, args.quiet, pdf=args.pdf, figures=figures)
+            stale: list[str] = []
+            result, files = run_and_write(sc, out, args.quiet, pdf=args.pdf, figures=figures, stale=stale)
     finally:
         figures.stop()  # a bad scenario: the waiting process ends
     try:
         if not args.quiet:
-            print(summary(sc, result, files))
+            print(summary(sc, result, files, stale))
     except KeyboardInterrupt:
         from ..errors import Interrupted
 
