@@ -163,3 +163,19 @@ def test_a_reused_out_folder_loses_the_earlier_runs_figures_only(tmp_path, capsy
     (out / "wheels.pdf").write_text("old")
     assert cli.main(["plot", str(out), "-q"]) == 0
     assert not (out / "wheels.pdf").exists() and (out / "notes.png").exists()
+
+
+def test_every_set_example_of_demos_help_is_valid_for_every_study():
+    """demo --help suggested agents.uav1.params.mass=1.2: unicycles have no uav1 and
+    appendix-a-saturation cannot hover a heavier uav1 (the demo exited 2)."""
+    from fleetform import api
+    from fleetform.cli import build_parser
+
+    parser = build_parser()
+    demo = parser._subparsers._group_actions[0].choices["demo"]
+    text = next(a.help for a in demo._actions if "--set" in a.option_strings)
+    examples = re.findall(r"[\w.*]+=[\w.]+", text)
+    assert examples
+    for example in examples:
+        for name in registry.names():
+            api.check(registry.override(registry.get(name), [example]))

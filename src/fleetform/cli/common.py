@@ -69,12 +69,18 @@ SCENARIO_HELP = (
 RESULT_HELP = "a result file written by 'fleetform run' (result.nc), or the directory holding it"
 
 
-def set_argument(p: argparse.ArgumentParser) -> None:
-    """The repeatable ``--set KEY=VALUE`` override of scenario fields."""
+#: the --set examples of run and check (one scenario)
+SET_EXAMPLES = "e.g. integration.duration=2.0, agents.uav1.params.mass=1.2 or agents.*.gains.k_rho=0.8"
+#: the --set examples of demo: valid for every shipped study (unicycles have no uav1, and a heavier
+#: uav1 cannot hover on appendix-a-saturation's rotors; a test applies each to every study)
+EVERY_STUDY_SET_EXAMPLES = "e.g. integration.duration=2.0 or agents.*.gains.k_rho=0.8, applied to every study"
+
+
+def set_argument(p: argparse.ArgumentParser, examples: str = SET_EXAMPLES) -> None:
+    """The repeatable ``--set KEY=VALUE`` override of scenario fields; ``examples`` for its help."""
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="override a scenario field by its dotted key, e.g. integration.duration=2.0, "
-        "agents.uav1.params.mass=1.2 or agents.*.gains.k_rho=0.8 (repeatable)",
+        help=f"override a scenario field by its dotted key, {examples} (repeatable)",
     )  # fmt: skip
 
 

@@ -11,7 +11,16 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from .common import EXIT_FAILURE, EXIT_OK, check_any, one_line, pdf_argument, run_and_write, set_argument
+from .common import (
+    EVERY_STUDY_SET_EXAMPLES,
+    EXIT_FAILURE,
+    EXIT_OK,
+    check_any,
+    one_line,
+    pdf_argument,
+    run_and_write,
+    set_argument,
+)
 
 HELP = "run every shipped scenario and write a report"
 
@@ -44,7 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "0: each scenario's own record_every)",
     )  # fmt: skip
     pdf_argument(p)
-    set_argument(p)
+    set_argument(p, EVERY_STUDY_SET_EXAMPLES)
 
 
 def demo_record_every(sc, record_dt: float) -> int:
