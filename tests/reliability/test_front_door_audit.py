@@ -179,3 +179,19 @@ def test_every_set_example_of_demos_help_is_valid_for_every_study():
     for example in examples:
         for name in registry.names():
             api.check(registry.override(registry.get(name), [example]))
+
+
+def test_the_tutorial_states_each_result_variables_shape():
+    """The tutorial said every SimResult variable is time × agent × component."""
+    from fleetform.sim.run import run
+
+    text = " ".join((Path(__file__).parents[2] / "docs" / "tutorial.md").read_text().split())
+    res = run(registry.override(registry.get("thesis-4.3-pair-k5"), ["integration.duration=0.05"]))
+    nt, n = res.t.shape[0], 2
+    for head, shape in (("Vectors are arrays of time × agent × 3", (nt, n, 3)),
+                        ("scalars per agent are time × agent", (nt, n)),
+                        ("rotation matrices are time × agent × 3 × 3", (nt, n, 3, 3))):  # fmt: skip
+        assert head in text
+        names = re.findall(r"`(\w+)`", text.split(head, 1)[1].split(")", 1)[0])
+        assert names and all(getattr(res, name).shape == shape for name in names), (head, names)
+    assert "Each is an array of time × agent × component" not in text
