@@ -195,3 +195,15 @@ def test_the_tutorial_states_each_result_variables_shape():
         names = re.findall(r"`(\w+)`", text.split(head, 1)[1].split(")", 1)[0])
         assert names and all(getattr(res, name).shape == shape for name in names), (head, names)
     assert "Each is an array of time × agent × component" not in text
+
+
+def test_the_stale_figure_names_cover_every_figure_the_writer_makes(tmp_path):
+    """cli.common.FIGURE_FILES is a literal list (no matplotlib in a run's process): compare it."""
+    from fleetform.cli.common import FIGURE_FILES
+    from fleetform.sim.run import run
+    from fleetform.viz.fleet import FLEET_FIGURES
+
+    assert {f"fleet-{k}.png" for k in FLEET_FIGURES} <= FIGURE_FILES
+    sc = registry.override(registry.get("appendix-a-pair-observer"), ["integration.duration=0.2"])
+    files = run(sc).plot(tmp_path, formats=("png", "pdf"))
+    assert {f.name for f in files} <= FIGURE_FILES

@@ -246,13 +246,31 @@ def require_storable(sc) -> None:
         ) from None
 
 
+#: every file name that the figure writer (:func:`fleetform.viz.figures.plot_result`: errors,
+#: paths, a fleet's ``fleet-<kind>`` of :data:`fleetform.viz.fleet.FLEET_FIGURES`, a measured
+#: run's estimation and measured-positions, a unicycle's wheels) may write, in PNG or PDF; listed
+#: here, not imported, so that a run's own process never loads matplotlib (a test compares them)
+FIGURE_FILES = frozenset(
+    f"{stem}.{fmt}"
+    for stem in (
+        "errors",
+        "paths",
+        "wheels",
+        "estimation",
+        "measured-positions",
+        "fleet-error-magnitudes",
+        "fleet-paths",
+        "fleet-tracking-coupling",
+    )  # fmt: skip
+    for fmt in ("png", "pdf")
+)
+
+
 def remove_stale_figures(out: Path, written) -> list[str]:
     """Remove the figures an earlier run left in ``out`` that this one did not write (e.g. a
     fleet's ``fleet-*.png`` beside a single agent's new result, or PDFs of a ``--pdf`` run): only
-    files named as the figure writer names its files (:data:`fleetform.viz.figures.FIGURE_FILES`),
+    files named as the figure writer names its files (:data:`FIGURE_FILES`),
     never another file. Returns the names removed, sorted."""
-    from ..viz.figures import FIGURE_FILES
-
     keep = {Path(f).name for f in written}
     removed = []
     for name in sorted(FIGURE_FILES - keep):

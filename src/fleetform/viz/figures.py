@@ -14,27 +14,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .fleet import FLEET_FIGURES, fleet_figures
+from .fleet import fleet_figures
 from .measured import measured_figures
 from .plots import DEFAULT_FORMATS, plot_errors, plot_paths
 from .unicycle import plot_unicycle
 
-__all__ = ["FIGURES", "FIGURE_FILES", "plot_result"]
-
-#: every file name that :func:`plot_result` may write into its folder (any kind, either format):
-#: ``fleetform run``/``plot`` remove those of them that an earlier run left and this one did not write
-FIGURE_FILES = frozenset(
-    f"{stem}.{fmt}"
-    for stem in (
-        "errors",
-        "paths",
-        "wheels",
-        "estimation",
-        "measured-positions",
-        *(f"fleet-{kind}" for kind in FLEET_FIGURES),
-    )  # fmt: skip
-    for fmt in ("png", "pdf")
-)
+__all__ = ["FIGURES", "plot_result"]
 
 
 def quadrotor_figures(result, outdir, *, formats: Sequence[str] = DEFAULT_FORMATS) -> list[Path]:
