@@ -166,3 +166,18 @@ def test_a_file_without_the_packed_trace_is_refused(saved, tmp_path):
     quad = _drop(ds, vehicle="quadrotor")
     with pytest.raises(ParameterError, match="not a fleetform unicycle result"):
         unicycle_result_from_dataset(quad)
+
+
+def test_an_infinite_figure_of_the_analysis_loads_back_as_a_float(tmp_path):
+    """The analysis is stored as strict JSON, a non-finite number as the string "inf"
+    (sim/dataset.py: json_text); the unicycle reader read it back with plain json.loads, so a
+    singular K̃_ρ's condition number came back as the string "inf" (consensus law: K̃ is not
+    inverted, so it is accepted)."""
+    sc = registry.override(
+        thesis_34(coupled=True), ["integration.duration=0.2", "coupling.edges.0.k_rho=0.5"]
+    )
+    res = run(sc)
+    assert res.analysis["K_tilde_rho_condition"] == math.inf
+    back = load_unicycle_result(res.to_netcdf(tmp_path / "inf.nc"))
+    cond = back.analysis["K_tilde_rho_condition"]
+    assert isinstance(cond, float) and cond == math.inf

@@ -33,7 +33,7 @@ import numpy as np
 from .._version import __version__
 from ..analysis import metrics
 from ..sim.base import Result
-from ..sim.dataset import json_text, scenario_sha256
+from ..sim.dataset import json_read, json_text, scenario_sha256
 from .control import X_OMEGA, X_PHI, X_RHO, X_THD, X_V, X_W
 from .flatness import as_real
 
@@ -513,7 +513,7 @@ def unicycle_result_from_dataset(ds, source: str = "dataset") -> UnicycleResult:
 
     def loads(key):
         v = ds.attrs.get(key, "none")
-        return None if v in (None, "", "none") else json.loads(v)
+        return None if v in (None, "", "none") else json_read(v)  # "inf" etc. as floats again
 
     trace = Trace(
         t=np.array(ds["time"].values, dtype=float, copy=True), X=raw("raw_X"),
