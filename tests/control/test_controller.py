@@ -218,7 +218,7 @@ def test_without_reruns_the_checks():
     integ = Integration(allow_thrust_margin=True)
     ctl = Controller.from_parts(QuadrotorParams(), QuadrotorGains(), names=names, coupling=cp, shapes=shapes,
                                 integration=integ)  # fmt: skip
-    with pytest.raises(errors.ParameterError, match="K̃_nu"):
+    with pytest.raises(errors.ParameterError, match="K̃_(rho|nu) = I − L is singular"):
         ctl.without(["c"])
 
 

@@ -177,9 +177,12 @@ def test_6b_duplicate_names_are_found_in_linear_time():
 def test_7_a_float_field_takes_a_float_whatever_the_file_wrote(capsys):
     text = PAIR.read_text(encoding="utf-8")
     assert re.search(r"(?m)^k = 1$", text)  # the shipped file writes an integer
-    assert cli.main(["check", str(PAIR), "--set", "coupling.edges.0.k_rho=0.5"]) == 0, capsys.readouterr().err
-    assert "k_rho 0.5" in capsys.readouterr().out
-    assert cli.main(["check", "thesis-4.3-pair-k1", "--set", "coupling.edges.0.k_rho=0.5"]) == 0
+    # k̃_ρ = 0.75 (0.5 makes K̃_ρ singular, which the thesis law refuses since session 18)
+    assert cli.main(["check", str(PAIR), "--set", "coupling.edges.0.k_rho=0.75"]) == 0, (
+        capsys.readouterr().err
+    )
+    assert "k_rho 0.75" in capsys.readouterr().out
+    assert cli.main(["check", "thesis-4.3-pair-k1", "--set", "coupling.edges.0.k_rho=0.75"]) == 0
     assert (
         cli.main(["check", "thesis-4.3-pair-k1", "--set", "integration.hold=1.5"]) == 2
     )  # an int stays an int
