@@ -207,3 +207,17 @@ def test_the_stale_figure_names_cover_every_figure_the_writer_makes(tmp_path):
     sc = registry.override(registry.get("appendix-a-pair-observer"), ["integration.duration=0.2"])
     files = run(sc).plot(tmp_path, formats=("png", "pdf"))
     assert {f.name for f in files} <= FIGURE_FILES
+
+
+def test_the_python_api_bounds_the_step_counts_too():
+    """Integration built in Python: hold, record_every and check_samples above 2**63 − 1 are
+    refused naming the field (the file and --set paths already were)."""
+    from fleetform.errors import ParameterError
+    from fleetform.sim.model import Integration
+
+    for name in ("hold", "record_every", "check_samples"):
+        with pytest.raises(
+            ParameterError, match=rf"^integration\.{name}: must be an integer in 1 … 2\*\*63 − 1, got {2**64}"
+        ):
+            Integration(**{name: 2**64}).validate()
+        Integration(**{name: 2**63 - 1}).validate()

@@ -141,8 +141,8 @@ class Integration:
             raise ParameterError(f"integration.control: must be 'zoh' or 'continuous', got {self.control!r}")
         for name in ("hold", "record_every", "check_samples"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ParameterError(f"integration.{name}: must be an integer ≥ 1, got {v!r}")
+            if not (isinstance(v, int) and 1 <= v <= 2**63 - 1):  # the compiled loop's int64
+                raise ParameterError(f"integration.{name}: must be an integer in 1 … 2**63 − 1, got {v!r}")
         if self.duration < self.dt:
             raise ParameterError(f"integration.duration: must be ≥ dt = {self.dt}, got {self.duration!r}")
 
