@@ -21,7 +21,7 @@ import signal
 import sys
 import threading
 
-__all__ = ["checkpoint", "watching"]
+__all__ = ["checkpoint", "received", "watching"]
 
 _pending = False
 _interrupted = False  # a Ctrl-C reached this process while watching
@@ -49,6 +49,14 @@ def _note_interrupt(signum, frame):
     global _interrupted
     _interrupted = True
     raise KeyboardInterrupt
+
+
+def received() -> bool:
+    """True once a Ctrl-C reached this process while :func:`watching`: an exception raised after it
+    may be the interrupt wrapped by a library that did not chain it (pydantic reports a
+    KeyboardInterrupt raised while it builds a validator as a ``SchemaError`` whose text only
+    names it), so the command treats it as the interrupt."""
+    return _interrupted
 
 
 def checkpoint() -> None:

@@ -248,3 +248,36 @@ def test_ctrl_c_that_a_ctypes_callback_swallows_still_stops_the_run(tmp_path):
 def test_ctrl_c_inside_a_library_object_prints_only_the_one_line():
     p = subprocess.run([sys.executable, "-c", _CHILD_CUT_SHORT], capture_output=True, text=True, timeout=300)
     assert p.returncode == 130 and p.stderr == "error: interrupted\n", (p.returncode, p.stderr)
+
+
+# SIGINT caught by a library that reports it as an error of its own, not chained: pydantic builds
+# its validators lazily and turns a KeyboardInterrupt raised meanwhile into a SchemaError whose text
+# only names it (CI, session 18: exit 1 "error: Error building "model" validator: … KeyboardInterrupt")
+_CHILD_WRAPPED = """
+import os, signal, sys
+import fleetform.sim.loop as loop
+
+def wrapped(f):
+    def g(*a, **k):
+        caught = False
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6): pass  # the handler runs here
+        except KeyboardInterrupt:
+            caught = True
+        if caught:  # raised outside the handler: no __context__, as from pydantic-core's Rust
+            raise RuntimeError("Error building validator: SchemaError: KeyboardInterrupt")
+        return f(*a, **k)
+    return g
+
+loop.run = wrapped(loop.run)
+from fleetform.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_that_a_library_reports_as_its_own_error_still_stops_the_run(tmp_path):
+    out = tmp_path / "wrapped"
+    p = subprocess.Popen([sys.executable, "-c", _CHILD_WRAPPED, *RUN, "--out", str(out)], stderr=subprocess.PIPE,
+                         text=True)  # fmt: skip
+    assert _check_interrupted(p, out) in ("nothing", "early")  # exit 130, one line, nothing written

@@ -221,7 +221,9 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except Exception as exc:
-        if _interrupted(exc):  # Ctrl-C inside an import or a library that wrapped it
+        from .._interrupt import received
+
+        if _interrupted(exc) or received():  # Ctrl-C inside an import or a library that wrapped it
             print("error: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         if args.traceback:
