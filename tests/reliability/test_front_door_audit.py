@@ -221,3 +221,17 @@ def test_the_python_api_bounds_the_step_counts_too():
         ):
             Integration(**{name: 2**64}).validate()
         Integration(**{name: 2**63 - 1}).validate()
+
+
+def test_a_signal_error_names_its_file_and_field_once(tmp_path, capsys):
+    """A line whose v has fewer values than p0: one line naming the file and formation.psi.v, each
+    once (it read "F: formation.psi: F: formation.psi.v: …", an audit finding)."""
+    from fleetform.scenarios.files import SHIPPED_DIR
+
+    text = (SHIPPED_DIR / "thesis-4.3-pair-k5.toml").read_text(encoding="utf-8")
+    bad = re.sub(r"(?m)^psi = .*$", 'psi = { kind = "line", p0 = [0.0, 1.0], v = [1.0] }', text)
+    f = tmp_path / "psi.toml"
+    f.write_text(bad, encoding="utf-8")
+    assert cli.main(["check", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {f}: formation.psi.v: must have as many values as p0 (2), got [1.0]", err

@@ -269,6 +269,8 @@ def _at(source: str, prefix: str, agent: str | None = None):
         yield
     except ParameterError as exc:
         msg = " ".join(str(exc).split())
+        if msg.startswith(f"{source}: "):  # already says where (the reader's own _err): as it is
+            raise ParameterError(msg) from None
         if agent is not None:
             msg = msg.removeprefix(f"agent '{agent}': ")
         raise ParameterError(f"{source}: {prefix}{msg}") from None
