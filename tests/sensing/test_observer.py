@@ -116,16 +116,23 @@ def test_without_compensation_the_error_grows_with_the_delay(delay_runs):
     assert raw[0] == pytest.approx(delay_runs[True, 0.0], rel=1e-9)  # no delay: the switch changes nothing
 
 
-def test_a_late_fix_gives_the_same_estimate_as_the_same_fix_on_time():
-    """Roll back and re-propagate: applying a detection 0.43 s after its capture equals applying it at the
-    first sample after the capture (to round-off); without compensation it does not."""
-    n, cfg_imu = 3, ImuConfig()
-    imu = Imu(cfg_imu, n, np.random.default_rng(5))
+def _three_on_the_truth():
+    """1.5 s of seeded IMU samples (times, gyro, accel) of three agents flying the truth trajectory."""
+    n = 3
+    imu = Imu(ImuConfig(), n, np.random.default_rng(5))
     ts = imu.sample_times(0.0, 1.5)
     rho, v, acc, R, om, psi = truth(ts)
     g, a = imu.sample_series(
         ts, np.repeat(specific_force(R, acc)[:, None], n, 1), np.repeat(om[:, None], n, 1)
     )
+    return ts, g, a
+
+
+def test_a_late_fix_gives_the_same_estimate_as_the_same_fix_on_time():
+    """Roll back and re-propagate: applying a detection 0.43 s after its capture equals applying it at the
+    first sample after the capture (to round-off); without compensation it does not."""
+    n = 3
+    ts, g, a = _three_on_the_truth()
     tc = 0.5 + 0.3 / 400
     r_c, *_, psi_c = truth([tc])
     det = Detections(np.full(n, tc), np.full(n, tc + 0.43), np.repeat(r_c, n, 0) + 0.01, np.full(n, psi_c[0]),
@@ -154,13 +161,8 @@ def test_an_agent_named_twice_in_a_late_frame_gets_both_rows_as_on_time(second):
     outlier (rejected by the gate) in either order leaves exactly the estimate of the good rows
     alone, and a second good row is used too. (Before: each row rolled back to the uncorrected
     buffered state, so the second row's pass threw the first one's correction away.)"""
-    n, cfg_imu = 3, ImuConfig()
-    imu = Imu(cfg_imu, n, np.random.default_rng(5))
-    ts = imu.sample_times(0.0, 1.5)
-    rho, v, acc, R, om, psi = truth(ts)
-    g, a = imu.sample_series(
-        ts, np.repeat(specific_force(R, acc)[:, None], n, 1), np.repeat(om[:, None], n, 1)
-    )
+    n = 3
+    ts, g, a = _three_on_the_truth()
     tc = float(ts[np.searchsorted(ts, 0.5)])  # a sample time: on time, the rows correct the current
     r_c, *_, psi_c = truth([tc])  # state one after the other (no roll-back): the reference
     good = np.repeat(r_c, n, 0) + 0.01

@@ -317,15 +317,22 @@ def _alive(pid: int) -> bool:
         return fh.read().split()[2] != "Z"
 
 
-def test_ctrl_c_on_fly_lands_everyone_then_writes_the_result(tmp_path):
-    """Ctrl-C as a terminal sends it, to fly's whole process group: fly alone handles it (its
-    children ignore SIGINT), stops the station, waits while every vehicle lands on its watchdog,
-    writes result.nc and flight.json, says so in one line and exits 130; nothing is left running."""
+def _fly_a_pair_for_30_s(tmp_path):
+    """``fleetform fly`` of a free pair (30 s) in a session of its own: (the process, its --out,
+    the scenario)."""
     sc = _scenario(30.0, free_base(2))
     path = save(sc, tmp_path / "pair.toml")
     out = tmp_path / "flight"
     p = subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "fly", str(path), "--out", str(out)],
                          stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    return p, out, sc
+
+
+def test_ctrl_c_on_fly_lands_everyone_then_writes_the_result(tmp_path):
+    """Ctrl-C as a terminal sends it, to fly's whole process group: fly alone handles it (its
+    children ignore SIGINT), stops the station, waits while every vehicle lands on its watchdog,
+    writes result.nc and flight.json, says so in one line and exits 130; nothing is left running."""
+    p, out, sc = _fly_a_pair_for_30_s(tmp_path)
     try:
         line = p.stderr.readline()  # "flying …" once every process has started
         assert line.startswith("flying "), line
@@ -357,11 +364,7 @@ def test_ctrl_c_on_fly_before_the_start_stops_at_once(tmp_path):
     """Ctrl-C while the vehicles wait for their start (the station still starting): nothing flew,
     so fly stops every child at once, writes no result, prints one line and exits 130 (it used to
     wait land_after + 120 s for vehicles that never flew, then fail on their missing records)."""
-    sc = _scenario(30.0, free_base(2))
-    path = save(sc, tmp_path / "pair.toml")
-    out = tmp_path / "flight"
-    p = subprocess.Popen([sys.executable, "-c", fly_mod._MAIN, "fly", str(path), "--out", str(out)],
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    p, out, sc = _fly_a_pair_for_30_s(tmp_path)
     try:
         deadline = time.monotonic() + 240
         # fly opens the station's log once every vehicle is ready (waiting for its start)
