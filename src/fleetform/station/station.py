@@ -21,6 +21,7 @@ vehicles land on their watchdogs. Detections of every agent again end a hold.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -64,6 +65,7 @@ class Station:
         }
         self.ctrl = Controller.from_scenario(scenario)
         self.hash = wire.scenario_hash(scenario)
+        self.announced = -math.inf  # when announce last sent
         self.f_full = self.net.thrust_full_scale * self.ctrl.hover_thrust()
         self.tau_full = self.net.torque_full_scale
         # latest report per vehicle: ms stamps and arrival
@@ -164,7 +166,12 @@ class Station:
             f"handshake: no scenario hash from {', '.join(missing)} within {self.handshake_s:g} s"
         )
 
-    def announce(self) -> None:
+    def announce(self, now: float, every: float) -> None:
+        """HEARTBEAT and the handshake's STATUSTEXT ``scenario <hash>`` to every active vehicle, at
+        most once per ``every`` s."""
+        if now - self.announced < every:
+            return
+        self.announced = now
         for v in self.active:
             s = self.senders[v]
             self.end.send(s, wire.heartbeat(s.mav, False), self.to[v])
@@ -203,14 +210,11 @@ class Station:
 
     def fly(self, now_start: bool, record_path, status: bool) -> int:
         self.handshake()
-        announced = [-1.0]
 
         def idle():  # about every 0.1 s until the start: take messages, announce at 4 Hz
             now = time.monotonic()
             self._take(self.end.poll(), now)
-            if now - announced[0] >= 0.25:
-                self.announce()
-                announced[0] = now
+            self.announce(now, 0.25)
 
         start = wait_start(now_start, idle)
         self.heard = {v: max(start, h) for v, h in self.heard.items()}  # silence counts from the start
@@ -225,7 +229,7 @@ class Station:
         compute = np.zeros(K + 1)
         fresh = np.zeros((K + 1, n), dtype=bool)
         commanding, fault, k = True, None, 0
-        last_status = last_announce = 0.0
+        last_status = 0.0
         compiled = overload_counts()  # what the flight loop then compiles or loads is a stall
         try:
             for k in range(K + 1):
@@ -281,9 +285,7 @@ class Station:
                     rec_U[k, idx] = cmd.U
                 waited[k] = time.monotonic() - t_cycle
                 now = time.monotonic()
-                if now - last_announce > 1.0:
-                    self.announce()
-                    last_announce = now
+                self.announce(now, 1.0)
                 if status and now - last_status > 0.5:
                     last_status = now
                     print("\r" + self.status_line(tk, late[: k + 1]), end="", file=sys.stderr, flush=True)

@@ -33,6 +33,7 @@ ends a hold; a landing is final.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -112,6 +113,7 @@ class Vehicle:
         self.end = UdpEndpoint(bind_udp(ports.vehicle(vid)), receiver)
         self.to = ("127.0.0.1", ports.station if to_port is None else to_port)
         self.hash = wire.scenario_hash(scenario)
+        self.announced = -math.inf  # when announce last sent
         self.U = np.zeros((1, L.NU_OUT))
         self.U[0, L.U_F] = self.m_g  # hover until the first command
         self.mode = "fly"
@@ -177,7 +179,12 @@ class Vehicle:
     def send(self, msg) -> None:
         self.end.send(self.sender, msg, self.to)
 
-    def announce(self) -> None:
+    def announce(self, now: float, every: float) -> None:
+        """HEARTBEAT and the handshake's STATUSTEXT ``scenario <hash>`` (to the localization source
+        too), at most once per ``every`` s."""
+        if now - self.announced < every:
+            return
+        self.announced = now
         self.send(wire.heartbeat(self.sender.mav, True, self.mode))
         self.send(wire.hash_text(self.sender.mav, self.hash))
         if self.imu is not None:  # the localization source compares it too (station/locate.py)
@@ -266,12 +273,9 @@ class Vehicle:
     def fly(self, now_start: bool, record_path) -> int:
         duration = self.sc.integration.duration
         nticks = int(round(duration / self.tick))
-        last_announce = [0.0]
 
         def idle():
-            if time.monotonic() - last_announce[0] > 0.25:
-                self.announce()
-                last_announce[0] = time.monotonic()
+            self.announce(time.monotonic(), 0.25)
             self.handle(self.end.poll(), 0.0, time.monotonic())
 
         start = wait_start(now_start, idle)
@@ -328,9 +332,7 @@ class Vehicle:
                         MODES.index(self.mode),
                     )
                     r += 1
-                if time.monotonic() - last_announce[0] > 1.0:
-                    self.announce()
-                    last_announce[0] = time.monotonic()
+                self.announce(time.monotonic(), 1.0)
                 if record_path is not None and time.monotonic() - flushed > 1.0:
                     flush()
                     flushed = time.monotonic()
