@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..sim.model import InitialState, Integration, Scenario
+from ..sim.model import InitialState, Scenario
 from ..vehicles.params import ParameterError
 from .robust import robust_inverted, robust_mass_error, robust_swap, robust_wind
 from .thesis import thesis_line5, thesis_pair, thesis_single
@@ -207,11 +207,6 @@ def _assign(obj, parts: list[str], depth: int, raw: str, key: str):
     else:
         new = _assign(current, parts, depth + 1, raw, key) if not last else _parse(current, raw, key)
     changes = {head: new}
-    if last and isinstance(obj, Integration) and head in ("hold", "record_every"):
-        from .schema import STEP_COUNT_MAX  # here: the schema loads pydantic
-
-        if isinstance(new, int) and not isinstance(new, bool) and new > STEP_COUNT_MAX:
-            raise ParameterError(f"--set {key}: must be an integer in 1..{STEP_COUNT_MAX}, got {new}")
     if last and isinstance(obj, InitialState):  # the file's rule: rpy or R, not both
         if head == "rpy":
             changes["R"] = None  # the attitude is now the rpy given (R would override it)

@@ -24,6 +24,7 @@ from ..control.robust import RobustOptions
 from ..control.safety import SafetyFilter
 from ..coupling.graph import Coupling
 from ..reference import signals as sig
+from ..sim.limits import STEP_COUNT_MAX
 from ..sim.model import Disturbance, Formation, InitialState, Integration, Scenario
 from ..unicycle import model as U
 from ..vehicles.params import QuadrotorGains, QuadrotorParams
@@ -85,10 +86,6 @@ VEHICLES = ("quadrotor", "unicycle")
 
 
 # --- tables ---------------------------------------------------------------------------------------
-
-
-#: the largest ``integration.hold`` / ``record_every`` (2⁶³ − 1: the compiled loop counts steps in int64)
-STEP_COUNT_MAX = 2**63 - 1
 
 
 class IntegrationModel(_Model):

@@ -7,6 +7,8 @@ these; each limit is documented in docs/scenario-files.md ("Limits"):
   coupled laws' K̃ spectra are dense, O(n³), so :data:`MAX_COUPLED_AGENTS` holds for them);
 - :data:`MAX_CHECK_SAMPLES` reference samples (``integration.check_samples``);
 - :data:`MAX_STEPS` integration steps (``integration.duration / integration.dt``);
+- :data:`STEP_COUNT_MAX` for a count of steps (``integration.hold``, ``record_every``): the compiled
+  loop counts in int64;
 - the memory that the run will reserve for its recorded samples (and ``check`` for its reference
   samples) must fit in :func:`memory_budget` bytes: 4 GiB, or ``FLEETFORM_MEMORY_BUDGET`` (bytes)
   from the environment; the message says which ``integration.record_every`` would fit;
@@ -30,6 +32,7 @@ __all__ = [
     "MAX_COORDINATE",
     "MAX_COUPLED_AGENTS",
     "MAX_STEPS",
+    "STEP_COUNT_MAX",
     "check_agent_count",
     "check_integration_size",
     "memory_budget",
@@ -37,6 +40,8 @@ __all__ = [
 ]
 
 MAX_AGENTS = 10_000
+#: the largest count of steps (``integration.hold``, ``record_every``): the compiled loop's int64
+STEP_COUNT_MAX = 2**63 - 1
 MAX_COUPLED_AGENTS = 2_000
 MAX_CHECK_SAMPLES = 100_000
 MAX_STEPS = 10**11

@@ -14,6 +14,7 @@ from ..coupling.graph import Coupling
 from ..geometry.rotations import matrix_from_rpy
 from ..reference import signals as sig
 from ..vehicles.params import ParameterError, QuadrotorGains, QuadrotorParams, _finite, _where
+from .limits import STEP_COUNT_MAX
 
 _EYE3 = np.eye(3)
 
@@ -141,7 +142,7 @@ class Integration:
             raise ParameterError(f"integration.control: must be 'zoh' or 'continuous', got {self.control!r}")
         for name in ("hold", "record_every", "check_samples"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and 1 <= v <= 2**63 - 1):  # the compiled loop's int64
+            if not (isinstance(v, int) and 1 <= v <= STEP_COUNT_MAX):  # the compiled loop's int64
                 raise ParameterError(f"integration.{name}: must be an integer in 1 … 2**63 − 1, got {v!r}")
         if self.duration < self.dt:
             raise ParameterError(f"integration.duration: must be ≥ dt = {self.dt}, got {self.duration!r}")
