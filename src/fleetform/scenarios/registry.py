@@ -335,12 +335,11 @@ def _parse(current, raw: str, key: str):
         except ValueError:
             raise ParameterError(f"--set {key}: expected an integer, got {raw!r}") from None
     unquoted = raw[1:-1] if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"" else raw
-    either = key.rsplit(".", 1)[-1] in _NUMBER_OR_WORD  # a number or one of its words, either way
-    if isinstance(current, float | np.floating) or (either and current is None):
+    words = _NUMBER_OR_WORD.get(key.rsplit(".", 1)[-1], {})  # a number or one of these words
+    if isinstance(current, float | np.floating) or (words and current is None):
         try:
             return float(raw)
         except ValueError:
-            words = _NUMBER_OR_WORD.get(key.rsplit(".", 1)[-1], {})
             if unquoted in words:
                 return words[unquoted]
             raise ParameterError(f"--set {key}: expected a number, got {raw!r}") from None
