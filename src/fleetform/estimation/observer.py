@@ -340,12 +340,11 @@ class Observer:
             self._step(x, P, 0.5 * (u0 + uc), tc - times[j])
         else:
             x, P = self._x[idx], self._P[idx]
-        for k, f in enumerate(passes):
-            at = slice(None) if k == 0 else np.searchsorted(idx, f.id)  # f's agents among idx
-            xs, Ps = (x, P) if k == 0 else (x[at], P[at])
+        for f in passes:
+            at = np.searchsorted(idx, f.id)  # f's agents among idx (all of them in the first pass)
+            xs, Ps = x[at], P[at]
             ok = self._update(xs, Ps, f.position, f.yaw)
-            if k:
-                x[at], P[at] = xs, Ps
+            x[at], P[at] = xs, Ps
             self.applied += int(ok.sum())
             self.rejected += int((~ok).sum())
             self.last_applied[f.id[ok]] = np.maximum(self.last_applied[f.id[ok]], tc)
@@ -357,11 +356,10 @@ class Observer:
                 repropagate(buf.x, buf.P, (buf.start + later) % buf.cap, times[later], tc, idx, x, P, uc.copy(),
                             self.config.g, imu.accel_noise_density**2 * r, imu.gyro_noise_density**2 * r,
                             imu.gyro_bias_rw**2, imu.accel_bias_rw**2)  # fmt: skip
-            self._x[idx], self._P[idx] = x, P
-        else:
-            self._x[idx], self._P[idx] = x, P
+        else:  # corrected now: the newest buffered state too
             last = buf.slot(buf.count - 1)
             buf.x[last, idx], buf.P[last, idx] = x, P
+        self._x[idx], self._P[idx] = x, P
 
     def correct(self, detections: Detections) -> int:
         """Apply the detections (rows with 0 ≤ id < n; others ignored), frame by frame in capture order,
